@@ -1,0 +1,3 @@
+from binsim_loop.cli import main
+import sys
+sys.exit(main())

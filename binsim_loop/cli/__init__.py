@@ -1,0 +1,55 @@
+"""The ``binsim-loop`` command line: one module per subcommand, errors as exit status 2.
+
+Each subcommand module has ``add_parser(subparsers)``, which registers its parser and sets
+``func`` to a ``run(args) -> int``. A `binsim_loop.errors.UserError` raised anywhere becomes one
+line on standard error and exit status 2; so does a usage error of argparse.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from binsim_loop.errors import UserError
+
+__all__ = ["main"]
+
+#: Subcommand modules, in the order ``--help`` lists them.
+COMMANDS = ["render", "run", "cues", "plan", "figures", "montecarlo", "compare"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with every subcommand that is installed."""
+    parser = argparse.ArgumentParser(
+        prog="binsim-loop",
+        description="Active binaural localization in simulation (Bustamante & Danès, IROS 2017).",
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"binsim_loop.cli.{name}")
+        except ModuleNotFoundError as error:
+            if error.name != f"binsim_loop.cli.{name}":
+                raise
+            continue
+        module.add_parser(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; return the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except UserError as error:
+        print(f"binsim-loop {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"binsim-loop {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,54 @@
+"""``binsim-loop render SCENARIO --out DIR``: the scripted head motion, heard."""
+
+from __future__ import annotations
+
+import argparse
+
+from binsim_loop.audio_io import write_binaural_wav
+from binsim_loop.outputs import output_dir, pose_track_json, write_json_atomic
+from binsim_loop.scenario import load_scenario
+from binsim_loop.scene import render_scenario
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``render``."""
+    parser = subparsers.add_parser(
+        "render",
+        help="render a scenario's scripted head motion to DIR/binaural.wav",
+        description="Render the source of SCENARIO as heard by the head moving along "
+        "[head].waypoints; write DIR/binaural.wav (left first, peak -1 dBFS) and DIR/render.json.",
+    )
+    parser.add_argument("scenario", help="scenario TOML file")
+    parser.add_argument("--out", required=True, help="output folder (created)")
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario key"
+    )
+    parser.set_defaults(func=run)
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Render and write the WAV and its description."""
+    scenario = load_scenario(args.scenario, args.set)
+    result = render_scenario(scenario)
+    out = output_dir(args.out)
+    gain = write_binaural_wav(out / "binaural.wav", result.ears, result.fs)
+    write_json_atomic(
+        out / "render.json",
+        {
+            "fs": result.fs,
+            "hrir": str(scenario.hrir_path),
+            "gain": gain,
+            "seed": scenario.seed,
+            "source_position": list(scenario.source.position),
+            "duration_s": result.ears.shape[1] / result.fs,
+            "noise_rms": result.noise_rms,
+            "poses": pose_track_json(result.track),
+            "scenario": scenario.to_dict(),
+        },
+    )
+    seconds = result.ears.shape[1] / result.fs
+    print(f"wrote {out / 'binaural.wav'} ({seconds:.1f} s, gain {gain:.3g}) and render.json")
+    return 0

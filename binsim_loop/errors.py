@@ -1,0 +1,24 @@
+"""Errors a user can cause: the command line turns each into exit status 2 and one line."""
+
+from __future__ import annotations
+
+__all__ = ["AudioFileError", "HrirFileError", "ScenarioError", "UserError"]
+
+
+class UserError(Exception):
+    """A mistake in the user's input: a scenario key, a file, an option.
+
+    The message names the key or file and says what is wrong, in one line.
+    """
+
+
+class ScenarioError(UserError):
+    """A scenario key is unknown, of the wrong type or out of range."""
+
+
+class HrirFileError(UserError):
+    """A SOFA file is missing, malformed or not a usable HRIR set."""
+
+
+class AudioFileError(UserError):
+    """A WAV file is missing, malformed or unusable."""

@@ -1,0 +1,191 @@
+"""Frames, signs and the rigid motion of the head: the conventions of DESIGN.md in code.
+
+Head frame F_k: origin between the ears, **y** towards the left ear, **z** frontwards.
+Plane coordinates are ``(y, z)`` in metres. The azimuth of a point ``(e_y, e_z)`` of the
+head frame is ``θ = -atan2(e_y, e_z)``: radians, 0 in front, **positive to the right**.
+SOFA's azimuth (counter-clockwise, 90° = left) is ``-θ``.
+
+A control ``u = (T_y, T_z, φ)`` translates the head by ``T`` (in the current head frame) and
+then turns it by ``φ`` (positive = to the right). The source seen from the new frame is
+eq. (3): ``x_{k+1} = R(φ)^T (x_k - T)`` with ``R(φ) = [[cos φ, -sin φ], [sin φ, cos φ]]``
+acting on ``(y, z)``.
+
+World frame = F_0. A head pose in the world is ``(y, z, heading)``, heading in radians,
+positive when the head is turned to the right.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "azimuth",
+    "head_to_world",
+    "motion",
+    "pose_after_control",
+    "rotation",
+    "sofa_azimuth_to_theta",
+    "theta_to_sofa_azimuth",
+    "world_to_head",
+    "wrap_angle",
+]
+
+
+def wrap_angle(angle):
+    """Wrap an angle to (-π, π].
+
+    Parameters
+    ----------
+    angle : float or ndarray, rad
+
+    Returns
+    -------
+    float or ndarray, rad
+        The same angle in (-π, π].
+    """
+    wrapped = np.mod(np.asarray(angle, dtype=float) + np.pi, 2 * np.pi) - np.pi
+    wrapped = np.where(wrapped == -np.pi, np.pi, wrapped)
+    return wrapped if wrapped.ndim else float(wrapped)
+
+
+def rotation(phi):
+    """Rotation matrix R(φ) of eq. (3), acting on (y, z).
+
+    Parameters
+    ----------
+    phi : float, rad
+
+    Returns
+    -------
+    ndarray, shape (2, 2)
+    """
+    c, s = np.cos(phi), np.sin(phi)
+    return np.array([[c, -s], [s, c]])
+
+
+def azimuth(e_y, e_z):
+    """Azimuth θ of a point of the head frame: ``-atan2(e_y, e_z)``.
+
+    Parameters
+    ----------
+    e_y, e_z : float or ndarray, m
+        Coordinates in the head frame (y to the left ear, z to the front).
+
+    Returns
+    -------
+    float or ndarray, rad
+        Positive to the right, 0 in front, in (-π, π].
+    """
+    return -np.arctan2(e_y, e_z)
+
+
+def motion(x, u):
+    """Source position after the head's control, eq. (3): ``R(φ)^T (x - T)``.
+
+    Parameters
+    ----------
+    x : ndarray, shape (..., 2), m
+        Source in the current head frame.
+    u : ndarray, shape (3,)
+        Control ``(T_y, T_z, φ)`` in metres, metres, radians.
+
+    Returns
+    -------
+    ndarray, shape (..., 2), m
+        Source in the next head frame.
+    """
+    x = np.asarray(x, dtype=float)
+    t_y, t_z, phi = u
+    d = x - np.array([t_y, t_z])
+    c, s = np.cos(phi), np.sin(phi)
+    # R^T d = [[c, s], [-s, c]] d
+    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+
+
+def pose_after_control(pose, u):
+    """Head pose in the world after applying control ``u`` from ``pose``.
+
+    Parameters
+    ----------
+    pose : array_like, shape (3,)
+        ``(y, z, heading)`` in the world frame, metres and radians.
+    u : array_like, shape (3,)
+        ``(T_y, T_z, φ)`` in the head frame of ``pose``.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        The new pose. The heading is not wrapped, so it can be interpolated.
+    """
+    y, z, heading = pose
+    t_world = rotation(heading) @ np.asarray(u[:2], dtype=float)
+    return np.array([y + t_world[0], z + t_world[1], heading + u[2]])
+
+
+def world_to_head(points, pose):
+    """Express world points in the head frame of ``pose``.
+
+    Parameters
+    ----------
+    points : ndarray, shape (..., 2), m
+        Points in the world frame F_0.
+    pose : array_like, shape (3,) or (..., 3)
+        Head pose(s) ``(y, z, heading)``; broadcast against ``points``.
+
+    Returns
+    -------
+    ndarray, shape (..., 2), m
+    """
+    points = np.asarray(points, dtype=float)
+    pose = np.asarray(pose, dtype=float)
+    d = points - pose[..., :2]
+    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+
+
+def head_to_world(points, pose):
+    """Express head-frame points of ``pose`` in the world frame (inverse of `world_to_head`).
+
+    Parameters
+    ----------
+    points : ndarray, shape (..., 2), m
+    pose : array_like, shape (3,) or (..., 3)
+
+    Returns
+    -------
+    ndarray, shape (..., 2), m
+    """
+    points = np.asarray(points, dtype=float)
+    pose = np.asarray(pose, dtype=float)
+    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+    y = c * points[..., 0] - s * points[..., 1]
+    z = s * points[..., 0] + c * points[..., 1]
+    return np.stack([y, z], axis=-1) + pose[..., :2]
+
+
+def sofa_azimuth_to_theta(azimuth_deg):
+    """SOFA azimuth (degrees, counter-clockwise, 90° = left) to θ (rad, right-positive).
+
+    Parameters
+    ----------
+    azimuth_deg : float or ndarray, deg
+
+    Returns
+    -------
+    float or ndarray, rad, in (-π, π]
+    """
+    return wrap_angle(-np.deg2rad(azimuth_deg))
+
+
+def theta_to_sofa_azimuth(theta):
+    """θ (rad, right-positive) to SOFA azimuth in degrees in [0, 360).
+
+    Parameters
+    ----------
+    theta : float or ndarray, rad
+
+    Returns
+    -------
+    float or ndarray, deg
+    """
+    return np.mod(-np.rad2deg(theta), 360.0)

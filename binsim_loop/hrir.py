@@ -1,0 +1,282 @@
+"""HRIR sets of the horizontal plane and their interpolation in azimuth (pure numerics).
+
+A `HrirSet` holds the measured directions of one elevation-0 ring, in the paper's azimuth
+convention (θ in radians, positive to the right, 0 in front), sorted by θ. Reading a SOFA file
+into one is `binsim_loop.sofa_io.load_hrir_set`.
+
+Interpolation between measured directions keeps the ITD and the spectrum continuous in θ: each
+ear's onset delay is measured (fractional, on an oversampled response), the responses are
+aligned by removing it (an exact phase ramp on an FFT grid), the aligned spectra and the
+delays are interpolated linearly in θ between the two neighbouring measurements, and the delay
+is put back as a phase ramp, i.e. a fractional delay. At a measured direction this gives back
+the measured HRIR exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from fractions import Fraction
+
+import numpy as np
+import scipy.fft as sfft
+import scipy.signal as ssig
+
+from binsim_loop.geometry import wrap_angle
+
+__all__ = [
+    "AlignedSpectra",
+    "HrirSet",
+    "aligned_spectra",
+    "interpolate_hrir",
+    "interpolation_weights",
+    "nearest_hrir",
+    "onset_delays",
+    "resample_hrir_set",
+    "spectra_at",
+]
+
+
+@dataclass(frozen=True)
+class HrirSet:
+    """Head-related impulse responses of the horizontal plane.
+
+    Attributes
+    ----------
+    fs : float, Hz
+        Sample rate of ``hrirs``.
+    azimuths : ndarray, shape (n_directions,), rad
+        Measured directions, θ convention (positive to the right), sorted ascending in (-π, π].
+    hrirs : ndarray, shape (n_directions, 2, n_taps)
+        Ear 0 = left, ear 1 = right.
+    distance_m : float, m
+        Measurement distance r₀: at r₀ a response plays exactly as measured.
+    name : str
+        Where the set came from (a file path), for logs.
+    """
+
+    fs: float
+    azimuths: np.ndarray
+    hrirs: np.ndarray
+    distance_m: float
+    name: str = ""
+
+    @property
+    def n_taps(self) -> int:
+        """Length of each response, samples."""
+        return self.hrirs.shape[-1]
+
+
+def resample_hrir_set(hrir_set: HrirSet, fs: float) -> HrirSet:
+    """Resample every response to ``fs`` (polyphase, anti-aliased).
+
+    Parameters
+    ----------
+    hrir_set : HrirSet
+    fs : float, Hz
+        Target sample rate.
+
+    Returns
+    -------
+    HrirSet
+        The same set at ``fs`` (``hrir_set`` itself when the rates already agree).
+
+    Raises
+    ------
+    ValueError
+        If the ratio of the rates is not a fraction with a denominator ≤ 1000.
+    """
+    if fs == hrir_set.fs:
+        return hrir_set
+    ratio = Fraction(fs / hrir_set.fs).limit_denominator(1000)
+    if abs(float(ratio) - fs / hrir_set.fs) > 1e-9:
+        raise ValueError(
+            f"cannot resample {hrir_set.fs:g} Hz to {fs:g} Hz by a rational factor"
+        )
+    hrirs = ssig.resample_poly(hrir_set.hrirs, ratio.numerator, ratio.denominator, axis=-1)
+    return replace(hrir_set, fs=float(fs), hrirs=hrirs)
+
+
+def onset_delays(
+    hrirs: np.ndarray, threshold_db: float = -20.0, oversample: int = 8
+) -> np.ndarray:
+    """Each response's onset: the first time its magnitude reaches ``threshold_db`` of its peak.
+
+    Parameters
+    ----------
+    hrirs : ndarray, shape (..., n_taps)
+    threshold_db : float, dB
+        Onset threshold relative to the response's own peak magnitude.
+    oversample : int
+        Oversampling factor that makes the onset fractional.
+
+    Returns
+    -------
+    ndarray, shape (...), samples
+        Fractional onset delays.
+    """
+    up = np.abs(ssig.resample_poly(hrirs, oversample, 1, axis=-1))
+    level = np.max(up, axis=-1, keepdims=True) * 10 ** (threshold_db / 20)
+    first = np.argmax(up >= level, axis=-1)
+    return first / oversample
+
+
+def _phase_ramp(delay: np.ndarray, n_fft: int) -> np.ndarray:
+    """``exp(-j 2π k delay / n_fft)`` for the rfft bins k: a delay of ``delay`` samples."""
+    k = np.arange(n_fft // 2 + 1)
+    return np.exp(-2j * np.pi * np.asarray(delay)[..., None] * k / n_fft)
+
+
+#: Interpolated onset delays are rounded to 1/DELAY_STEPS of a sample (0.35 µs at 44.1 kHz).
+#: Measured onsets are multiples of 1/8 sample, so they are kept exactly.
+DELAY_STEPS = 64
+
+
+@dataclass(frozen=True)
+class AlignedSpectra:
+    """Onset-aligned HRTFs on an FFT grid, with the tables that make interpolation cheap.
+
+    Attributes
+    ----------
+    n_fft : int
+        FFT length of the grid.
+    azimuths : ndarray, shape (n_directions,), rad
+    spectra : ndarray, shape (n_directions, 2, n_fft // 2 + 1), complex
+        HRTFs with each ear's onset delay removed.
+    steps : ndarray, shape (n_directions, 2, n_fft // 2 + 1), complex
+        ``spectra[i + 1] - spectra[i]`` (circularly), for linear interpolation.
+    onsets : ndarray, shape (n_directions, 2), samples
+        The removed onset delays.
+    whole_delays : ndarray, shape (n_whole, n_fft // 2 + 1), complex
+        Phase ramps of delays 0, 1, …, n_whole - 1 samples.
+    fraction_delays : ndarray, shape (DELAY_STEPS, n_fft // 2 + 1), complex
+        Phase ramps of delays 0, 1/DELAY_STEPS, … of a sample.
+    """
+
+    n_fft: int
+    azimuths: np.ndarray
+    spectra: np.ndarray
+    steps: np.ndarray
+    onsets: np.ndarray
+    whole_delays: np.ndarray
+    fraction_delays: np.ndarray
+
+
+def aligned_spectra(hrir_set: HrirSet, n_fft: int, dtype=np.complex128) -> AlignedSpectra:
+    """Align every response on its onset, in the frequency domain.
+
+    Parameters
+    ----------
+    hrir_set : HrirSet
+    n_fft : int
+        FFT length; at least ``n_taps`` (longer leaves room for interpolated delays).
+    dtype : numpy dtype
+        ``complex64`` halves the memory traffic of rendering (relative error about 1e-7).
+
+    Returns
+    -------
+    AlignedSpectra
+    """
+    if n_fft < hrir_set.n_taps:
+        raise ValueError(f"n_fft = {n_fft} is shorter than the {hrir_set.n_taps} HRIR taps")
+    onsets = onset_delays(hrir_set.hrirs)
+    spectra = sfft.rfft(hrir_set.hrirs, n_fft, axis=-1) * _phase_ramp(-onsets, n_fft)
+    n_whole = int(np.ceil(onsets.max())) + 2
+    return AlignedSpectra(
+        n_fft=n_fft,
+        azimuths=hrir_set.azimuths,
+        spectra=spectra.astype(dtype),
+        steps=(np.roll(spectra, -1, axis=0) - spectra).astype(dtype),
+        onsets=onsets,
+        whole_delays=_phase_ramp(np.arange(n_whole), n_fft).astype(dtype),
+        fraction_delays=_phase_ramp(np.arange(DELAY_STEPS) / DELAY_STEPS, n_fft).astype(dtype),
+    )
+
+
+def interpolation_weights(azimuths: np.ndarray, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Neighbours and linear weights of θ on a sorted circular grid of directions.
+
+    Parameters
+    ----------
+    azimuths : ndarray, shape (n_directions,), rad
+        Sorted ascending, distinct modulo 2π.
+    theta : float or ndarray, shape (m,), rad
+
+    Returns
+    -------
+    lower, upper : ndarray of int, shape (m,)
+        Indices of the measured directions on either side of θ (``upper = lower + 1``
+        circularly).
+    weight : ndarray, shape (m,)
+        Weight of ``upper`` (``1 - weight`` for ``lower``), in [0, 1].
+    """
+    theta = np.atleast_1d(np.asarray(theta, dtype=float))
+    n = len(azimuths)
+    base = azimuths[0]
+    offsets = np.mod(azimuths - base, 2 * np.pi)
+    t = np.mod(theta - base, 2 * np.pi)
+    lower = np.clip(np.searchsorted(offsets, t, side="right") - 1, 0, n - 1)
+    upper = (lower + 1) % n
+    span = np.mod(offsets[upper] - offsets[lower], 2 * np.pi)
+    span = np.where(span == 0, 2 * np.pi, span)  # a single direction covers the circle
+    weight = np.mod(t - offsets[lower], 2 * np.pi) / span
+    return lower, upper, np.clip(weight, 0.0, 1.0)
+
+
+def spectra_at(aligned: AlignedSpectra, theta) -> np.ndarray:
+    """HRTFs at any azimuths: aligned spectra and onsets interpolated, onsets re-applied.
+
+    Parameters
+    ----------
+    aligned : AlignedSpectra
+    theta : float or ndarray, shape (m,), rad
+
+    Returns
+    -------
+    ndarray, shape (m, 2, n_fft // 2 + 1), complex (the dtype of ``aligned``)
+    """
+    lower, upper, w = interpolation_weights(aligned.azimuths, theta)
+    w = w[:, None]
+    onsets = (1 - w) * aligned.onsets[lower] + w * aligned.onsets[upper]
+    steps = np.rint(onsets * DELAY_STEPS).astype(np.int64)
+    whole, fraction = np.divmod(steps, DELAY_STEPS)
+    out = aligned.steps[lower]
+    out *= w[..., None].astype(out.real.dtype)
+    out += aligned.spectra[lower]
+    out *= aligned.whole_delays[whole]
+    out *= aligned.fraction_delays[fraction]
+    return out
+
+
+def interpolate_hrir(hrir_set: HrirSet, theta: float, margin: int = 32) -> np.ndarray:
+    """The HRIR pair at any azimuth, interpolated as described in the module docstring.
+
+    Parameters
+    ----------
+    hrir_set : HrirSet
+    theta : float, rad
+    margin : int, samples
+        Extra length beyond ``n_taps`` for the interpolated delays.
+
+    Returns
+    -------
+    ndarray, shape (2, n_taps + margin)
+    """
+    n_fft = sfft.next_fast_len(2 * (hrir_set.n_taps + margin))
+    spectra = spectra_at(aligned_spectra(hrir_set, n_fft), theta)[0]
+    return sfft.irfft(spectra, n_fft, axis=-1)[:, : hrir_set.n_taps + margin]
+
+
+def nearest_hrir(hrir_set: HrirSet, theta: float) -> np.ndarray:
+    """The measured HRIR pair nearest to θ.
+
+    Parameters
+    ----------
+    hrir_set : HrirSet
+    theta : float, rad
+
+    Returns
+    -------
+    ndarray, shape (2, n_taps)
+    """
+    distance = np.abs(wrap_angle(hrir_set.azimuths - theta))
+    return hrir_set.hrirs[int(np.argmin(distance))]

@@ -1,0 +1,57 @@
+"""Writing results: atomic files, so an interrupted run never leaves one that looks whole."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from binsim_loop.errors import UserError
+from binsim_loop.render import PoseTrack
+
+__all__ = ["output_dir", "pose_track_json", "write_json_atomic", "write_text_atomic"]
+
+
+def output_dir(path: str | Path) -> Path:
+    """Create the output folder (and its parents) or fail with one line."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise UserError(f"--out {path}: cannot create the folder ({error.strerror})") from None
+    return path
+
+
+def write_text_atomic(path: str | Path, text: str) -> None:
+    """Write text under a temporary name, then rename it into place."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _default(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"cannot write {type(value).__name__} as JSON")
+
+
+def write_json_atomic(path: str | Path, data: dict) -> None:
+    """Write a JSON document atomically (numpy values converted)."""
+    write_text_atomic(path, json.dumps(data, indent=2, default=_default) + "\n")
+
+
+def pose_track_json(track: PoseTrack) -> dict:
+    """Head keyframes as ``{"t_s": [...], "y": [...], "z": [...], "heading_deg": [...]}``."""
+    return {
+        "t_s": track.times_s.tolist(),
+        "y": track.poses[:, 0].tolist(),
+        "z": track.poses[:, 1].tolist(),
+        "heading_deg": np.rad2deg(track.poses[:, 2]).tolist(),
+    }

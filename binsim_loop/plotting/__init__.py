@@ -1,0 +1,1 @@
+"""Plots (matplotlib, Agg backend): each function takes ``ax=None`` and returns the axes."""
