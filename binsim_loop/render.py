@@ -108,16 +108,16 @@ class VirtualSource:
         Broadband factor on top of ``r₀/r`` (a reflection's wall attenuation; 1 in free field).
     fir : ndarray, shape (n,), optional
         An extra filter (frequency-dependent wall absorption), applied with the HRIR.
-    elevation : float, rad
-        Elevation of the source seen from the head, for image sources off the horizontal
-        plane. The HRIRs are of the horizontal ring, so it only lengthens the path: the
-        distance is ``r / cos(elevation)`` for a planar distance ``r``.
+    height : float, m
+        Height of the source above the plane of the ears (image sources of a room's floor and
+        ceiling). The HRIRs are of the horizontal ring, so the height only lengthens the path:
+        ``r = sqrt(planar² + height²)``.
     """
 
     position: np.ndarray
     gain: float = 1.0
     fir: np.ndarray | None = None
-    elevation: float = 0.0
+    height: float = 0.0
 
 
 def _sinc_table(half_width: int, n_fractions: int) -> np.ndarray:
@@ -308,7 +308,7 @@ class Renderer:
         ``lo + B, lo + 2B, …`` and interpolated linearly in between.
         """
         planar = np.hypot(*(np.asarray(source.position)[:, None] - block_poses[:, :2].T))
-        r_blocks = np.maximum(planar / np.cos(source.elevation), MIN_DISTANCE_M)
+        r_blocks = np.maximum(np.hypot(planar, source.height), MIN_DISTANCE_M)
         n = np.arange(lo, hi)
         centres = lo + self.block * np.arange(1, len(block_poses) + 1)
         r = np.interp(n, centres, r_blocks)

@@ -80,7 +80,9 @@ def _integer(lo=-(2**62), hi=2**62):
         if isinstance(value, bool) or not isinstance(value, int):
             _fail(key, "must be an integer", value)
         if value < lo or value > hi:
-            _fail(key, f"must be an integer >= {lo}" + (f" and <= {hi}" if hi < 2**62 else ""), value)
+            _fail(
+                key, f"must be an integer >= {lo}" + (f" and <= {hi}" if hi < 2**62 else ""), value
+            )
         return value
 
     return check
@@ -126,7 +128,9 @@ def _vector(n, lo=-np.inf, hi=np.inf):
 def _covariance(value, key):
     ok = isinstance(value, list | tuple) and len(value) == 2
     ok = ok and all(isinstance(row, list | tuple) and len(row) == 2 for row in value)
-    ok = ok and all(not isinstance(v, bool) and isinstance(v, int | float) for r in value for v in r)
+    ok = ok and all(
+        not isinstance(v, bool) and isinstance(v, int | float) for r in value for v in r
+    )
     if not ok:
         _fail(key, "must be a 2x2 matrix [[pyy, pyz], [pzy, pzz]] in m^2", value)
     cov = np.array(value, dtype=float)
@@ -144,8 +148,10 @@ def _waypoints(value, key):
         _fail(key, "must be a list of [t_s, y, z, heading_deg]", value)
     rows = []
     for row in value:
-        if not isinstance(row, list | tuple) or len(row) != 4 or any(
-            isinstance(v, bool) or not isinstance(v, int | float) for v in row
+        if (
+            not isinstance(row, list | tuple)
+            or len(row) != 4
+            or any(isinstance(v, bool) or not isinstance(v, int | float) for v in row)
         ):
             _fail(key, "must be a list of [t_s, y, z, heading_deg] rows", row)
         rows.append(tuple(float(v) for v in row))
@@ -200,10 +206,14 @@ class SourceConfig:
     """``[source]``: where the source is and what it plays."""
 
     position: tuple = _key("(y, z) in the world frame F_0", (1.5, 1.5), _vector(2), "m")
-    signal: str = _key('"bandpass_noise" or "file"', "bandpass_noise", _choice("bandpass_noise", "file"))
+    signal: str = _key(
+        '"bandpass_noise" or "file"', "bandpass_noise", _choice("bandpass_noise", "file")
+    )
     center_hz: float = _key("centre of the noise band", 1000.0, _number(1, lo_open=True), "Hz")
     bandwidth_hz: float = _key("width of the noise band", 1000.0, _number(0, lo_open=True), "Hz")
-    file: str | None = _key("mono WAV when signal = \"file\", relative to the scenario", None, _optional_path)
+    file: str | None = _key(
+        'mono WAV when signal = "file", relative to the scenario', None, _optional_path
+    )
     loop: bool = _key("repeat a file shorter than the run", True, _boolean)
 
 
@@ -230,19 +240,32 @@ class RunConfig:
 
     steps: int = _key("control steps", 25, _integer(1, 100000))
     dt: float = _key("duration of one control step", 1.0, _number(0.05, 60), "s")
-    measurement: str = _key('"audio" (renderer + cues) or "model" (eq. (2))', "audio", _choice("audio", "model"))
-    listen_s: float = _key("audio analysed at the end of each step, head still", 0.5, _number(0.02, 60, lo_open=True), "s")
+    measurement: str = _key(
+        '"audio" (renderer + cues) or "model" (eq. (2))', "audio", _choice("audio", "model")
+    )
+    listen_s: float = _key(
+        "audio analysed at the end of each step, head still",
+        0.5,
+        _number(0.02, 60, lo_open=True),
+        "s",
+    )
 
 
 @dataclass(frozen=True)
 class PriorConfig:
     """``[prior]``: the initial belief, in the head frame F_0."""
 
-    kind: str = _key('"gaussian" or "listen" (a mixture from the first listen)', "gaussian", _choice("gaussian", "listen"))
+    kind: str = _key(
+        '"gaussian" or "listen" (a mixture from the first listen)',
+        "gaussian",
+        _choice("gaussian", "listen"),
+    )
     mean: tuple = _key("mean (e_y, e_z)", (1.06, 1.06), _vector(2), "m")
-    cov: tuple = _key("covariance [[pyy, pyz], [pzy, pzz]]", ((0.126, 0.124), (0.124, 0.126)), _covariance, "m^2")
-    range_m: tuple = _key("ranges spanned by a \"listen\" prior", (0.5, 5.0), _range, "m")
-    n_ranges: int = _key("components per azimuth mode of a \"listen\" prior", 6, _integer(1, 64))
+    cov: tuple = _key(
+        "covariance [[pyy, pyz], [pzy, pzz]]", ((0.126, 0.124), (0.124, 0.126)), _covariance, "m^2"
+    )
+    range_m: tuple = _key('ranges spanned by a "listen" prior', (0.5, 5.0), _range, "m")
+    n_ranges: int = _key('components per azimuth mode of a "listen" prior', 6, _integer(1, 64))
 
 
 @dataclass(frozen=True)
@@ -264,8 +287,12 @@ class PlannerConfig:
         _choice("woodworth", "fitted_woodworth", "sine"),
     )
     head_radius_m: float = _key("Woodworth head radius", 0.0875, _number(0.01, 0.5), "m")
-    sound_speed: float = _key("speed of sound (renderer and model)", 343.0, _number(100, 2000), "m/s")
-    ut_alpha: float = _key("sigma-point spread alpha (planner and filter)", 1.0, _number(0, 10, lo_open=True))
+    sound_speed: float = _key(
+        "speed of sound (renderer and model)", 343.0, _number(100, 2000), "m/s"
+    )
+    ut_alpha: float = _key(
+        "sigma-point spread alpha (planner and filter)", 1.0, _number(0, 10, lo_open=True)
+    )
     ut_beta: float = _key("sigma-point beta", 2.0, _number(0, 10))
     ut_kappa: float = _key("sigma-point kappa", 0.0, _number(-1.9, 100))
     random_starts: int = _key("seeded random starts of the optimiser", 3, _integer(0, 100))
@@ -276,10 +303,14 @@ class FilterConfig:
     """``[filter]``: the (Gaussian-mixture) square-root UKF."""
 
     q_std_m: float = _key("dynamic noise of eq. (1), per step and axis", 0.005, _number(0), "m")
-    handoff: str = _key("Gaussian given to the planner", "max_weight", _choice("max_weight", "moment_matched"))
+    handoff: str = _key(
+        "Gaussian given to the planner", "max_weight", _choice("max_weight", "moment_matched")
+    )
     max_components: int = _key("cap on mixture components", 16, _integer(1, 1000))
     prune_below: float = _key("drop components lighter than this", 1e-3, _number(0, 1))
-    merge_distance: float = _key("merge components closer than this Mahalanobis distance", 0.5, _number(0))
+    merge_distance: float = _key(
+        "merge components closer than this Mahalanobis distance", 0.5, _number(0)
+    )
 
 
 @dataclass(frozen=True)
@@ -288,6 +319,48 @@ class CuesConfig:
 
     extractor: str = _key('"hrtf" (Portello et al.) or "gcc"', "hrtf", _choice("hrtf", "gcc"))
     frame_s: float = _key("analysis frame", 0.02, _number(0.002, 1, lo_open=True), "s")
+
+
+@dataclass(frozen=True)
+class RoomConfig:
+    """``[room]``: a shoebox room (pyroomacoustics image sources); no section = free field."""
+
+    dimensions_m: tuple = _key(
+        "length (x), width (y), height of the room",
+        (5.0, 4.0, 3.0),
+        _vector(3, lo=0.5, hi=200),
+        "m",
+    )
+    origin_m: tuple = _key(
+        "where the head starts (F_0's origin) on the room's floor plan (x, y)",
+        (2.0, 1.5),
+        _vector(2, lo=0),
+        "m",
+    )
+    heading_deg: float = _key(
+        "direction F_0 faces, from the room's x axis towards its y axis",
+        0.0,
+        _number(-360, 360),
+        "deg",
+    )
+    ear_height_m: float = _key(
+        "height of the ears above the floor", 1.2, _number(0, lo_open=True), "m"
+    )
+    source_height_m: float = _key(
+        "height of the source above the floor", 1.2, _number(0, lo_open=True), "m"
+    )
+    rt60_s: float | None = _key(
+        "target reverberation time (inverse Sabine); omit to use materials",
+        None,
+        _number(0.05, 20, optional=True),
+        "s",
+    )
+    materials: str | None = _key(
+        "pyroomacoustics material of every wall, when rt60_s is omitted", None, _optional_path
+    )
+    max_order: int = _key("image-source order", 3, _integer(0, 30))
+    air_absorption: bool = _key("air absorption of the paths", True, _boolean)
+    tail: bool = _key("add the late reverberant tail", True, _boolean)
 
 
 SECTIONS = {
@@ -299,7 +372,10 @@ SECTIONS = {
     "planner": PlannerConfig,
     "filter": FilterConfig,
     "cues": CuesConfig,
+    "room": RoomConfig,
 }
+#: Sections that are None unless the file has them.
+OPTIONAL_SECTIONS = {"room"}
 TOP_LEVEL = {
     "name": ("scenario name, for logs (default: the file name)", None, _text, ""),
     "seed": ("seed of every random draw", 1, _integer(0, 2**63 - 1), ""),
@@ -320,6 +396,7 @@ class Scenario:
     planner: PlannerConfig
     filter: FilterConfig
     cues: CuesConfig
+    room: RoomConfig | None = None
     path: Path | None = None
 
     @property
@@ -331,7 +408,8 @@ class Scenario:
         """Every key with its resolved value, for ``summary.json`` and ``render.json``."""
         out = {"name": self.name, "seed": self.seed}
         for section in SECTIONS:
-            out[section] = _plain(dataclasses.asdict(getattr(self, section)))
+            value = getattr(self, section)
+            out[section] = None if value is None else _plain(dataclasses.asdict(value))
         out["audio"]["hrir"] = str(self.hrir_path)
         return out
 
@@ -354,7 +432,9 @@ def _unknown(key: str, known: list[str]) -> ScenarioError:
     return ScenarioError(f"unknown key {key}{hint}")
 
 
-def scenario_from_dict(data: dict, base: Path | None = None, default_name: str = "scenario") -> Scenario:
+def scenario_from_dict(
+    data: dict, base: Path | None = None, default_name: str = "scenario"
+) -> Scenario:
     """Check a scenario given as nested dicts (as TOML parses it).
 
     Parameters
@@ -387,6 +467,9 @@ def scenario_from_dict(data: dict, base: Path | None = None, default_name: str =
             raise _unknown(key, all_keys)
     sections = {}
     for name, cls in SECTIONS.items():
+        if name in OPTIONAL_SECTIONS and name not in data:
+            sections[name] = None
+            continue
         given = dict(data.get(name, {}))
         kwargs = {}
         for f in dataclasses.fields(cls):
@@ -400,9 +483,13 @@ def scenario_from_dict(data: dict, base: Path | None = None, default_name: str =
         return None if p is None else str(((base or Path()) / p).resolve())
 
     sections["audio"] = dataclasses.replace(sections["audio"], hrir=resolve(sections["audio"].hrir))
-    sections["source"] = dataclasses.replace(sections["source"], file=resolve(sections["source"].file))
+    sections["source"] = dataclasses.replace(
+        sections["source"], file=resolve(sections["source"].file)
+    )
     scenario = Scenario(
-        name=values.get("name", default_name), seed=values.get("seed", TOP_LEVEL["seed"][1]), **sections
+        name=values.get("name", default_name),
+        seed=values.get("seed", TOP_LEVEL["seed"][1]),
+        **sections,
     )
     _check_together(scenario)
     return scenario
@@ -424,7 +511,9 @@ def _check_together(s: Scenario) -> None:
     if np.hypot(*(np.array(s.source.position) - start)) < 0.1:
         raise ScenarioError("source.position: the source is inside the head (closer than 0.1 m)")
     if s.run.listen_s > s.run.dt:
-        raise ScenarioError(f"run.listen_s: must be <= run.dt = {s.run.dt:g} s, got {s.run.listen_s!r}")
+        raise ScenarioError(
+            f"run.listen_s: must be <= run.dt = {s.run.dt:g} s, got {s.run.listen_s!r}"
+        )
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
@@ -503,5 +592,7 @@ def reference_markdown() -> str:
         for f in dataclasses.fields(cls):
             default = _plain(f.default)
             shown = "—" if default is None else f"`{default}`"
-            lines.append(f"| `{name}.{f.name}` | {shown} | {f.metadata['unit']} | {f.metadata['doc']} |")
+            lines.append(
+                f"| `{name}.{f.name}` | {shown} | {f.metadata['unit']} | {f.metadata['doc']} |"
+            )
     return "\n".join(lines)
