@@ -1,0 +1,53 @@
+"""The optimiser returns admissible plans, never worse than standing still, near the best."""
+
+import numpy as np
+import pytest
+
+from binsim_loop.itd_model import ItdModel
+from binsim_loop.planner import (
+    admissible,
+    expected_entropy,
+    plan_controls,
+    random_admissible_controls,
+)
+
+ADMISSIBLE_TOL = 1e-9
+# requirement: within 0.005 nats of the best of a dense random search
+SEARCH_TOL_NATS = 0.005
+N_SEARCH = 20_000
+R_MAX, PHI_MAX, ITD_NOISE_S = 0.1, np.deg2rad(15.0), 30e-6
+
+PRIORS = [
+    (np.array([1.06, 1.06]), np.array([[0.126, 0.124], [0.124, 0.126]])),  # the paper's
+    (np.array([-1.5, 0.1]), np.array([[0.05, 0.0], [0.0, 0.02]])),  # lateral right
+    (np.array([0.3, 2.0]), np.array([[0.01, 0.0], [0.0, 0.2]])),  # in front, range unknown
+]
+
+
+@pytest.mark.parametrize("prior", range(len(PRIORS)))
+@pytest.mark.parametrize("horizon", [1, 2, 3, 5])
+def test_plan_is_admissible_and_never_worse_than_zero(horizon, prior):
+    mean, cov = PRIORS[prior]
+    plan = plan_controls(mean, cov, horizon, ItdModel.woodworth(), ITD_NOISE_S, R_MAX, PHI_MAX)
+    assert plan.controls.shape == (horizon, 3)
+    assert admissible(plan.controls, R_MAX, PHI_MAX, ADMISSIBLE_TOL)
+    sqrt_cov = np.linalg.cholesky(cov)
+    j = expected_entropy(plan.controls, mean, sqrt_cov, ItdModel.woodworth(), ITD_NOISE_S**2)
+    j0 = expected_entropy(np.zeros((horizon, 3)), mean, sqrt_cov, ItdModel.woodworth(),
+                          ITD_NOISE_S**2)
+    assert abs(j - plan.expected_entropy) < 1e-9
+    assert j <= j0
+    assert plan.entropy == pytest.approx(0.5 * np.log((2 * np.pi * np.e) ** 2 * np.linalg.det(cov)))
+
+
+@pytest.mark.parametrize("prior", range(len(PRIORS)))
+@pytest.mark.parametrize("horizon", [1, 2])
+def test_plan_is_close_to_dense_random_search(horizon, prior):
+    mean, cov = PRIORS[prior]
+    model = ItdModel.woodworth()
+    rng = np.random.default_rng(555 + 10 * horizon + prior)
+    candidates = random_admissible_controls(rng, (N_SEARCH, horizon), R_MAX, PHI_MAX)
+    best = float(np.min(expected_entropy(candidates, mean, np.linalg.cholesky(cov), model,
+                                         ITD_NOISE_S**2)))
+    plan = plan_controls(mean, cov, horizon, model, ITD_NOISE_S, R_MAX, PHI_MAX)
+    assert plan.expected_entropy <= best + SEARCH_TOL_NATS, (plan.expected_entropy, best)
