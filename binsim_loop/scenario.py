@@ -295,6 +295,11 @@ class PlannerConfig:
     )
     ut_beta: float = _key("sigma-point beta", 2.0, _number(0, 10))
     ut_kappa: float = _key("sigma-point kappa", 0.0, _number(-1.9, 100))
+    receding: bool = _key(
+        "re-plan every step (receding horizon); false: plan once, apply the N controls open loop",
+        True,
+        _boolean,
+    )
     random_starts: int = _key("seeded random starts of the optimiser", 3, _integer(0, 100))
 
 

@@ -6,19 +6,29 @@ for the pure modules (`render`, `cues`, the filters and the planner).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from binsim_loop.audio_io import read_mono_wav
+from binsim_loop.gmukf import AzimuthModes, MixtureSettings, mixture_from_gaussian
 from binsim_loop.hrir import HrirSet
+from binsim_loop.itd_model import ItdModel
+from binsim_loop.loop import LoopSettings, RunResult, run_audio_loop, run_model_loop
 from binsim_loop.render import PoseTrack, Renderer, VirtualSource, add_sensor_noise
 from binsim_loop.scenario import Scenario
 from binsim_loop.signals import bandpass_noise, fit_length
 from binsim_loop.sofa_io import load_hrir_set
+from binsim_loop.ukf import UnscentedParams
 
 __all__ = [
     "RenderResult",
+    "cue_model",
+    "itd_model_for",
+    "listener",
+    "loop_settings",
+    "run_scenario",
     "initial_pose",
     "load_scenario_hrirs",
     "noise_rms_for_snr",
@@ -129,3 +139,132 @@ def render_scenario(scenario: Scenario) -> RenderResult:
         noise_rms = noise_rms_for_snr(ears, scenario.audio.snr_db)
         ears = add_sensor_noise(ears, noise_rms, rng)
     return RenderResult(ears, float(fs), track, noise_rms)
+
+
+# --------------------------------------------------------------------------- the closed loop
+
+
+def cue_model(scenario: Scenario, hrir_set: HrirSet):
+    """The cue extractor calibrated on the scenario's HRIR set and source band (a few seconds)."""
+    from binsim_loop.cues import calibrate
+
+    return calibrate(
+        hrir_set,
+        center_hz=scenario.source.center_hz,
+        bandwidth_hz=scenario.source.bandwidth_hz,
+        frame_s=scenario.cues.frame_s,
+        sound_speed=scenario.planner.sound_speed,
+        seed=scenario.seed,
+    )
+
+
+def itd_model_for(scenario: Scenario, cues=None) -> ItdModel:
+    """h̄ of eq. (2) as the scenario names it; the fitted models need the cue calibration."""
+    p = scenario.planner
+    if p.itd_model == "woodworth":
+        return ItdModel.woodworth(p.head_radius_m, p.sound_speed)
+    if cues is None:
+        raise ValueError("a fitted ITD model needs the cue calibration")
+    if p.itd_model == "fitted_woodworth":
+        return ItdModel.woodworth(cues.woodworth_radius_m, p.sound_speed)
+    return ItdModel.sine(cues.sine_coefficients)
+
+
+def loop_settings(scenario: Scenario) -> LoopSettings:
+    """The loop's settings in SI units."""
+    p, f = scenario.planner, scenario.filter
+    params = UnscentedParams(p.ut_alpha, p.ut_beta, p.ut_kappa)
+    return LoopSettings(
+        steps=scenario.run.steps,
+        dt=scenario.run.dt,
+        listen_s=scenario.run.listen_s,
+        strategy=p.strategy,
+        horizon=p.horizon,
+        receding=p.receding,
+        r_max=p.r_max,
+        phi_max=float(np.deg2rad(p.phi_max_deg)),
+        itd_noise_s=p.itd_noise_us * 1e-6,
+        params=params,
+        random_starts=p.random_starts,
+        q_std_m=f.q_std_m,
+        handoff=f.handoff,
+        mixture=MixtureSettings(f.prune_below, f.merge_distance, f.max_components, params),
+        source_world=np.array(scenario.source.position, dtype=float),
+        initial_pose=initial_pose(scenario),
+    )
+
+
+def prior_in_head_frame(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """The scenario's Gaussian prior, in F_0 (the head frame at k = 0)."""
+    return np.array(scenario.prior.mean, dtype=float), np.array(scenario.prior.cov, dtype=float)
+
+
+def listener(scenario: Scenario, cues) -> Callable[[np.ndarray], AzimuthModes]:
+    """Ear signals of one window → the Gaussian mixture of its azimuth pseudo-likelihood."""
+    from binsim_loop.cues import gcc_likelihood, hrtf_likelihood, mixture_summary
+
+    likelihood = hrtf_likelihood if scenario.cues.extractor == "hrtf" else gcc_likelihood
+
+    def listen(ears: np.ndarray) -> AzimuthModes:
+        summary = mixture_summary(cues.grid, likelihood(ears, cues))
+        return AzimuthModes(summary.means, summary.variances, summary.weights)
+
+    return listen
+
+
+def run_scenario(scenario: Scenario, progress=None) -> RunResult:
+    """Run a scenario's closed loop, in the fidelity it asks for.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    progress : callable, optional
+        ``progress(k, steps)`` after each step.
+
+    Returns
+    -------
+    RunResult
+    """
+    from binsim_loop.errors import ScenarioError
+
+    settings = loop_settings(scenario)
+    kwargs = {} if progress is None else {"progress": progress}
+    mean, cov = prior_in_head_frame(scenario)
+    if scenario.run.measurement == "model":
+        if scenario.prior.kind != "gaussian":
+            raise ScenarioError('prior.kind: model mode needs a "gaussian" prior')
+        cues = None
+        if scenario.planner.itd_model != "woodworth":
+            cues = cue_model(scenario, load_scenario_hrirs(scenario))
+        model = itd_model_for(scenario, cues)
+        return run_model_loop(settings, model, mean, cov, scenario.seed, **kwargs)
+
+    hrir_set = load_scenario_hrirs(scenario)
+    cues = cue_model(scenario, hrir_set)
+    model = itd_model_for(scenario, cues)
+    fs = scenario.audio.fs
+    t_total = scenario.run.steps * scenario.run.dt + scenario.run.listen_s
+    signal_rng = np.random.default_rng(np.random.SeedSequence(scenario.seed).spawn(3)[2])
+    signal = source_signal(scenario, int(np.ceil(t_total * fs)) + fs, signal_rng)
+    renderer = Renderer(hrir_set, block=scenario.audio.block, sound_speed=scenario.planner.sound_speed)
+    sources = [VirtualSource(settings.source_world)]
+    prior = None if scenario.prior.kind == "listen" else mixture_from_gaussian(mean, cov)
+    result = run_audio_loop(
+        settings,
+        model,
+        renderer,
+        sources,
+        signal,
+        listener(scenario, cues),
+        prior,
+        scenario.prior.range_m,
+        scenario.prior.n_ranges,
+        scenario.audio.snr_db,
+        scenario.seed,
+        **kwargs,
+    )
+    result.extra["cue_model"] = {
+        "woodworth_radius_m": cues.woodworth_radius_m,
+        "sine_coefficients_s": list(map(float, cues.sine_coefficients)),
+    }
+    return result

@@ -1,0 +1,104 @@
+"""``binsim-loop run SCENARIO --out DIR``: the closed loop, its audio, log and pictures."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from binsim_loop.audio_io import write_binaural_wav
+from binsim_loop.outputs import (
+    STEP_COLUMNS,
+    output_dir,
+    pose_track_json,
+    step_rows,
+    write_csv_atomic,
+    write_json_atomic,
+)
+from binsim_loop.progress import ProgressBar
+from binsim_loop.scenario import load_scenario
+from binsim_loop.scene import run_scenario
+
+__all__ = ["add_parser", "run", "summary_of"]
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``run``."""
+    parser = subparsers.add_parser(
+        "run",
+        help="run a scenario's closed loop (plan, move, listen, update)",
+        description="Run the closed loop of SCENARIO and write DIR/binaural.wav (audio mode), "
+        "steps.csv, summary.json, trajectory.png and entropy.png.",
+    )
+    parser.add_argument("scenario", help="scenario TOML file")
+    parser.add_argument("--out", required=True, help="output folder (created)")
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="override a scenario key (TOML value; a bare word is a string)",
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    parser.set_defaults(func=run)
+    return parser
+
+
+def summary_of(result, scenario) -> dict:
+    """``summary.json``'s content for a run."""
+    final = result.final
+    planner_ms = [r.planner_ms for r in result.records if np.isfinite(r.planner_ms)]
+    return {
+        "final_error_m": final.error_m,
+        "final_entropy_nats": final.entropy,
+        "initial_entropy_nats": result.records[0].entropy,
+        "front_back_correct": result.front_back_correct,
+        "final_estimate_world": final.estimate_world.tolist(),
+        "planner_ms_median": float(np.median(planner_ms)) if planner_ms else None,
+        "wall_s": result.wall_s,
+        "seed": scenario.seed,
+        "scenario": scenario.to_dict(),
+        **{k: v for k, v in result.extra.items()},
+    }
+
+
+def _paragraph(summary: dict, scenario, steps: int, out) -> str:
+    p = scenario.planner
+    strategy = f"{p.strategy} (N = {p.horizon})" if p.strategy == "nstep" else p.strategy
+    side = "on the correct side" if summary["front_back_correct"] else "on the WRONG side (front/back)"
+    return (
+        f"{scenario.name}: {steps} steps of {scenario.run.dt:g} s in {scenario.run.measurement} "
+        f"mode with the {strategy} strategy. The belief's entropy went from "
+        f"{summary['initial_entropy_nats']:.2f} to {summary['final_entropy_nats']:.2f} nats; the "
+        f"final estimate is {summary['final_error_m'] * 100:.1f} cm from the source, {side}. "
+        f"Planning took {summary['planner_ms_median'] or 0:.0f} ms per step (median); the run "
+        f"{summary['wall_s']:.1f} s. Outputs in {out}."
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the loop and write its outputs."""
+    from binsim_loop.plotting.run import plot_entropy, plot_trajectory, save_figure
+
+    scenario = load_scenario(args.scenario, args.set)
+    out = output_dir(args.out)
+    bar = ProgressBar(f"{scenario.name}", enabled=not args.quiet)
+    t0 = time.perf_counter()
+    result = run_scenario(scenario, progress=bar)
+    result.wall_s = time.perf_counter() - t0
+    summary = summary_of(result, scenario)
+    if result.ears is not None:
+        summary["wav_gain"] = write_binaural_wav(out / "binaural.wav", result.ears, result.fs)
+        summary["poses"] = pose_track_json(result.track)
+    write_csv_atomic(out / "steps.csv", STEP_COLUMNS, step_rows(result.records))
+    ax = plot_trajectory(result.records, result.source_world, label=scenario.name)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title("head path (heading marks), 99 % belief ellipses, source (star)")
+    save_figure(ax, out / "trajectory.png")
+    lead = scenario.planner.horizon * scenario.run.dt if scenario.planner.strategy == "nstep" else None
+    ax = plot_entropy(result.records, label="filtered belief", expected_lead_s=lead)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(f"{scenario.name}: entropy of the belief")
+    save_figure(ax, out / "entropy.png")
+    write_json_atomic(out / "summary.json", summary)  # last: its presence marks a whole run
+    if not args.quiet:
+        print(_paragraph(summary, scenario, scenario.run.steps, out))
+    return 0

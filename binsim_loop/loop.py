@@ -1,0 +1,419 @@
+"""The closed loop: plan, move, listen, update — in audio mode or model mode.
+
+Each control step k (``run.dt`` seconds, from the head frame F_k):
+
+1. the planner (or another **strategy**) chooses ``u_k`` from the Gaussian hand-off of the
+   belief; ``nstep`` applies the first of its N controls (receding horizon) or, with
+   ``planner.receding = false``, plans once and applies the N controls open loop;
+2. the head moves to its new pose over the first ``dt - listen_s`` seconds (position and
+   heading interpolated linearly) and holds still for the last ``listen_s``;
+3. **audio mode**: the renderer renders that motion; the cue extractor turns the last
+   ``listen_s`` of what was heard into an azimuth pseudo-likelihood and its Gaussian mixture;
+   the GMsrUKF predicts the belief through ``u_k`` (eq. (3), with Q) and updates it.
+   **Model mode**: a measurement ``z = h̄(θ) + v`` of eq. (2) at the new pose, filtered by one
+   square-root UKF (the paper's Fig. 3).
+
+Everything random comes from child generators of ``np.random.SeedSequence(scenario.seed)``, so
+the same scenario and seed give the same numbers. Models are injected: the loop gets the ITD
+model and the listener (ear signals → azimuth mixture) from `binsim_loop.scene`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from binsim_loop import gmukf, ukf
+from binsim_loop.geometry import azimuth, head_to_world, pose_after_control, rotation, world_to_head
+from binsim_loop.gmukf import AzimuthModes, Mixture, MixtureSettings
+from binsim_loop.itd_model import ItdModel
+from binsim_loop.planner import plan_controls, random_admissible_controls
+from binsim_loop.render import PoseTrack, Renderer, VirtualSource, add_sensor_noise
+
+__all__ = [
+    "LoopSettings",
+    "RunResult",
+    "StepRecord",
+    "choose_controls",
+    "run_audio_loop",
+    "run_model_loop",
+]
+
+STRATEGIES = ("nstep", "static", "random", "rotate_toward")
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """What the loop needs besides the models, in SI units (built by `binsim_loop.scene`).
+
+    Attributes
+    ----------
+    steps : int
+    dt : float, s
+    listen_s : float, s
+    strategy : str
+        One of `STRATEGIES`.
+    horizon : int
+    receding : bool
+        Re-plan every step (receding horizon) or plan once and apply open loop.
+    r_max : float, m
+    phi_max : float, rad
+    itd_noise_s : float, s
+        sqrt(R) of eq. (2).
+    params : ukf.UnscentedParams
+    random_starts : int
+    q_std_m : float, m
+    handoff : str
+        ``"max_weight"`` or ``"moment_matched"``.
+    mixture : MixtureSettings
+    source_world : ndarray, shape (2,), m
+    initial_pose : ndarray, shape (3,)
+        ``(y, z, heading rad)``.
+    """
+
+    steps: int
+    dt: float
+    listen_s: float
+    strategy: str
+    horizon: int
+    receding: bool
+    r_max: float
+    phi_max: float
+    itd_noise_s: float
+    params: ukf.UnscentedParams
+    random_starts: int
+    q_std_m: float
+    handoff: str
+    mixture: MixtureSettings
+    source_world: np.ndarray
+    initial_pose: np.ndarray
+
+    @property
+    def sqrt_q(self) -> np.ndarray | None:
+        """Square root of Q (isotropic), m."""
+        return None if self.q_std_m == 0 else self.q_std_m * np.eye(2)
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One row of ``steps.csv``: the state at step k and the decision taken there.
+
+    The estimate is the hand-off Gaussian's mean in the world frame; ``control`` and
+    ``expected_entropy`` are the decision made at k (NaN at the last step).
+    """
+
+    k: int
+    t_s: float
+    pose: np.ndarray
+    control: np.ndarray
+    estimate_world: np.ndarray
+    cov_world: np.ndarray
+    entropy: float
+    expected_entropy: float
+    true_azimuth: float
+    error_m: float
+    planner_ms: float
+    components: int
+
+
+@dataclass
+class RunResult:
+    """What a closed-loop run produced."""
+
+    records: list[StepRecord]
+    source_world: np.ndarray
+    ears: np.ndarray | None = None
+    fs: float | None = None
+    track: PoseTrack | None = None
+    wall_s: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def final(self) -> StepRecord:
+        """The last step."""
+        return self.records[-1]
+
+    @property
+    def front_back_correct(self) -> bool:
+        """The final estimate's azimuth is within 90° of the true azimuth (DESIGN.md)."""
+        last = self.final
+        rel = world_to_head(last.estimate_world, last.pose)
+        est = azimuth(rel[0], rel[1])
+        return bool(abs(np.angle(np.exp(1j * (est - last.true_azimuth)))) < np.pi / 2)
+
+
+def choose_controls(
+    settings: LoopSettings,
+    itd_model: ItdModel,
+    mean: np.ndarray,
+    cov: np.ndarray,
+    rng: np.random.Generator,
+    previous: np.ndarray | None = None,
+) -> tuple[np.ndarray, float, float]:
+    """The strategy's controls from the hand-off Gaussian ``N(mean, cov)`` (head frame).
+
+    Parameters
+    ----------
+    settings : LoopSettings
+    itd_model : ItdModel
+    mean : ndarray, shape (2,), m
+    cov : ndarray, shape (2, 2), m²
+    rng : numpy.random.Generator
+        For ``random``, and the seed of the planner's random starts.
+    previous : ndarray, shape (N, 3), optional
+        The previous plan, shifted by one step, as a warm start of ``nstep``.
+
+    Returns
+    -------
+    controls : ndarray, shape (n, 3)
+        ``(T_y, T_z, φ)`` rows (m, m, rad): N rows for ``nstep``, one otherwise.
+    expected_entropy : float, nats
+        ``J_N`` of ``nstep``'s plan; NaN for the other strategies.
+    ms : float
+        Time taken to decide.
+    """
+    t0 = time.perf_counter()
+    if settings.strategy == "nstep":
+        plan = plan_controls(
+            mean,
+            cov,
+            settings.horizon,
+            itd_model=itd_model,
+            itd_noise_s=settings.itd_noise_s,
+            r_max=settings.r_max,
+            phi_max=settings.phi_max,
+            params=settings.params,
+            seed=int(rng.integers(2**31)),
+            n_random_starts=settings.random_starts,
+            initial_controls=previous,
+        )
+        return plan.controls, float(plan.expected_entropy), (time.perf_counter() - t0) * 1e3
+    if settings.strategy == "static":
+        u = np.zeros((1, 3))
+    elif settings.strategy == "random":
+        u = random_admissible_controls(rng, (1,), settings.r_max, settings.phi_max)
+    elif settings.strategy == "rotate_toward":
+        theta = azimuth(mean[0], mean[1])
+        u = np.array([[0.0, 0.0, float(np.clip(theta, -settings.phi_max, settings.phi_max))]])
+    else:
+        raise ValueError(f"unknown strategy {settings.strategy!r}")
+    return u, float("nan"), (time.perf_counter() - t0) * 1e3
+
+
+def _record(k, t_s, pose, mean, cov, source_world, control, expected, ms, components) -> StepRecord:
+    estimate = head_to_world(mean, pose)
+    rot = rotation(pose[2])
+    true_rel = world_to_head(source_world, pose)
+    return StepRecord(
+        k=k,
+        t_s=t_s,
+        pose=np.array(pose, dtype=float),
+        control=np.array(control, dtype=float),
+        estimate_world=estimate,
+        cov_world=rot @ cov @ rot.T,
+        entropy=float(ukf.gaussian_entropy(cov)),
+        expected_entropy=float(expected),
+        true_azimuth=float(azimuth(true_rel[0], true_rel[1])),
+        error_m=float(np.hypot(*(estimate - source_world))),
+        planner_ms=float(ms),
+        components=components,
+    )
+
+
+class _Decider:
+    """Receding horizon or open loop: hands out one control per step.
+
+    The planner's random starts at step k are seeded by k alone, so runs that differ only in
+    their measurements plan the same first control (the paper's Fig. 3: no spread at k = 1).
+    """
+
+    def __init__(self, settings: LoopSettings, itd_model: ItdModel, rng: np.random.Generator):
+        self.settings, self.itd_model, self.rng = settings, itd_model, rng
+        self.queue: np.ndarray | None = None
+        self.expected = float("nan")
+        self.k = 0
+
+    def __call__(self, mean, cov) -> tuple[np.ndarray, float, float]:
+        s = self.settings
+        self.k += 1
+        rng = np.random.default_rng(self.k) if s.strategy == "nstep" else self.rng
+        if s.strategy == "nstep" and not s.receding and self.queue is not None and len(self.queue):
+            u, self.queue = self.queue[0], self.queue[1:]
+            return u, self.expected, 0.0
+        warm = None
+        if s.strategy == "nstep" and s.receding and self.queue is not None and s.horizon > 1:
+            warm = np.vstack([self.queue, np.zeros((1, 3))])
+        controls, expected, ms = choose_controls(s, self.itd_model, mean, cov, rng, warm)
+        self.queue, self.expected = controls[1:], expected
+        return controls[0], expected, ms
+
+
+def _progress_noop(k: int, n: int) -> None:
+    pass
+
+
+def run_model_loop(
+    settings: LoopSettings,
+    itd_model: ItdModel,
+    prior_mean: np.ndarray,
+    prior_cov: np.ndarray,
+    seed: int,
+    progress: Callable[[int, int], None] = _progress_noop,
+) -> RunResult:
+    """Model mode: measurements of eq. (2), one square-root UKF (the paper's Fig. 3).
+
+    Parameters
+    ----------
+    settings : LoopSettings
+    itd_model : ItdModel
+        h̄ of eq. (2), for the measurements, the filter and the planner alike.
+    prior_mean : ndarray, shape (2,), m
+        Initial belief in F_0.
+    prior_cov : ndarray, shape (2, 2), m²
+    seed : int
+    progress : callable, optional
+        ``progress(k, steps)`` after each step.
+
+    Returns
+    -------
+    RunResult
+    """
+    t_start = time.perf_counter()
+    plan_rng, noise_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
+    r = settings.itd_noise_s**2
+    mean = np.asarray(prior_mean, dtype=float)
+    sqrt_cov = np.linalg.cholesky(np.asarray(prior_cov, dtype=float))
+    pose = np.asarray(settings.initial_pose, dtype=float)
+    decide = _Decider(settings, itd_model, plan_rng)
+    records = []
+    progress(0, settings.steps)
+    for k in range(settings.steps + 1):
+        cov = sqrt_cov @ sqrt_cov.T
+        if k == settings.steps:
+            records.append(_record(k, k * settings.dt, pose, mean, cov, settings.source_world,
+                                   np.full(3, np.nan), np.nan, np.nan, 1))
+            break
+        u, expected, ms = decide(mean, cov)
+        records.append(_record(k, k * settings.dt, pose, mean, cov, settings.source_world,
+                               u, expected, ms, 1))
+        pose = pose_after_control(pose, u)
+        mean, sqrt_cov = ukf.predict(mean, sqrt_cov, u, settings.sqrt_q, settings.params)
+        x_true = world_to_head(settings.source_world, pose)
+        z = ukf.simulate_measurement(x_true, itd_model, r, noise_rng)
+        mean, sqrt_cov, _ = ukf.update(mean, sqrt_cov, z, itd_model.of_position, r, settings.params)
+        progress(k + 1, settings.steps)
+    return RunResult(records, np.asarray(settings.source_world), wall_s=time.perf_counter() - t_start)
+
+
+def run_audio_loop(
+    settings: LoopSettings,
+    itd_model: ItdModel,
+    renderer: Renderer,
+    sources: list[VirtualSource],
+    signal: np.ndarray,
+    listen: Callable[[np.ndarray], AzimuthModes],
+    prior: Mixture | None,
+    range_m: tuple[float, float],
+    n_ranges: int,
+    snr_db: float | None,
+    seed: int,
+    progress: Callable[[int, int], None] = _progress_noop,
+) -> RunResult:
+    """Audio mode: renderer → cues → GMsrUKF → planner, every step.
+
+    Parameters
+    ----------
+    settings : LoopSettings
+    itd_model : ItdModel
+        The planner's h̄ of eq. (2).
+    renderer : Renderer
+    sources : list of VirtualSource
+        The direct path (and a room's image sources).
+    signal : ndarray, shape (n,)
+        The source signal for the whole run.
+    listen : callable
+        Ear signals of one listening window, shape (2, m), → `AzimuthModes`.
+    prior : Mixture or None
+        The initial belief in F_0; None: listen first (``prior.kind = "listen"``) and build
+        the mixture from that pseudo-likelihood (`gmukf.initial_mixture`).
+    range_m : (float, float), m
+    n_ranges : int
+    snr_db : float or None
+        Sensor noise relative to the clean ears' power of the first step.
+    seed : int
+    progress : callable, optional
+
+    Returns
+    -------
+    RunResult
+        With the ear signals of the whole run (before any output scaling).
+    """
+    t_start = time.perf_counter()
+    plan_rng, noise_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
+    fs = renderer.fs
+    dt, listen_s = settings.dt, settings.listen_s
+    pose = np.asarray(settings.initial_pose, dtype=float)
+    times, poses = [0.0], [pose]
+    chunks: list[np.ndarray] = []
+    noise_rms = None
+
+    def hear(t0: float, t1: float) -> np.ndarray:
+        nonlocal noise_rms
+        track = PoseTrack(np.array(times), np.array(poses))
+        clean = renderer.render(signal, sources, track, int(round(t0 * fs)), int(round(t1 * fs)))
+        if snr_db is None:
+            chunks.append(clean)
+            return clean
+        if noise_rms is None:
+            noise_rms = float(np.sqrt(np.mean(clean**2)) * 10 ** (-snr_db / 20))
+        heard = add_sensor_noise(clean, noise_rms, noise_rng)
+        chunks.append(heard)
+        return heard
+
+    t = 0.0
+    if prior is None:
+        heard = hear(0.0, listen_s)
+        mixture = gmukf.initial_mixture(listen(heard), range_m, n_ranges, settings.mixture)
+        t = listen_s
+        times.append(t)
+        poses.append(pose)
+    else:
+        mixture = prior
+    decide = _Decider(settings, itd_model, plan_rng)
+    records = []
+    progress(0, settings.steps)
+    for k in range(settings.steps + 1):
+        mean, cov = gmukf.handoff(mixture, settings.handoff)
+        if k == settings.steps:
+            records.append(_record(k, t, pose, mean, cov, settings.source_world,
+                                   np.full(3, np.nan), np.nan, np.nan, len(mixture)))
+            break
+        u, expected, ms = decide(mean, cov)
+        records.append(_record(k, t, pose, mean, cov, settings.source_world, u, expected, ms,
+                               len(mixture)))
+        new_pose = pose_after_control(pose, u)
+        move_end = t + max(dt - listen_s, 0.0)
+        if move_end > t:
+            times.append(move_end)
+            poses.append(new_pose)
+        times.append(t + dt)
+        poses.append(new_pose)
+        heard = hear(t, t + dt)
+        window = heard[:, -int(round(listen_s * fs)) :]
+        mixture = gmukf.predict(mixture, u, settings.sqrt_q, settings.params)
+        mixture = gmukf.update(mixture, listen(window), settings.mixture)
+        pose, t = new_pose, t + dt
+        progress(k + 1, settings.steps)
+    track = PoseTrack(np.array(times), np.array(poses))
+    return RunResult(
+        records,
+        np.asarray(settings.source_world),
+        ears=np.concatenate(chunks, axis=1),
+        fs=fs,
+        track=track,
+        wall_s=time.perf_counter() - t_start,
+        extra={"noise_rms": noise_rms or 0.0},
+    )

@@ -1,0 +1,83 @@
+"""The closed loop in model mode: determinism, strategies, open loop, and the entropy story."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from binsim_loop import ukf
+from binsim_loop.geometry import motion, pose_after_control, world_to_head
+from binsim_loop.scenario import load_scenario
+from binsim_loop.scene import itd_model_for, loop_settings, run_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+FIG3 = ROOT / "scenarios" / "paper_fig3.toml"
+
+
+def run(*overrides):
+    return run_scenario(load_scenario(FIG3, list(overrides)))
+
+
+def test_same_seed_same_numbers():
+    a, b = run("seed=5"), run("seed=5")
+    for ra, rb in zip(a.records, b.records, strict=True):
+        np.testing.assert_array_equal(ra.estimate_world, rb.estimate_world)
+        np.testing.assert_array_equal(ra.control, rb.control)
+    c = run("seed=6")
+    assert not np.array_equal(c.final.estimate_world, a.final.estimate_world)
+
+
+def test_head_moves_by_the_applied_controls():
+    result = run("planner.strategy=random", "seed=3")
+    s = loop_settings(load_scenario(FIG3))
+    pose = result.records[0].pose
+    for prev, rec in zip(result.records, result.records[1:], strict=False):
+        u = prev.control
+        assert np.hypot(u[0], u[1]) <= s.r_max + 1e-9 and abs(u[2]) <= s.phi_max + 1e-9
+        pose = pose_after_control(pose, u)
+        np.testing.assert_allclose(rec.pose, pose, atol=1e-12)
+
+
+def test_planning_learns_more_than_standing_still():
+    static = np.mean([run("planner.strategy=static", f"seed={s}").final.entropy for s in range(4)])
+    nstep = np.mean([run("planner.horizon=1", f"seed={s}").final.entropy for s in range(4)])
+    assert nstep < static - 0.5
+
+
+def test_rotate_toward_turns_to_the_estimate():
+    first = run("planner.strategy=rotate_toward").records[0]
+    # the prior mean is 45 deg to the left: the head turns left by the full 15 deg
+    assert first.control[2] == pytest.approx(-np.deg2rad(15))
+    assert first.control[0] == first.control[1] == 0
+
+
+def test_first_step_entropy_does_not_depend_on_the_draws():
+    """At k = 1 the entropy is the same for every seed: the first control ignores z."""
+    h1 = {round(run(f"seed={s}").records[1].entropy, 9) for s in range(3)}
+    assert len(h1) == 1
+
+
+def test_open_loop_plan_is_applied_as_planned():
+    result = run("planner.horizon=7", "planner.receding=false")
+    controls = np.array([r.control for r in result.records[:-1]])
+    assert np.isfinite(controls).all() and len(controls) == 7
+    assert len({r.expected_entropy for r in result.records[:-1]}) == 1  # one plan, one J_7
+
+
+def test_model_mode_filter_matches_a_hand_run_srukf():
+    """Replay the loop's controls and noise draws through ukf.predict / ukf.update by hand."""
+    scenario = load_scenario(FIG3, ["planner.strategy=random", "seed=11"])
+    result = run_scenario(scenario)
+    s = loop_settings(scenario)
+    model = itd_model_for(scenario)
+    _, noise_seq = np.random.SeedSequence(11).spawn(2)
+    noise = np.random.default_rng(noise_seq)
+    mean = np.array(scenario.prior.mean)
+    sqrt_cov = np.linalg.cholesky(np.array(scenario.prior.cov))
+    x = world_to_head(s.source_world, s.initial_pose)
+    for rec in result.records[:-1]:
+        x = motion(x, rec.control)
+        mean, sqrt_cov = ukf.predict(mean, sqrt_cov, rec.control, s.sqrt_q, s.params)
+        z = model.of_position(x) + s.itd_noise_s * noise.standard_normal()
+        mean, sqrt_cov, _ = ukf.update(mean, sqrt_cov, z, model.of_position, s.itd_noise_s**2, s.params)
+    assert result.final.entropy == pytest.approx(float(ukf.entropy(sqrt_cov)), abs=1e-12)

@@ -1,0 +1,19 @@
+"""Rewrite the scenario-key table of README.md from `binsim_loop.scenario.reference_markdown`.
+
+Run after adding or changing a scenario key: ``python tools/update_readme_reference.py``
+(a test fails while the README's table is stale).
+"""
+
+from pathlib import Path
+
+from binsim_loop.scenario import reference_markdown
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+HEADER = "| key | default | unit | meaning |"
+
+text = README.read_text()
+start = text.index(HEADER)
+end = text.find("\n\n", start)
+end = len(text) if end < 0 else end
+README.write_text(text[:start] + reference_markdown() + text[end:])
+print(f"updated {README}")
