@@ -1,3 +1,7 @@
-from binsim_loop.cli import main
+"""``python -m binsim_loop``: the command line."""
+
 import sys
+
+from binsim_loop.cli import main
+
 sys.exit(main())

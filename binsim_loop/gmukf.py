@@ -186,7 +186,9 @@ def predict(mixture: Mixture, u: np.ndarray, sqrt_q: np.ndarray | None, params) 
     Mixture
         Same weights.
     """
-    means, sqrt_covs = ukf.predict(mixture.means, mixture.sqrt_covs, np.asarray(u, float), sqrt_q, params)
+    means, sqrt_covs = ukf.predict(
+        mixture.means, mixture.sqrt_covs, np.asarray(u, float), sqrt_q, params
+    )
     return Mixture(mixture.weights, means, sqrt_covs)
 
 

@@ -246,9 +246,24 @@ class _Decider:
         warm = None
         if s.strategy == "nstep" and s.receding and self.queue is not None and s.horizon > 1:
             warm = np.vstack([self.queue, np.zeros((1, 3))])
-        controls, expected, ms = choose_controls(s, self.itd_model, mean, cov, rng, warm)
+        key = None
+        if s.strategy == "nstep" and self.k == 1:
+            # the first plan depends on the prior only: runs of a batch share it (a cache)
+            key = (mean.tobytes(), np.asarray(cov).tobytes(), repr(s), repr(self.itd_model))
+        if key is not None and key in _FIRST_PLANS:
+            controls, expected, ms = _FIRST_PLANS[key]
+        else:
+            controls, expected, ms = choose_controls(s, self.itd_model, mean, cov, rng, warm)
+            if key is not None:
+                if len(_FIRST_PLANS) > 64:
+                    _FIRST_PLANS.clear()
+                _FIRST_PLANS[key] = (controls, expected, ms)
         self.queue, self.expected = controls[1:], expected
         return controls[0], expected, ms
+
+
+#: First plans of this process, by prior and settings (a cache: results never depend on it).
+_FIRST_PLANS: dict = {}
 
 
 def _progress_noop(k: int, n: int) -> None:
@@ -293,19 +308,34 @@ def run_model_loop(
     for k in range(settings.steps + 1):
         cov = sqrt_cov @ sqrt_cov.T
         if k == settings.steps:
-            records.append(_record(k, k * settings.dt, pose, mean, cov, settings.source_world,
-                                   np.full(3, np.nan), np.nan, np.nan, 1))
+            records.append(
+                _record(
+                    k,
+                    k * settings.dt,
+                    pose,
+                    mean,
+                    cov,
+                    settings.source_world,
+                    np.full(3, np.nan),
+                    np.nan,
+                    np.nan,
+                    1,
+                )
+            )
             break
         u, expected, ms = decide(mean, cov)
-        records.append(_record(k, k * settings.dt, pose, mean, cov, settings.source_world,
-                               u, expected, ms, 1))
+        records.append(
+            _record(k, k * settings.dt, pose, mean, cov, settings.source_world, u, expected, ms, 1)
+        )
         pose = pose_after_control(pose, u)
         mean, sqrt_cov = ukf.predict(mean, sqrt_cov, u, settings.sqrt_q, settings.params)
         x_true = world_to_head(settings.source_world, pose)
         z = ukf.simulate_measurement(x_true, itd_model, r, noise_rng)
         mean, sqrt_cov, _ = ukf.update(mean, sqrt_cov, z, itd_model.of_position, r, settings.params)
         progress(k + 1, settings.steps)
-    return RunResult(records, np.asarray(settings.source_world), wall_s=time.perf_counter() - t_start)
+    return RunResult(
+        records, np.asarray(settings.source_world), wall_s=time.perf_counter() - t_start
+    )
 
 
 def run_audio_loop(
@@ -388,12 +418,25 @@ def run_audio_loop(
     for k in range(settings.steps + 1):
         mean, cov = gmukf.handoff(mixture, settings.handoff)
         if k == settings.steps:
-            records.append(_record(k, t, pose, mean, cov, settings.source_world,
-                                   np.full(3, np.nan), np.nan, np.nan, len(mixture)))
+            records.append(
+                _record(
+                    k,
+                    t,
+                    pose,
+                    mean,
+                    cov,
+                    settings.source_world,
+                    np.full(3, np.nan),
+                    np.nan,
+                    np.nan,
+                    len(mixture),
+                )
+            )
             break
         u, expected, ms = decide(mean, cov)
-        records.append(_record(k, t, pose, mean, cov, settings.source_world, u, expected, ms,
-                               len(mixture)))
+        records.append(
+            _record(k, t, pose, mean, cov, settings.source_world, u, expected, ms, len(mixture))
+        )
         new_pose = pose_after_control(pose, u)
         move_end = t + max(dt - listen_s, 0.0)
         if move_end > t:

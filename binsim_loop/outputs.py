@@ -59,8 +59,20 @@ def pose_track_json(track: PoseTrack) -> dict:
 
 #: Columns of ``steps.csv`` (DESIGN.md), then the number of mixture components.
 STEP_COLUMNS = [
-    "k", "t_s", "head_y", "head_z", "head_heading_deg", "u_ty", "u_tz", "u_phi_deg",
-    "est_y", "est_z", "entropy_nats", "expected_entropy_nats", "true_azimuth_deg", "error_m",
+    "k",
+    "t_s",
+    "head_y",
+    "head_z",
+    "head_heading_deg",
+    "u_ty",
+    "u_tz",
+    "u_phi_deg",
+    "est_y",
+    "est_z",
+    "entropy_nats",
+    "expected_entropy_nats",
+    "true_azimuth_deg",
+    "error_m",
     "components",
 ]
 
@@ -69,17 +81,31 @@ def step_rows(records) -> list[list]:
     """The rows of ``steps.csv`` for a list of `binsim_loop.loop.StepRecord`."""
     rows = []
     for r in records:
-        rows.append([
-            r.k, r.t_s, r.pose[0], r.pose[1], float(np.rad2deg(r.pose[2])),
-            r.control[0], r.control[1], float(np.rad2deg(r.control[2])),
-            r.estimate_world[0], r.estimate_world[1], r.entropy, r.expected_entropy,
-            float(np.rad2deg(r.true_azimuth)), r.error_m, r.components,
-        ])
+        rows.append(
+            [
+                r.k,
+                r.t_s,
+                r.pose[0],
+                r.pose[1],
+                float(np.rad2deg(r.pose[2])),
+                r.control[0],
+                r.control[1],
+                float(np.rad2deg(r.control[2])),
+                r.estimate_world[0],
+                r.estimate_world[1],
+                r.entropy,
+                r.expected_entropy,
+                float(np.rad2deg(r.true_azimuth)),
+                r.error_m,
+                r.components,
+            ]
+        )
     return rows
 
 
 def write_csv_atomic(path: str | Path, columns: list[str], rows: list[list]) -> None:
     """Write a CSV (full float precision, ``nan`` for missing) atomically."""
+
     def cell(v):
         if isinstance(v, float | np.floating):
             return repr(float(v))

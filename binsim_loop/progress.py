@@ -33,6 +33,7 @@ class ProgressBar:
         self._last_tenth = -1
 
     def __call__(self, k: int, n: int) -> None:
+        """Report that ``k`` of ``n`` items are done (``k = 0``: the work starts now)."""
         if not self.enabled or n <= 0:
             return
         if k == 0:  # the work starts now (after any set-up): time the rest from here

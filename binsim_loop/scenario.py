@@ -26,6 +26,7 @@ from binsim_loop.errors import ScenarioError
 __all__ = [
     "Scenario",
     "default_hrir_path",
+    "shipped_scenario",
     "load_scenario",
     "parse_override",
     "reference_markdown",
@@ -35,14 +36,24 @@ __all__ = [
 HRIR_FILE = "mit_kemar_normal_pinna.sofa"
 
 
-def default_hrir_path() -> Path:
-    """The MIT KEMAR SOFA file shipped with the package (or beside it in a checkout)."""
-    checkout = Path(__file__).resolve().parents[1] / "hrir" / HRIR_FILE
+def _shipped(folder: str, package: str, name: str) -> Path:
+    """A file shipped with binsim-loop: in the checkout's ``folder``, else in the package."""
+    checkout = Path(__file__).resolve().parents[1] / folder / name
     if checkout.is_file():
         return checkout
     from importlib.resources import files
 
-    return Path(str(files("binsim_loop._hrir_data") / HRIR_FILE))
+    return Path(str(files(package) / name))
+
+
+def default_hrir_path() -> Path:
+    """The MIT KEMAR SOFA file shipped with the package (or beside it in a checkout)."""
+    return _shipped("hrir", "binsim_loop._hrir_data", HRIR_FILE)
+
+
+def shipped_scenario(name: str) -> Path:
+    """A scenario shipped with binsim-loop, e.g. ``shipped_scenario("paper_fig2.toml")``."""
+    return _shipped("scenarios", "binsim_loop._scenarios", name)
 
 
 # --------------------------------------------------------------------------- checks

@@ -132,7 +132,9 @@ def render_scenario(scenario: Scenario) -> RenderResult:
     n = int(round(render_duration_s(scenario) * fs))
     signal = source_signal(scenario, n, rng)
     track = scripted_track(scenario)
-    renderer = Renderer(hrir_set, block=scenario.audio.block, sound_speed=scenario.planner.sound_speed)
+    renderer = Renderer(
+        hrir_set, block=scenario.audio.block, sound_speed=scenario.planner.sound_speed
+    )
     ears = renderer.render(signal, [VirtualSource(np.array(scenario.source.position))], track)
     noise_rms = 0.0
     if scenario.audio.snr_db is not None:
@@ -145,17 +147,42 @@ def render_scenario(scenario: Scenario) -> RenderResult:
 
 
 def cue_model(scenario: Scenario, hrir_set: HrirSet):
-    """The cue extractor calibrated on the scenario's HRIR set and source band (a few seconds)."""
-    from binsim_loop.cues import calibrate
+    """The cue extractor calibrated on the scenario's HRIR set and source band.
 
-    return calibrate(
-        hrir_set,
-        center_hz=scenario.source.center_hz,
-        bandwidth_hz=scenario.source.bandwidth_hz,
-        frame_s=scenario.cues.frame_s,
-        sound_speed=scenario.planner.sound_speed,
-        seed=scenario.seed,
+    The calibration (about a second) belongs to the HRIR set, the band and the sensor noise,
+    not to a run: its Monte Carlo (at the scenario's ``audio.snr_db``) is seeded with 0, and the
+    result is kept per process for the next run of a batch with the same set, band and noise.
+    """
+    snr = scenario.audio.snr_db
+    key = (
+        snr,
+        hrir_set.name,
+        hrir_set.fs,
+        scenario.source.center_hz,
+        scenario.source.bandwidth_hz,
+        scenario.cues.frame_s,
+        scenario.planner.sound_speed,
     )
+    if key not in _CUE_MODELS:
+        from binsim_loop.cues import calibrate
+
+        _CUE_MODELS.clear()  # one at a time: a batch uses one set and band
+        _CUE_MODELS[key] = calibrate(
+            hrir_set,
+            center_hz=scenario.source.center_hz,
+            bandwidth_hz=scenario.source.bandwidth_hz,
+            frame_s=scenario.cues.frame_s,
+            sound_speed=scenario.planner.sound_speed,
+            sharpness_snr_db=SHARPNESS_SNR_NO_NOISE_DB if snr is None else snr,
+            seed=0,
+        )
+    return _CUE_MODELS[key]
+
+
+#: SNR of the sharpness calibration when the scenario has no sensor noise, dB.
+SHARPNESS_SNR_NO_NOISE_DB = 60.0
+#: Cue calibrations of this process (a cache: results never depend on it).
+_CUE_MODELS: dict = {}
 
 
 def itd_model_for(scenario: Scenario, cues=None) -> ItdModel:
@@ -246,7 +273,9 @@ def run_scenario(scenario: Scenario, progress=None) -> RunResult:
     t_total = scenario.run.steps * scenario.run.dt + scenario.run.listen_s
     signal_rng = np.random.default_rng(np.random.SeedSequence(scenario.seed).spawn(3)[2])
     signal = source_signal(scenario, int(np.ceil(t_total * fs)) + fs, signal_rng)
-    renderer = Renderer(hrir_set, block=scenario.audio.block, sound_speed=scenario.planner.sound_speed)
+    renderer = Renderer(
+        hrir_set, block=scenario.audio.block, sound_speed=scenario.planner.sound_speed
+    )
     sources = [VirtualSource(settings.source_world)]
     prior = None if scenario.prior.kind == "listen" else mixture_from_gaussian(mean, cov)
     result = run_audio_loop(

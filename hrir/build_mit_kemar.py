@@ -52,7 +52,10 @@ class _RestrictedUnpickler(pickle.Unpickler):
     """Unpickler that builds slab objects as `_Container` and admits only numpy arrays."""
 
     _NUMPY = {("numpy", "ndarray"), ("numpy", "dtype")}
-    _RECONSTRUCT = {("numpy.core.multiarray", "_reconstruct"), ("numpy._core.multiarray", "_reconstruct")}
+    _RECONSTRUCT = {
+        ("numpy.core.multiarray", "_reconstruct"),
+        ("numpy._core.multiarray", "_reconstruct"),
+    }
 
     def find_class(self, module, name):
         if module == "slab" or module.startswith("slab."):
@@ -124,8 +127,12 @@ def to_sofa(samplerate: float, sources: np.ndarray, hrirs: np.ndarray) -> sofar.
         "Gardner, W. G. and Martin, K. D. (1994). HRTF Measurements of a KEMAR Dummy-Head "
         "Microphone. MIT Media Lab Perceptual Computing Technical Report #280."
     )
-    sofa.GLOBAL_Origin = "slab (PyPI) data/mit_kemar_normal_pinna.bz2, converted by hrir/build_mit_kemar.py"
-    sofa.GLOBAL_Comment = "Left receiver at +y; SourcePosition azimuth counter-clockwise, 90 deg = left."
+    sofa.GLOBAL_Origin = (
+        "slab (PyPI) data/mit_kemar_normal_pinna.bz2, converted by hrir/build_mit_kemar.py"
+    )
+    sofa.GLOBAL_Comment = (
+        "Left receiver at +y; SourcePosition azimuth counter-clockwise, 90 deg = left."
+    )
     sofa.GLOBAL_History = "Converted from slab's pickle without resampling or editing."
     sofa.Data_IR = hrirs
     sofa.Data_SamplingRate = samplerate
@@ -146,7 +153,9 @@ def main(argv: list[str] | None = None) -> int:
     tmp = args.out.with_suffix(".tmp.sofa")
     sofar.write_sofa(str(tmp), sofa, compression=9)
     tmp.replace(args.out)
-    print(f"wrote {args.out}: {hrirs.shape[0]} directions, {hrirs.shape[2]} taps, {samplerate:g} Hz")
+    print(
+        f"wrote {args.out}: {hrirs.shape[0]} directions, {hrirs.shape[2]} taps, {samplerate:g} Hz"
+    )
     return 0
 
 

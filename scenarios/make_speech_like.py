@@ -18,7 +18,13 @@ import soundfile
 FS = 16000
 SECONDS = 6.0
 #: (F1, F2, F3) in Hz of a few vowels.
-VOWELS = [(730, 1090, 2440), (270, 2290, 3010), (300, 870, 2240), (530, 1840, 2480), (570, 840, 2410)]
+VOWELS = [
+    (730, 1090, 2440),
+    (270, 2290, 3010),
+    (300, 870, 2240),
+    (530, 1840, 2480),
+    (570, 840, 2410),
+]
 
 
 def resonator(f, bw, fs):
@@ -42,13 +48,17 @@ def main() -> None:
         if rng.random() < 0.2:  # a pause
             continue
         f1, f2, f3 = VOWELS[rng.integers(len(VOWELS))]
-        voiced = sum(ssig.lfilter(*resonator(f, 80 + 0.05 * f, FS), seg) * g
-                     for f, g in ((f1, 1.0), (f2, 0.6), (f3, 0.3)))
+        voiced = sum(
+            ssig.lfilter(*resonator(f, 80 + 0.05 * f, FS), seg) * g
+            for f, g in ((f1, 1.0), (f2, 0.6), (f3, 0.3))
+        )
         env = np.sin(np.pi * np.linspace(0, 1, len(seg))) ** 1.5
         out[start:stop] += voiced * env
         if rng.random() < 0.4:  # a fricative at the syllable's start
             m = min(int(0.06 * FS), len(seg))
-            hiss = ssig.lfilter(*ssig.butter(4, [3000, 7000], "bandpass", fs=FS), rng.standard_normal(m))
+            hiss = ssig.lfilter(
+                *ssig.butter(4, [3000, 7000], "bandpass", fs=FS), rng.standard_normal(m)
+            )
             out[start : start + m] += 0.15 * hiss * np.hanning(m)
     out *= 0.5 / np.abs(out).max()
     path = Path(__file__).with_name("speech_like.wav")

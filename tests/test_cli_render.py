@@ -78,7 +78,9 @@ def test_sofa_at_another_rate_renders_at_scenario_rate(tmp_path, synthetic_sofa)
 def test_bad_input_exit_2_one_line(tmp_path, capsys, text, message):
     (tmp_path / "bad.sofa").write_bytes(b"\x00garbage")
     (tmp_path / "bad.wav").write_text("RIFF nonsense")
-    path = scenario(tmp_path, text + "\n[head]\nduration_s = 0.2\n" if "[head]" not in text else text)
+    path = scenario(
+        tmp_path, text + "\n[head]\nduration_s = 0.2\n" if "[head]" not in text else text
+    )
     out = tmp_path / "out"
     assert main(["render", str(path), "--out", str(out)]) == 2
     err = capsys.readouterr().err
@@ -90,7 +92,9 @@ def test_console_entry_point_reports_without_traceback(tmp_path):
     path = scenario(tmp_path, "[planner]\nhorizon = -2\n")
     proc = subprocess.run(
         [sys.executable, "-m", "binsim_loop", "render", str(path), "--out", str(tmp_path / "o")],
-        capture_output=True, text=True, cwd=ROOT,
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
     )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and "planner.horizon" in proc.stderr

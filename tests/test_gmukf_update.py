@@ -61,8 +61,11 @@ def test_listen_favours_the_hypothesis_on_the_heard_side():
     front = np.array([0.0, 2.0])
     back = np.array([0.0, -2.0])
     cov = np.diag([0.05, 0.05])
-    prior = Mixture(np.array([0.5, 0.5]), np.stack([front + [0.3, 0], back + [0.3, 0]]),
-                    np.linalg.cholesky(np.stack([cov, cov])))
+    prior = Mixture(
+        np.array([0.5, 0.5]),
+        np.stack([front + [0.3, 0], back + [0.3, 0]]),
+        np.linalg.cholesky(np.stack([cov, cov])),
+    )
     theta_front = -np.arctan2(0.3, 2.0)
     modes = AzimuthModes(np.array([theta_front]), np.array([0.02**2]), np.array([1.0]))
     post = gmukf.update(prior, modes, MixtureSettings())
@@ -73,7 +76,9 @@ def test_listen_favours_the_hypothesis_on_the_heard_side():
 def test_motion_moves_every_component_by_eq_3():
     mixture = gmukf.initial_mixture(
         AzimuthModes(np.array([0.4, np.pi - 0.4]), np.array([0.05**2] * 2), np.array([0.5, 0.5])),
-        (0.5, 5.0), 6, MixtureSettings(merge_distance=0.0),
+        (0.5, 5.0),
+        6,
+        MixtureSettings(merge_distance=0.0),
     )
     u = np.array([0.05, 0.08, np.deg2rad(10)])
     moved = gmukf.predict(mixture, u, None, DEFAULT_PARAMS)
@@ -85,7 +90,9 @@ def test_motion_moves_every_component_by_eq_3():
 
 
 def test_initial_mixture_lies_along_the_modes():
-    modes = AzimuthModes(np.array([0.3, np.pi - 0.3]), np.array([0.04**2, 0.04**2]), np.array([0.7, 0.3]))
+    modes = AzimuthModes(
+        np.array([0.3, np.pi - 0.3]), np.array([0.04**2, 0.04**2]), np.array([0.7, 0.3])
+    )
     mixture = gmukf.initial_mixture(modes, (0.5, 5.0), 6, MixtureSettings(merge_distance=0.0))
     assert len(mixture) == 12
     theta = -np.arctan2(mixture.means[:, 0], mixture.means[:, 1])
@@ -105,17 +112,23 @@ def test_reduce_merges_prunes_and_caps():
     means = np.array([[0.0, 1.0], [0.0, 1.0001], [1.0, 0.0], [5.0, 5.0]])
     weights = np.array([0.4, 0.4, 0.1999, 0.0001])
     mixture = Mixture(weights, means, np.linalg.cholesky(np.stack([cov] * 4)))
-    reduced = gmukf.reduce(mixture, MixtureSettings(prune_below=1e-3, merge_distance=0.5, max_components=16))
+    reduced = gmukf.reduce(
+        mixture, MixtureSettings(prune_below=1e-3, merge_distance=0.5, max_components=16)
+    )
     assert len(reduced) == 2
     np.testing.assert_allclose(reduced.weights, [0.8, 0.2], atol=1e-3)
-    capped = gmukf.reduce(mixture, MixtureSettings(prune_below=0.0, merge_distance=0.0, max_components=2))
+    capped = gmukf.reduce(
+        mixture, MixtureSettings(prune_below=0.0, merge_distance=0.0, max_components=2)
+    )
     assert len(capped) == 2 and np.isclose(capped.weights.sum(), 1)
 
 
 def test_moment_match_against_sampling():
     rng = np.random.default_rng(0)
     covs = np.array([[[0.05, 0.01], [0.01, 0.02]], [[0.03, -0.01], [-0.01, 0.04]]])
-    mixture = Mixture(np.array([0.3, 0.7]), np.array([[1.0, 2.0], [-0.5, 1.0]]), np.linalg.cholesky(covs))
+    mixture = Mixture(
+        np.array([0.3, 0.7]), np.array([[1.0, 2.0], [-0.5, 1.0]]), np.linalg.cholesky(covs)
+    )
     which = rng.random(400_000) < 0.3
     samples = np.where(
         which[:, None],
@@ -129,7 +142,11 @@ def test_moment_match_against_sampling():
 
 def test_handoff_kinds():
     cov = np.eye(2) * 0.01
-    mixture = Mixture(np.array([0.7, 0.3]), np.array([[0.0, 1.0], [0.0, -1.0]]), np.linalg.cholesky(np.stack([cov, cov])))
+    mixture = Mixture(
+        np.array([0.7, 0.3]),
+        np.array([[0.0, 1.0], [0.0, -1.0]]),
+        np.linalg.cholesky(np.stack([cov, cov])),
+    )
     mean, _ = gmukf.handoff(mixture, "max_weight")
     np.testing.assert_array_equal(mean, [0.0, 1.0])
     mean, cov_mm = gmukf.handoff(mixture, "moment_matched")

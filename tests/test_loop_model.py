@@ -79,5 +79,7 @@ def test_model_mode_filter_matches_a_hand_run_srukf():
         x = motion(x, rec.control)
         mean, sqrt_cov = ukf.predict(mean, sqrt_cov, rec.control, s.sqrt_q, s.params)
         z = model.of_position(x) + s.itd_noise_s * noise.standard_normal()
-        mean, sqrt_cov, _ = ukf.update(mean, sqrt_cov, z, model.of_position, s.itd_noise_s**2, s.params)
+        mean, sqrt_cov, _ = ukf.update(
+            mean, sqrt_cov, z, model.of_position, s.itd_noise_s**2, s.params
+        )
     assert result.final.entropy == pytest.approx(float(ukf.entropy(sqrt_cov)), abs=1e-12)

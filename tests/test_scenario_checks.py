@@ -29,7 +29,12 @@ def test_overrides_in_toml_syntax(tmp_path):
         write(tmp_path, "[planner]\nhorizon = 3\n"),
         ["planner.horizon=5", "seed=7", "source.position=[2.0,-1.0]", "prior.kind=listen"],
     )
-    assert (s.planner.horizon, s.seed, s.source.position, s.prior.kind) == (5, 7, (2.0, -1.0), "listen")
+    assert (s.planner.horizon, s.seed, s.source.position, s.prior.kind) == (
+        5,
+        7,
+        (2.0, -1.0),
+        "listen",
+    )
     assert parse_override("a.b = [1, 2]") == (["a", "b"], [1, 2])
 
 
@@ -43,7 +48,10 @@ def test_paths_are_relative_to_the_scenario(tmp_path):
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ("[planner]\nhorizn = 3", r"unknown key planner\.horizn \(did you mean planner\.horizon\?\)"),
+        (
+            "[planner]\nhorizn = 3",
+            r"unknown key planner\.horizn \(did you mean planner\.horizon\?\)",
+        ),
         ("[plannr]\nhorizon = 3", r"unknown key plannr"),
         ("[planner]\nhorizon = 0", r"planner\.horizon: must be an integer >= 1"),
         ("[planner]\nhorizon = 2.5", r"planner\.horizon: must be an integer"),

@@ -34,7 +34,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("scenario", help="scenario TOML file")
     parser.add_argument("--out", required=True, help="output folder (created)")
     parser.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE",
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="override a scenario key (TOML value; a bare word is a string)",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
@@ -63,7 +66,9 @@ def summary_of(result, scenario) -> dict:
 def _paragraph(summary: dict, scenario, steps: int, out) -> str:
     p = scenario.planner
     strategy = f"{p.strategy} (N = {p.horizon})" if p.strategy == "nstep" else p.strategy
-    side = "on the correct side" if summary["front_back_correct"] else "on the WRONG side (front/back)"
+    side = (
+        "on the correct side" if summary["front_back_correct"] else "on the WRONG side (front/back)"
+    )
     return (
         f"{scenario.name}: {steps} steps of {scenario.run.dt:g} s in {scenario.run.measurement} "
         f"mode with the {strategy} strategy. The belief's entropy went from "
@@ -93,7 +98,9 @@ def run(args: argparse.Namespace) -> int:
     ax.legend(loc="best", fontsize=8)
     ax.set_title("head path (heading marks), 99 % belief ellipses, source (star)")
     save_figure(ax, out / "trajectory.png")
-    lead = scenario.planner.horizon * scenario.run.dt if scenario.planner.strategy == "nstep" else None
+    lead = (
+        scenario.planner.horizon * scenario.run.dt if scenario.planner.strategy == "nstep" else None
+    )
     ax = plot_entropy(result.records, label="filtered belief", expected_lead_s=lead)
     ax.legend(loc="best", fontsize=8)
     ax.set_title(f"{scenario.name}: entropy of the belief")

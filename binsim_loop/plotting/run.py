@@ -28,8 +28,16 @@ def world_axes_ellipse(mean, cov, prob_scale=CHI2_99, **kwargs) -> Ellipse:
     return Ellipse((mean[1], mean[0]), w, h, angle=angle, fill=False, **kwargs)
 
 
-def plot_trajectory(records, source_world, ax=None, label=None, color=None, ellipses_every=5,
-                    initial_ellipse=True, heading_every=1):
+def plot_trajectory(
+    records,
+    source_world,
+    ax=None,
+    label=None,
+    color=None,
+    ellipses_every=5,
+    initial_ellipse=True,
+    heading_every=1,
+):
     """Head path with heading marks, the true source and 99 % belief ellipses (world frame).
 
     Parameters
@@ -59,11 +67,17 @@ def plot_trajectory(records, source_world, ax=None, label=None, color=None, elli
         ax.plot([p[1], p[1] + f[1]], [p[0], p[0] + f[0]], color=color, lw=1)
     if initial_ellipse:
         first = records[0]
-        ax.add_patch(world_axes_ellipse(first.estimate_world, first.cov_world, ec="0.4", ls="--", lw=1))
+        ax.add_patch(
+            world_axes_ellipse(first.estimate_world, first.cov_world, ec="0.4", ls="--", lw=1)
+        )
     if ellipses_every:
         for r in records[ellipses_every::ellipses_every]:
-            ax.add_patch(world_axes_ellipse(r.estimate_world, r.cov_world, ec=color, lw=0.8, alpha=0.8))
-    ax.plot(source_world[1], source_world[0], "k*", ms=12, label="source" if label is None else None)
+            ax.add_patch(
+                world_axes_ellipse(r.estimate_world, r.cov_world, ec=color, lw=0.8, alpha=0.8)
+            )
+    ax.plot(
+        source_world[1], source_world[0], "k*", ms=12, label="source" if label is None else None
+    )
     ax.set_xlabel("z (m), front at k = 0")
     ax.set_ylabel("y (m), left at k = 0")
     ax.set_aspect("equal", adjustable="datalim")
@@ -95,8 +109,14 @@ def plot_entropy(records, ax=None, label=None, color=None, expected_lead_s=None)
     line = ax.plot(t, h, "-", lw=1.5, color=color, label=label)[0]
     if expected_lead_s is not None:
         j = np.array([r.expected_entropy for r in records])
-        ax.plot(t + expected_lead_s, j, ":", color=line.get_color(), lw=1,
-                label=f"expected by the planner {expected_lead_s:g} s earlier")
+        ax.plot(
+            t + expected_lead_s,
+            j,
+            ":",
+            color=line.get_color(),
+            lw=1,
+            label=f"expected by the planner {expected_lead_s:g} s earlier",
+        )
     ax.set_xlabel("time (s)")
     ax.set_ylabel("entropy (nats)")
     ax.grid(True, alpha=0.3)

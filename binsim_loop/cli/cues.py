@@ -1,0 +1,229 @@
+"""``binsim-loop cues WAV --hrir SOFA --out DIR``: the binaural cues of a recording, to see.
+
+Writes into DIR:
+
+- ``cues.csv``: **one row per frame** (``--frame-s``): ``t_s`` (frame centre), ``itd_us`` (the
+  frame's GCC-PHAT ITD, µs, positive when the right ear leads), ``best_azimuth_deg`` and
+  ``mirror_azimuth_deg`` (θ in degrees, positive to the right: the global maximum of the
+  pseudo-likelihood of the ``--window-s`` window centred on the frame, and the highest local
+  maximum on the other side of the interaural axis, empty when there is none);
+- ``itd.png``: the frame ITDs over time, coloured by confidence;
+- ``likelihood.png``: the pseudo-likelihood as an image, time × azimuth.
+
+When a ``render.json`` (from ``binsim-loop render``) sits beside the WAV, the true azimuth and
+its front/back mirror are overlaid, and the calibrated ITD of the true azimuth is drawn. Each
+file is written under a temporary name and renamed into place.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from binsim_loop.errors import AudioFileError, UserError
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``cues``."""
+    parser = subparsers.add_parser(
+        "cues",
+        help="ITD and azimuth pseudo-likelihood of a binaural WAV, as CSV and plots",
+        description="Extract the binaural cues of WAV (2 channels, left first): frame-wise ITD "
+        "and the azimuth pseudo-likelihood over time; write DIR/cues.csv (one row per frame), "
+        "DIR/itd.png and DIR/likelihood.png. A render.json beside the WAV adds the truth.",
+    )
+    parser.add_argument("wav", help="binaural WAV file, channel 0 = left ear")
+    parser.add_argument("--hrir", required=True, help="SOFA SimpleFreeFieldHRIR file")
+    parser.add_argument("--out", required=True, help="output folder (created)")
+    parser.add_argument(
+        "--extractor", choices=("hrtf", "gcc"), default="hrtf",
+        help="pseudo-likelihood: HRTF criterion (Portello et al. 2013) or GCC-PHAT at ITD(θ)",
+    )
+    parser.add_argument("--frame-s", type=float, default=0.02, help="frame length, s")
+    parser.add_argument(
+        "--window-s", type=float, default=0.25, help="pseudo-likelihood window, s"
+    )
+    parser.add_argument("--center-hz", type=float, default=1000.0, help="source band centre, Hz")
+    parser.add_argument(
+        "--bandwidth-hz", type=float, default=1000.0, help="source band width, Hz"
+    )
+    parser.set_defaults(func=run)
+    return parser
+
+
+def read_binaural_wav(path: str | Path) -> tuple[np.ndarray, float]:
+    """Read a 2-channel WAV.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    ears : ndarray, shape (2, n)
+        Left ear first.
+    fs : float, Hz
+
+    Raises
+    ------
+    AudioFileError
+        Missing, unreadable, not two channels, or empty.
+    """
+    import soundfile
+
+    path = Path(path)
+    if not path.is_file():
+        raise AudioFileError(f"{path}: no such audio file")
+    try:
+        data, fs = soundfile.read(str(path), dtype="float64", always_2d=True)
+    except Exception as error:  # libsndfile's errors
+        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+        raise AudioFileError(f"{path}: not a readable audio file ({reason})") from None
+    if data.shape[1] != 2:
+        raise AudioFileError(f"{path}: {data.shape[1]} channel(s), expected 2 (left, right)")
+    if data.shape[0] == 0:
+        raise AudioFileError(f"{path}: the file holds no samples")
+    return np.ascontiguousarray(data.T), float(fs)
+
+
+def read_render_truth(path: Path):
+    """Source position and head track of a ``render.json``.
+
+    Parameters
+    ----------
+    path : Path
+        The ``render.json`` written by ``binsim-loop render``.
+
+    Returns
+    -------
+    source_position : ndarray, shape (2,), m
+        ``(y, z)`` in the world frame.
+    track : PoseTrack
+        The head keyframes, linearly interpolated.
+
+    Raises
+    ------
+    UserError
+        The file is not valid JSON or lacks ``source_position`` / ``poses``.
+    """
+    from binsim_loop.render import PoseTrack
+
+    try:
+        info = json.loads(path.read_text(encoding="utf-8"))
+        source = np.asarray(info["source_position"], dtype=float).reshape(2)
+        poses = info["poses"]
+        track = PoseTrack(
+            np.asarray(poses["t_s"], dtype=float),
+            np.column_stack([
+                np.asarray(poses["y"], dtype=float),
+                np.asarray(poses["z"], dtype=float),
+                np.deg2rad(np.asarray(poses["heading_deg"], dtype=float)),
+            ]),
+        )
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise UserError(f"{path}: not a usable render.json ({type(error).__name__}: {error})") \
+            from None
+    return source, track
+
+
+def true_azimuth(source_position: np.ndarray, track, times_s: np.ndarray) -> np.ndarray:
+    """``azimuth(*world_to_head(source_position, pose(t)))`` at ``times_s`` (s), rad."""
+    from binsim_loop.geometry import azimuth, world_to_head
+
+    head = world_to_head(source_position, track.at(times_s))
+    return azimuth(head[:, 0], head[:, 1])
+
+
+def _check_options(args: argparse.Namespace, fs: float) -> None:
+    """One line per bad option, before any work is done."""
+    if not (np.isfinite(args.frame_s) and args.frame_s >= 0.004):
+        raise UserError(f"--frame-s {args.frame_s:g}: must be at least 0.004 s (4 × the 1 ms lag)")
+    if not (np.isfinite(args.window_s) and args.window_s >= args.frame_s):
+        raise UserError(f"--window-s {args.window_s:g}: must be at least --frame-s")
+    low = args.center_hz - args.bandwidth_hz / 2
+    high = args.center_hz + args.bandwidth_hz / 2
+    if not (args.bandwidth_hz > 0 and low > 0 and high < fs / 2):
+        raise UserError(
+            f"--center-hz {args.center_hz:g} --bandwidth-hz {args.bandwidth_hz:g}: the band "
+            f"{low:g}-{high:g} Hz must lie inside 0-{fs / 2:g} Hz (half the WAV's rate)"
+        )
+
+
+def _replace_atomically(path: Path, write) -> None:
+    """Call ``write(tmp_path)``, then rename the temporary file to ``path``."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _csv_text(times_s, itd_s, best, mirror) -> str:
+    """The ``cues.csv`` document."""
+    out = io.StringIO()
+    out.write("t_s,itd_us,best_azimuth_deg,mirror_azimuth_deg\n")
+    for t, itd, b, m in zip(times_s, itd_s * 1e6, np.rad2deg(best), np.rad2deg(mirror),
+                            strict=True):
+        mirror_text = "" if np.isnan(m) else f"{m:.2f}"
+        out.write(f"{t:.4f},{itd:.2f},{b:.2f},{mirror_text}\n")
+    return out.getvalue()
+
+
+def run(args: argparse.Namespace) -> int:
+    """Extract the cues and write the CSV and the plots."""
+    from binsim_loop import cues
+    from binsim_loop.outputs import output_dir
+    from binsim_loop.plotting.cues import plot_itd, plot_likelihood
+    from binsim_loop.sofa_io import load_hrir_set
+
+    wav = Path(args.wav)
+    ears, fs = read_binaural_wav(wav)
+    _check_options(args, fs)
+    frame_len = int(round(args.frame_s * fs))
+    if ears.shape[1] < frame_len:
+        raise AudioFileError(
+            f"{wav}: {ears.shape[1]} samples, shorter than one frame ({frame_len} samples)"
+        )
+    render_json = wav.with_name("render.json")
+    truth_source = read_render_truth(render_json) if render_json.is_file() else None
+    hrir_set = load_hrir_set(args.hrir, fs=fs)  # resampled to the WAV's rate
+    try:
+        model = cues.calibrate(
+            hrir_set, center_hz=args.center_hz, bandwidth_hz=args.bandwidth_hz,
+            frame_s=args.frame_s,
+        )
+    except ValueError as error:
+        raise UserError(f"--frame-s/--center-hz/--bandwidth-hz: {error}") from None
+
+    itd_s, confidence = cues.frame_itd(ears, model)
+    times = cues.frame_times(model, len(itd_s))
+    track = (cues.hrtf_likelihood_track if args.extractor == "hrtf" else cues.gcc_likelihood_track)
+    likelihood = track(ears, model, args.window_s)
+    best, mirror = cues.front_back_peaks(model.grid, likelihood)
+    truth = None if truth_source is None else true_azimuth(*truth_source, times)
+
+    out = output_dir(args.out)
+    text = _csv_text(times, itd_s, best, mirror)
+    _replace_atomically(out / "cues.csv", lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    ax = plot_itd(times, itd_s, confidence, None if truth is None else model.itd(truth))
+    ax.set_title(f"{wav.name}: GCC-PHAT ITD per {args.frame_s * 1e3:g} ms frame")
+    _replace_atomically(out / "itd.png", lambda tmp: ax.figure.savefig(tmp, format="png", dpi=120))
+    ax = plot_likelihood(times, model.grid, likelihood, truth)
+    ax.set_title(f"{wav.name}: {args.extractor} pseudo-likelihood, {args.window_s:g} s windows")
+    _replace_atomically(
+        out / "likelihood.png", lambda tmp: ax.figure.savefig(tmp, format="png", dpi=120)
+    )
+    print(
+        f"wrote {out / 'cues.csv'} ({len(times)} frames), itd.png and likelihood.png"
+        + (" (true azimuth from render.json)" if truth is not None else "")
+    )
+    return 0

@@ -1,0 +1,118 @@
+"""``binsim-loop figures --out DIR [--runs 1000] [--jobs J]``: the paper's figures from scratch."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from binsim_loop.batch import dask_executor, local_executor, run_batch
+from binsim_loop.errors import UserError
+from binsim_loop.figures import (
+    FIG2_HORIZONS,
+    FIG3_CONFIGS,
+    fig2_jobs,
+    fig2_tables,
+    fig3_jobs,
+    fig3_tables,
+)
+from binsim_loop.outputs import output_dir, write_csv_atomic, write_json_atomic
+from binsim_loop.progress import ProgressBar
+from binsim_loop.scenario import load_scenario, shipped_scenario
+
+__all__ = ["add_parser", "run"]
+
+FIG3_NAMES = {
+    "fig3_N1": "N = 1 (receding)",
+    "fig3_N2": "N = 2 (receding)",
+    "fig3_N7_open_loop": "N = 7 (planned once, open loop)",
+}
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``figures``."""
+    parser = subparsers.add_parser(
+        "figures",
+        help="the paper's Fig. 2a, 2b and 3 from scratch, with the data behind each as CSV",
+        description="Run the simulations behind the paper's figures and plot them: Fig. 2 "
+        "(audio mode, N = 1, 2, 3, 5) and Fig. 3 (model mode, --runs runs for N = 1, 2 and 7). "
+        "Runs are saved in DIR/runs/ as they finish; running again resumes.",
+    )
+    parser.add_argument("--out", required=True, help="output folder (created)")
+    parser.add_argument("--runs", type=int, default=1000, help="Monte Carlo runs of Fig. 3 (1000)")
+    parser.add_argument("--jobs", type=int, default=2, help="local worker processes (2)")
+    parser.add_argument(
+        "--scheduler", metavar="ADDRESS", help="Dask scheduler instead of local processes"
+    )
+    parser.add_argument("--quiet", action="store_true")
+    parser.set_defaults(func=run)
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run both figures' simulations and draw them."""
+    from binsim_loop.plotting.figures import plot_fig2a, plot_fig2b, plot_fig3
+    from binsim_loop.plotting.run import save_figure
+
+    if args.runs < 1:
+        raise UserError(f"--runs: must be at least 1, got {args.runs}")
+    if args.jobs < 1:
+        raise UserError(f"--jobs: must be at least 1, got {args.jobs}")
+    out = output_dir(args.out)
+    timings = {}
+    executor = dask_executor(args.scheduler) if args.scheduler else local_executor(args.jobs)
+    with executor as pool:
+        t0 = time.perf_counter()
+        fig3 = run_batch(
+            fig3_jobs(args.runs), out, pool, ProgressBar("Fig. 3 runs", enabled=not args.quiet)
+        )
+        timings["fig3_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        fig2 = run_batch(fig2_jobs(), out, pool, ProgressBar("Fig. 2 runs", enabled=not args.quiet))
+        timings["fig2_s"] = time.perf_counter() - t0
+
+    source = np.array(load_scenario(shipped_scenario("paper_fig2.toml")).source.position)
+    (traj, ent) = fig2_tables(fig2)
+    write_csv_atomic(out / "fig2a_trajectories.csv", *traj)
+    write_csv_atomic(out / "fig2b_entropy.csv", *ent)
+    save_figure(plot_fig2a(fig2, FIG2_HORIZONS, source), out / "fig2a_trajectories.png")
+    save_figure(plot_fig2b(fig2, FIG2_HORIZONS), out / "fig2b_entropy.png")
+
+    by_label = {f"fig3_{label}": [] for label in FIG3_CONFIGS}
+    for record in fig3:
+        by_label[record["label"]].append(record)
+    runs_table, stats_table = fig3_tables(by_label)
+    write_csv_atomic(out / "fig3_entropy_runs.csv", *runs_table)
+    write_csv_atomic(out / "fig3_entropy_stats.csv", *stats_table)
+    save_figure(plot_fig3(by_label, FIG3_NAMES), out / "fig3_entropy_boxplots.png")
+
+    means = {
+        label: float(np.mean([r["entropy_nats"][-1] for r in recs]))
+        for label, recs in by_label.items()
+    }
+    spread_k1 = {
+        label: float(np.ptp([r["entropy_nats"][1] for r in recs]))
+        for label, recs in by_label.items()
+    }
+    write_json_atomic(
+        out / "figures.json",
+        {
+            "runs": args.runs,
+            "timings_s": timings,
+            "fig3_mean_entropy_at_k7": means,
+            "fig3_spread_at_k1": spread_k1,
+            "fig2_final_entropy": {
+                f"N{n}": r["entropy_nats"][-1] for n, r in zip(FIG2_HORIZONS, fig2, strict=True)
+            },
+        },
+    )
+    if not args.quiet:
+        best = min(means, key=means.get)
+        print(
+            f"Fig. 2 ({timings['fig2_s']:.0f} s) and Fig. 3 ({args.runs} runs per horizon, "
+            f"{timings['fig3_s']:.0f} s) in {out}. Mean entropy at k = 7: "
+            + ", ".join(f"{FIG3_NAMES[k]} {v:.3f}" for k, v in means.items())
+            + f" nats; lowest: {FIG3_NAMES[best]}."
+        )
+    return 0

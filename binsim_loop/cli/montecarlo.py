@@ -1,0 +1,81 @@
+"""``binsim-loop montecarlo SCENARIO --runs R --out DIR --jobs J``: seeded runs, resumable."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from binsim_loop.batch import BatchJob, dask_executor, local_executor, run_batch
+from binsim_loop.errors import UserError
+from binsim_loop.outputs import output_dir, write_csv_atomic, write_json_atomic
+from binsim_loop.progress import ProgressBar
+from binsim_loop.scenario import load_scenario
+from binsim_loop.stats import entropy_quantiles, run_rows, summary_statistics
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``montecarlo``."""
+    parser = subparsers.add_parser(
+        "montecarlo",
+        help="seeded runs of a scenario in parallel, resumable; statistics and a plot",
+        description="Run SCENARIO for seeds S, S+1, …, S+R-1 (S = the scenario's seed) in a "
+        "process pool (or on a Dask cluster with --scheduler). Each run's result is saved in "
+        "DIR/runs/ as it completes; running the same command again resumes. Writes runs.csv, "
+        "entropy_per_step.csv, summary.json and montecarlo.png.",
+    )
+    parser.add_argument("scenario", help="scenario TOML file")
+    parser.add_argument("--runs", type=int, default=100, help="number of runs (default 100)")
+    parser.add_argument("--out", required=True, help="output folder (created)")
+    parser.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
+    parser.add_argument(
+        "--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://host:8786"
+    )
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario key"
+    )
+    parser.add_argument("--quiet", action="store_true")
+    parser.set_defaults(func=run)
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the batch and write its statistics."""
+    from binsim_loop.plotting.batch import plot_batch, save_figure
+
+    if args.runs < 1:
+        raise UserError(f"--runs: must be at least 1, got {args.runs}")
+    if args.jobs < 1:
+        raise UserError(f"--jobs: must be at least 1, got {args.jobs}")
+    scenario = load_scenario(args.scenario, args.set)  # checks everything before any work
+    out = output_dir(args.out)
+    identity = {"scenario": str(Path(args.scenario).resolve()), "overrides": list(args.set)}
+    marker = out / "batch.json"
+    if marker.is_file() and json.loads(marker.read_text()) != identity:
+        raise UserError(
+            f"--out {out}: holds runs of another scenario or --set; choose another folder"
+        )
+    write_json_atomic(marker, identity)
+    jobs = [
+        BatchJob(identity["scenario"], tuple(args.set), scenario.seed + i, "run")
+        for i in range(args.runs)
+    ]
+    executor = dask_executor(args.scheduler) if args.scheduler else local_executor(args.jobs)
+    with executor as pool:
+        records = run_batch(jobs, out, pool, ProgressBar(scenario.name, enabled=not args.quiet))
+    write_csv_atomic(out / "runs.csv", *run_rows(records))
+    write_csv_atomic(out / "entropy_per_step.csv", *entropy_quantiles(records))
+    stats = summary_statistics(records)
+    write_json_atomic(out / "summary.json", {**stats, "scenario": scenario.to_dict()})
+    save_figure(plot_batch(records, title=scenario.name), out / "montecarlo.png")
+    if not args.quiet:
+        print(
+            f"{scenario.name}: {stats['runs']} runs; final error median "
+            f"{stats['final_error_m_median'] * 100:.1f} cm (90 % below "
+            f"{stats['final_error_m_q90'] * 100:.1f} cm), front/back right in "
+            f"{stats['front_back_success_rate'] * 100:.0f} %, final entropy "
+            f"{stats['final_entropy_nats_mean']:.2f} nats on average. Results in {out}."
+        )
+    return 0

@@ -1,0 +1,139 @@
+"""The paper's Fig. 2 (trajectories, entropy over time) and Fig. 3 (entropy box plots)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from binsim_loop.plotting.run import world_axes_ellipse  # noqa: E402
+
+__all__ = ["plot_fig2a", "plot_fig2b", "plot_fig3"]
+
+
+def plot_fig2a(records, horizons, source_world, ax=None):
+    """Fig. 2a: head trajectories for each horizon, the source, the initial 99 % ellipse.
+
+    Parameters
+    ----------
+    records : list of dict
+        One batch record per horizon.
+    horizons : sequence of int
+    source_world : array_like, shape (2,), m
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.5, 5.5))
+    for n, rec in zip(horizons, records, strict=True):
+        head = np.array(rec["head"])
+        line = ax.plot(
+            head[:, 1], head[:, 0], "-", lw=1.5, label=f"{n} step{'s' if n > 1 else ''}"
+        )[0]
+        front = np.stack([-np.sin(head[:, 2]), np.cos(head[:, 2])], axis=1) * 0.05
+        for p, f in zip(head, front, strict=True):
+            ax.plot([p[1], p[1] + f[1]], [p[0], p[0] + f[0]], color=line.get_color(), lw=0.7)
+        est, cov = np.array(rec["estimate_world"][-1]), np.array(rec["cov_world"][-1])
+        ax.add_patch(world_axes_ellipse(est, cov, ec=line.get_color(), lw=1))
+    first = records[0]
+    ax.add_patch(
+        world_axes_ellipse(
+            np.array(first["estimate_world"][0]),
+            np.array(first["cov_world"][0]),
+            ec="0.3",
+            ls="--",
+            lw=1,
+            label="initial belief (99 %)",
+        )
+    )
+    ax.plot(source_world[1], source_world[0], "k*", ms=13, label="source")
+    ax.plot(0, 0, "ks", ms=5)
+    ax.set_xlabel("z₀ (m): front of the head at k = 0")
+    ax.set_ylabel("y₀ (m): left of the head at k = 0")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title("Fig. 2a: head trajectories (final 99 % ellipses)")
+    return ax
+
+
+def plot_fig2b(records, horizons, ax=None):
+    """Fig. 2b: entropy of the filtered belief against time for each horizon.
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.5, 4))
+    for n, rec in zip(horizons, records, strict=True):
+        ax.plot(
+            rec["t_s"],
+            rec["entropy_nats"],
+            lw=1.5,
+            label=f"active movement {n} step{'s' if n > 1 else ''}",
+        )
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("entropy (nats)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Fig. 2b: entropy of the filtered belief")
+    return ax
+
+
+def plot_fig3(by_label: dict, names: dict | None = None, ax=None):
+    """Fig. 3: box plots of the entropy at k = 1..K per configuration, means as black dots.
+
+    Boxes span the quartiles, whiskers the extreme values (as in the paper).
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    if ax is None:
+        _, ax = plt.subplots(figsize=(9, 4.5))
+    labels = list(by_label)
+    n_cfg = len(labels)
+    n_steps = len(by_label[labels[0]][0]["entropy_nats"])
+    width = 0.8 / n_cfg
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for c, label in enumerate(labels):
+        h = np.array([r["entropy_nats"] for r in by_label[label]])[:, 1:]
+        pos = np.arange(1, n_steps) + (c - (n_cfg - 1) / 2) * width
+        box = ax.boxplot(
+            h,
+            positions=pos,
+            widths=width * 0.85,
+            whis=(0, 100),
+            patch_artist=True,
+            showfliers=False,
+            medianprops={"color": "k"},
+        )
+        for patch in box["boxes"]:
+            patch.set_facecolor(colors[c % len(colors)])
+            patch.set_alpha(0.6)
+        ax.plot(pos, h.mean(axis=0), "k.", ms=6)
+        ax.plot(
+            [],
+            [],
+            "s",
+            color=colors[c % len(colors)],
+            alpha=0.6,
+            label=(names or {}).get(label, label),
+        )
+    ax.plot([], [], "k.", label="mean")
+    ax.set_xticks(np.arange(1, n_steps))
+    ax.set_xlabel("k")
+    ax.set_ylabel("entropy of the filtered belief (nats)")
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.legend(fontsize=8)
+    runs = len(by_label[labels[0]])
+    ax.set_title(
+        f"Fig. 3: entropy over {runs} runs per horizon (boxes: quartiles, whiskers: extremes)"
+    )
+    return ax

@@ -1,0 +1,138 @@
+"""``binsim-loop cues``: outputs, the truth from render.json, and one-line errors (exit 2)."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import soundfile
+from cues_fixtures import render_static
+
+from binsim_loop.cli import main
+from binsim_loop.geometry import wrap_angle
+from binsim_loop.render import PoseTrack, Renderer, VirtualSource
+from binsim_loop.signals import bandpass_noise
+
+#: A still head, source at θ = -45°: best azimuths of the 0.25 s windows within this, deg.
+BEST_TOL_DEG = 3.0
+#: Frame ITDs at the truth's calibrated ITD within this (median), µs.
+ITD_TOL_US = 10.0
+
+
+def write_wav(path, ears, fs):
+    soundfile.write(str(path), (0.5 * ears / np.max(np.abs(ears))).T, int(fs), subtype="FLOAT")
+    return path
+
+
+@pytest.fixture(scope="module")
+def turning_recording(tmp_path_factory, kemar):
+    """3 s: head still for 1 s, then turning 90° left over 2 s; source at (1.5, 1.5) m."""
+    folder = tmp_path_factory.mktemp("rec")
+    fs = kemar.fs
+    signal = bandpass_noise(int(3 * fs), fs, np.random.default_rng(0))
+    poses = np.array([[0, 0, 0], [0, 0, 0], [0, 0, -np.pi / 2]])
+    track = PoseTrack(np.array([0.0, 1.0, 3.0]), poses)
+    ears = Renderer(kemar).render(signal, [VirtualSource(np.array([1.5, 1.5]))], track)
+    wav = write_wav(folder / "binaural.wav", ears, fs)
+    (folder / "render.json").write_text(json.dumps({
+        "fs": fs, "hrir": "kemar", "gain": 1.0, "seed": 0, "source_position": [1.5, 1.5],
+        "poses": {"t_s": [0.0, 1.0, 3.0], "y": [0, 0, 0], "z": [0, 0, 0],
+                  "heading_deg": [0.0, 0.0, -90.0]},
+    }))
+    return wav
+
+
+def read_rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.parametrize("extractor", ["hrtf", "gcc"])
+def test_writes_csv_and_plots(turning_recording, kemar_sofa, tmp_path, extractor, capsys):
+    out = tmp_path / "out"
+    status = main(["cues", str(turning_recording), "--hrir", str(kemar_sofa), "--out", str(out),
+                   "--extractor", extractor])
+    assert status == 0
+    assert "render.json" in capsys.readouterr().out
+    rows = read_rows(out / "cues.csv")
+    assert list(rows[0]) == ["t_s", "itd_us", "best_azimuth_deg", "mirror_azimuth_deg"]
+    assert len(rows) == 150  # 3 s of 20 ms frames: one row per frame
+    t = np.array([float(r["t_s"]) for r in rows])
+    np.testing.assert_allclose(t[:2], [0.01, 0.03])
+    # still head (frames whose window lies in the first second): θ = -45°
+    still = t < 0.85
+    best = np.array([float(r["best_azimuth_deg"]) for r in rows])
+    mirror = np.array([float(r["mirror_azimuth_deg"] or "nan") for r in rows])
+    assert np.all(np.abs(best[still] + 45.0) < BEST_TOL_DEG)
+    assert np.all(np.abs(wrap_angle(np.deg2rad(mirror[still] + 135.0))) < np.deg2rad(6.0))
+    itd = np.array([float(r["itd_us"]) for r in rows])
+    assert np.all(itd[still] < 0)  # source on the left: the left ear leads
+    for name in ("itd.png", "likelihood.png"):
+        assert (out / name).stat().st_size > 10_000
+    assert not list(out.glob(".*tmp"))
+
+
+def test_itd_follows_the_turn(turning_recording, kemar_sofa, kemar, tmp_path):
+    from binsim_loop import cues
+
+    main(["cues", str(turning_recording), "--hrir", str(kemar_sofa), "--out", str(tmp_path)])
+    rows = read_rows(tmp_path / "cues.csv")
+    t = np.array([float(r["t_s"]) for r in rows])
+    itd = np.array([float(r["itd_us"]) for r in rows]) * 1e-6
+    heading = np.interp(t, [0, 1, 3], [0, 0, -np.pi / 2])
+    truth = wrap_angle(-np.arctan2(1.5, 1.5) - heading)
+    expected = cues.calibrate(kemar, sharpness_snr_db=None).itd(truth)
+    assert np.median(np.abs(itd - expected)) * 1e6 < ITD_TOL_US
+
+
+def test_resamples_the_hrirs_to_the_wav_rate(synthetic_sofa, kemar, tmp_path):
+    """A 44.1 kHz WAV with the 48 kHz synthetic set: the HRIRs are resampled, no error."""
+    ears = render_static(kemar, np.deg2rad(30), 0.5, None, np.random.default_rng(1))
+    wav = write_wav(tmp_path / "x.wav", ears, kemar.fs)
+    argv = ["cues", str(wav), "--hrir", str(synthetic_sofa), "--out", str(tmp_path / "o")]
+    assert main(argv) == 0
+    rows = read_rows(tmp_path / "o" / "cues.csv")
+    assert len(rows) == 25
+
+
+def _error(argv, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    return err
+
+
+def test_errors_are_one_line(tmp_path, kemar_sofa, kemar, capsys):
+    out = str(tmp_path / "out")
+    ears = render_static(kemar, 0.3, 0.3, None, np.random.default_rng(2))
+    good = write_wav(tmp_path / "good.wav", ears, kemar.fs)
+    mono = tmp_path / "mono.wav"
+    soundfile.write(str(mono), ears[0] / 4, int(kemar.fs))
+    junk = tmp_path / "junk.wav"
+    junk.write_bytes(b"not audio at all")
+    bad_sofa = tmp_path / "bad.sofa"
+    bad_sofa.write_bytes(b"nope")
+    hrir = ["--hrir", str(kemar_sofa), "--out", out]
+    assert "missing.wav: no such audio file" in _error(
+        ["cues", str(tmp_path / "missing.wav"), *hrir], capsys)
+    assert "junk.wav: not a readable audio file" in _error(["cues", str(junk), *hrir], capsys)
+    assert "1 channel(s), expected 2" in _error(["cues", str(mono), *hrir], capsys)
+    assert "no such SOFA file" in _error(
+        ["cues", str(good), "--hrir", str(tmp_path / "none.sofa"), "--out", out], capsys)
+    assert "bad.sofa: not a readable SOFA file" in _error(
+        ["cues", str(good), "--hrir", str(bad_sofa), "--out", out], capsys)
+    assert "--window-s" in _error(["cues", str(good), *hrir, "--window-s", "0.001"], capsys)
+    assert "--frame-s" in _error(["cues", str(good), *hrir, "--frame-s", "0"], capsys)
+    assert "--center-hz" in _error(["cues", str(good), *hrir, "--center-hz", "21900"], capsys)
+    assert not (tmp_path / "out" / "cues.csv").exists()
+
+
+def test_bad_render_json_is_named(tmp_path, kemar_sofa, kemar, capsys):
+    ears = render_static(kemar, 0.3, 0.3, None, np.random.default_rng(3))
+    wav = write_wav(tmp_path / "binaural.wav", ears, kemar.fs)
+    (tmp_path / "render.json").write_text('{"source_position": [1, 2]}')
+    err = _error(["cues", str(wav), "--hrir", str(kemar_sofa), "--out", str(tmp_path / "o")],
+                 capsys)
+    assert "render.json: not a usable render.json" in err
