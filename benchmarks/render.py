@@ -1,9 +1,16 @@
-"""Speed of the moving-head renderer: 60 s at 44.1 kHz, against a static oaconvolve.
+"""Speed of the moving-head renderer: 60 s at 44.1 kHz, in free field and in a room.
 
-Usage: ``python benchmarks/render.py [--seconds 60] [--repeats 5]``. Prints the real-time
-factor (seconds of audio per second of computing, one core) of three head motions, and the
-ratio of their time to ``scipy.signal.oaconvolve`` of the same signal with one static HRIR
-pair. Targets (issue 2): >= 100x real time, ratio <= 3.
+Usage: ``python benchmarks/render.py [--seconds 60] [--repeats 5] [--skip-free-field]``.
+
+Free field: the real-time factor (seconds of audio per second of computing, one core) of three
+head motions, and the ratio of their time to ``scipy.signal.oaconvolve`` of the same signal with
+one static HRIR pair. Targets (issue 2): >= 100x real time, ratio <= 3.
+
+Room (issue 7): the office of ``scenarios/room_office.toml`` (5 x 4 x 3 m, RT60 0.4 s, image
+sources up to order 3 on the SOFA file's elevation rings, air absorption, late tail), head
+turning at 30 deg/s: building the room model once, then `render_room` (the image sources by the
+shared-FFT path, the tail by a static convolution), and the image sources by the exact path for
+comparison. Target: >= 5x real time.
 """
 
 from __future__ import annotations
@@ -19,8 +26,15 @@ import numpy as np  # noqa: E402
 import scipy.signal as ssig  # noqa: E402
 
 from binsim_loop.render import PoseTrack, Renderer, VirtualSource  # noqa: E402
-from binsim_loop.scenario import default_hrir_path  # noqa: E402
-from binsim_loop.sofa_io import load_hrir_set  # noqa: E402
+from binsim_loop.room import render_room, room_model  # noqa: E402
+from binsim_loop.scenario import RoomConfig, default_hrir_path  # noqa: E402
+from binsim_loop.sofa_io import load_hrir_rings, load_hrir_set  # noqa: E402
+
+OFFICE = RoomConfig(
+    dimensions_m=(5.0, 4.0, 3.0), origin_m=(2.0, 1.5), heading_deg=0.0, ear_height_m=1.2,
+    source_height_m=1.2, rt60_s=0.4, materials=None, max_order=3, air_absorption=True,
+    tail=True,
+)
 
 
 def best_time(fn, repeats):
@@ -36,6 +50,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--skip-free-field", action="store_true")
     args = parser.parse_args()
     hrir_set = load_hrir_set(default_hrir_path())
     fs = hrir_set.fs
@@ -45,19 +60,62 @@ def main() -> None:
     source = [VirtualSource(np.array([1.5, 1.5]))]
     d = args.seconds
     motions = {
-        "turning 30 deg/s in place": PoseTrack(np.array([0, d]), np.array([[0, 0, 0], [0, 0, np.deg2rad(30 * d)]])),
+        "turning 30 deg/s in place": PoseTrack(
+            np.array([0, d]), np.array([[0, 0, 0], [0, 0, np.deg2rad(30 * d)]])
+        ),
         "walking 0.05 m/s + turning": PoseTrack(
             np.array([0, d]), np.array([[0, 0, 0], [0.05 * d, -0.02 * d, np.deg2rad(10 * d)]])
         ),
         "static head": PoseTrack.static([0, 0, 0]),
     }
-    pair = hrir_set.hrirs[0]
-    oa_best, oa_median = best_time(lambda: ssig.oaconvolve(x[None, :], pair, axes=1), args.repeats)
-    print(f"static oaconvolve, 2 ears, {d:g} s: best {oa_best * 1e3:.0f} ms, median {oa_median * 1e3:.0f} ms")
-    print(f"{'motion':32s} {'best ms':>8s} {'median ms':>10s} {'x real time':>12s} {'/ oaconvolve':>13s}")
+    if not args.skip_free_field:
+        free_field(renderer, x, source, motions, hrir_set.hrirs[0], d, args.repeats)
+    room(renderer, x, d, args.repeats)
+
+
+def free_field(renderer, x, source, motions, pair, d, repeats) -> None:
+    """The free-field table."""
+    oa_best, oa_median = best_time(lambda: ssig.oaconvolve(x[None, :], pair, axes=1), repeats)
+    print(
+        f"static oaconvolve, 2 ears, {d:g} s: best {oa_best * 1e3:.0f} ms, median {oa_median * 1e3:.0f} ms"
+    )
+    print(
+        f"{'motion':32s} {'best ms':>8s} {'median ms':>10s} {'x real time':>12s} {'/ oaconvolve':>13s}"
+    )
     for name, track in motions.items():
-        best, median = best_time(lambda track=track: renderer.render(x, source, track), args.repeats)
-        print(f"{name:32s} {best * 1e3:8.0f} {median * 1e3:10.0f} {d / best:12.0f} {best / oa_best:13.2f}")
+        best, median = best_time(
+            lambda track=track: renderer.render(x, source, track), repeats
+        )
+        print(
+            f"{name:32s} {best * 1e3:8.0f} {median * 1e3:10.0f} {d / best:12.0f} {best / oa_best:13.2f}"
+        )
+
+
+
+def room(renderer, x, d, repeats) -> None:
+    """The office at order 3, head turning at 30 deg/s."""
+    hrir_set = renderer.hrir_set
+    rings = load_hrir_rings(default_hrir_path())
+    t0 = time.perf_counter()
+    model = room_model(OFFICE, np.array([1.5, 1.5]), hrir_set, renderer.sound_speed,
+                       np.random.default_rng(0), rings)
+    build = time.perf_counter() - t0
+    track = PoseTrack(np.array([0, d]), np.array([[0, 0, 0], [0, 0, np.deg2rad(30 * d)]]))
+    renderer.render_many_sources(x[:4096], model.sources, track, 0, 4096)  # build the tables
+    print(f"\noffice room, order 3: {len(model.sources)} image sources, tail "
+          f"{model.tail.filters.shape[1] / hrir_set.fs:.2f} s; model built in {build * 1e3:.0f} ms")
+    print(f"{'turning 30 deg/s in the office':42s} {'best ms':>8s} {'median ms':>10s} {'x real time':>12s}")
+    runs = {
+        "render_room (shared FFT + tail)": lambda: render_room(renderer, x, model, track),
+        "image sources, shared-FFT path": lambda: renderer.render_many_sources(x, model.sources, track),
+    }
+    for name, fn in runs.items():
+        best, median = best_time(fn, repeats)
+        print(f"{name:42s} {best * 1e3:8.0f} {median * 1e3:10.0f} {d / best:12.1f}")
+    n_exact = int(min(d, 10.0) * hrir_set.fs)  # the exact path is slow: time 10 s of it
+    best, median = best_time(lambda: renderer.render(x[:n_exact], model.sources, track), 1)
+    print(f"{'image sources, exact path (10 s)':42s} {best * 1e3:8.0f} {median * 1e3:10.0f} "
+          f"{n_exact / hrir_set.fs / best:12.1f}")
 
 
 if __name__ == "__main__":

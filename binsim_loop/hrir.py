@@ -25,6 +25,7 @@ from binsim_loop.geometry import wrap_angle
 
 __all__ = [
     "AlignedSpectra",
+    "HrirRings",
     "HrirSet",
     "aligned_spectra",
     "interpolate_hrir",
@@ -89,16 +90,12 @@ def resample_hrir_set(hrir_set: HrirSet, fs: float) -> HrirSet:
         return hrir_set
     ratio = Fraction(fs / hrir_set.fs).limit_denominator(1000)
     if abs(float(ratio) - fs / hrir_set.fs) > 1e-9:
-        raise ValueError(
-            f"cannot resample {hrir_set.fs:g} Hz to {fs:g} Hz by a rational factor"
-        )
+        raise ValueError(f"cannot resample {hrir_set.fs:g} Hz to {fs:g} Hz by a rational factor")
     hrirs = ssig.resample_poly(hrir_set.hrirs, ratio.numerator, ratio.denominator, axis=-1)
     return replace(hrir_set, fs=float(fs), hrirs=hrirs)
 
 
-def onset_delays(
-    hrirs: np.ndarray, threshold_db: float = -20.0, oversample: int = 8
-) -> np.ndarray:
+def onset_delays(hrirs: np.ndarray, threshold_db: float = -20.0, oversample: int = 8) -> np.ndarray:
     """Each response's onset: the first time its magnitude reaches ``threshold_db`` of its peak.
 
     Parameters
@@ -280,3 +277,24 @@ def nearest_hrir(hrir_set: HrirSet, theta: float) -> np.ndarray:
     """
     distance = np.abs(wrap_angle(hrir_set.azimuths - theta))
     return hrir_set.hrirs[int(np.argmin(distance))]
+
+
+@dataclass(frozen=True)
+class HrirRings:
+    """The rings of constant elevation of an HRIR set, for sources above or below the ears.
+
+    Attributes
+    ----------
+    elevations : ndarray, shape (n_rings,), rad
+        Ascending; positive above the plane of the ears.
+    rings : tuple of HrirSet
+        One per elevation, each sorted by θ like a horizontal `HrirSet` (the same sample rate,
+        length and distance).
+    """
+
+    elevations: np.ndarray
+    rings: tuple
+
+    def nearest(self, elevation: float) -> HrirSet:
+        """The ring whose elevation is nearest to ``elevation`` (rad), clamped at the ends."""
+        return self.rings[int(np.argmin(np.abs(self.elevations - elevation)))]

@@ -18,6 +18,15 @@ A room is a list of `VirtualSource` (the direct path and its image sources, each
 and wall filter) rendered through the same machinery: their filtered spectra are summed before the
 one inverse FFT per block, so extra image sources cost a forward FFT each.
 
+`Renderer.render_many_sources` is the faster path for many static sources (a room's tens of image
+sources): **one** forward FFT per block of the dry source signal is shared by all of them. For
+source ``v`` at block ``b`` the propagation delay ``d_v(b)`` (samples, at the block's pose) is split
+as ``q·B + rest`` with ``0 ≤ rest < B``; block ``b`` then takes the transformed dry segment of block
+``b - q`` and delays it by ``rest`` as a phase ramp (the FFT is ``B`` samples longer than the exact
+path's, so the ramp cannot wrap), with the gain ``r₀/r`` of the block. For a static head this is
+the exact path with an ideal band-limited fractional delay; for a moving head the delay steps from
+block to block and the crossfade smooths the steps (an approximate Doppler shift).
+
 Rendering is exact in chunks: the block grid is tied to absolute sample indices, so rendering
 ``[a, b)`` and then ``[b, c)`` gives the same samples as rendering ``[a, c)``.
 """
@@ -25,13 +34,21 @@ Rendering is exact in chunks: the block grid is tied to absolute sample indices,
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import scipy.fft as sfft
 from numpy.lib.stride_tricks import sliding_window_view
 
 from binsim_loop.geometry import azimuth, world_to_head
-from binsim_loop.hrir import AlignedSpectra, HrirSet, aligned_spectra, spectra_at
+from binsim_loop.hrir import (
+    DELAY_STEPS,
+    AlignedSpectra,
+    HrirSet,
+    aligned_spectra,
+    interpolation_weights,
+    spectra_at,
+)
 
 __all__ = [
     "PoseTrack",
@@ -48,6 +65,8 @@ DELAY_MARGIN = 32
 CHUNK_BLOCKS = 64
 #: Closest a source may come to the centre of the head, m (about the head's radius).
 MIN_DISTANCE_M = 0.09
+#: Blocks per pass of `Renderer.render_many_sources` (its spectra are summed over many sources).
+SHARED_CHUNK_BLOCKS = 16
 
 
 @dataclass(frozen=True)
@@ -112,12 +131,17 @@ class VirtualSource:
         Height of the source above the plane of the ears (image sources of a room's floor and
         ceiling). The HRIRs are of the horizontal ring, so the height only lengthens the path:
         ``r = sqrt(planar² + height²)``.
+    hrirs : HrirSet, optional
+        The responses to play this source through instead of the renderer's own, e.g. the ring
+        of the file nearest to an image source's elevation (`binsim_loop.hrir.HrirRings`); the
+        same sample rate, distance and at most as many taps. Interpolated in azimuth alike.
     """
 
     position: np.ndarray
     gain: float = 1.0
     fir: np.ndarray | None = None
     height: float = 0.0
+    hrirs: HrirSet | None = None
 
 
 def _sinc_table(half_width: int, n_fractions: int) -> np.ndarray:
@@ -286,7 +310,7 @@ class Renderer:
                 # segment b covers [lo + b·B, lo + b·B + 2B), centred on block b's pose
                 seg = sliding_window_view(x_v[b0 * block : (b1 + 1) * block], 2 * block)[::block]
                 x = sfft.rfft(seg * window, n_fft, axis=-1)
-                h = spectra_at(self.aligned, theta[b0:b1])
+                h = spectra_at(self._aligned_for(source), theta[b0:b1])
                 if fir is not None:
                     h *= fir.astype(h.dtype)
                 h *= (source.gain * x)[:, None, :]
@@ -315,3 +339,180 @@ class Renderer:
         r0 = self.hrir_set.distance_m
         delay = (r - r0) / self.sound_speed * self.fs
         return (fractional_delay(signal, n - delay) * (r0 / r)).astype(np.float32)
+
+    @staticmethod
+    def _distance(source: VirtualSource, poses: np.ndarray) -> np.ndarray:
+        """Distance from ``source`` to the centre of the head at ``poses`` (m, clamped)."""
+        planar = np.hypot(*(np.asarray(source.position)[:, None] - poses[:, :2].T))
+        return np.maximum(np.hypot(planar, source.height), MIN_DISTANCE_M)
+
+    @cached_property
+    def _tables(self) -> dict:
+        """Aligned spectra of other HRIR sets (`VirtualSource.hrirs`), by ``id`` and FFT size."""
+        return {}
+
+    def _check_hrirs(self, hrirs: HrirSet) -> None:
+        own = self.hrir_set
+        if hrirs.fs != own.fs or hrirs.distance_m != own.distance_m or hrirs.n_taps > own.n_taps:
+            raise ValueError(
+                f"a source's HRIRs ({hrirs.name}) must have the renderer's sample rate and "
+                f"distance and at most {own.n_taps} taps"
+            )
+
+    def _aligned_for(self, source: VirtualSource) -> AlignedSpectra:
+        """The exact path's aligned spectra of a source's HRIRs."""
+        if source.hrirs is None or source.hrirs is self.hrir_set:
+            return self.aligned
+        key = (id(source.hrirs), self.aligned.n_fft)
+        if key not in self._tables:
+            self._check_hrirs(source.hrirs)
+            aligned = aligned_spectra(source.hrirs, self.aligned.n_fft, dtype=np.complex64)
+            self._tables[key] = (source.hrirs, aligned)  # the set is kept so its id stays unique
+        return self._tables[key][1]
+
+    def _shared_for(self, hrirs: HrirSet | None) -> AlignedSpectra:
+        """`render_many_sources`' aligned spectra (on its longer FFT grid) of a set of HRIRs."""
+        hrirs = self.hrir_set if hrirs is None else hrirs
+        n_fft = self.aligned.n_fft + self.block
+        key = (id(hrirs), n_fft)
+        if key not in self._tables:
+            self._check_hrirs(hrirs)
+            self._tables[key] = (hrirs, aligned_spectra(hrirs, n_fft, dtype=np.complex64))
+        return self._tables[key][1]
+
+    @cached_property
+    def _shared(self) -> _SharedTables:
+        """Tables of `render_many_sources`, built on first use."""
+        aligned = self._shared_for(None)
+        n_fft = aligned.n_fft
+        # room for the largest onset of any set with at most n_taps taps, plus a block
+        n_whole = self.hrir_set.n_taps + self.block + 2
+        k = np.arange(n_fft // 2 + 1)
+        whole = np.exp(-2j * np.pi * np.arange(n_whole)[:, None] * k / n_fft).astype(np.complex64)
+        return _SharedTables(aligned, whole)
+
+    def render_many_sources(
+        self,
+        signal: np.ndarray,
+        sources: list[VirtualSource],
+        track: PoseTrack,
+        start: int = 0,
+        stop: int | None = None,
+    ) -> np.ndarray:
+        """Render many static sources of one signal, sharing one forward FFT per block.
+
+        The same inputs and output as `render`; see the module docstring for the approximation.
+        The propagation delay is taken at each block's pose (rounded to 1/DELAY_STEPS of a
+        sample together with the HRIR's onset). Exact in chunks, like `render`.
+
+        Parameters
+        ----------
+        signal : ndarray, shape (n,)
+            The source signal, sample 0 emitted at t = 0 (as heard at r₀); zero outside.
+        sources : list of VirtualSource
+            The direct path and any image sources. Their ``fir`` must be shorter than ``block``.
+        track : PoseTrack
+        start, stop : int, samples
+            Output range; ``stop`` defaults to ``len(signal)``.
+
+        Returns
+        -------
+        ndarray, shape (2, stop - start)
+            Left ear first.
+        """
+        stop = len(signal) if stop is None else stop
+        tables = self._shared
+        aligned = tables.aligned
+        block, n_fft, fs = self.block, aligned.n_fft, self.fs
+        r0 = self.hrir_set.distance_m
+        first = (start - n_fft) // block  # earliest block whose output reaches `start`
+        last = (stop + block) // block  # latest block whose window starts before `stop`
+        blocks = np.arange(first, last + 1)
+        block_poses = track.at(blocks * block / fs)
+        n_blocks = len(blocks)
+
+        # per source and block: which dry segment, the remaining delay, gain, HRTF weights
+        plans = []
+        for source in sources:
+            if source.fir is not None and len(source.fir) >= block:
+                raise ValueError(f"a source's fir has {len(source.fir)} taps, expected < {block}")
+            r = self._distance(source, block_poses)
+            q = np.floor((r - r0) / self.sound_speed * fs / block).astype(np.int64)
+            # block b's segment reaches the ears centred on b·B + rest: take the pose there
+            poses = block_poses
+            for _ in range(2):
+                rest = (r - r0) / self.sound_speed * fs - q * block
+                poses = track.at((blocks * block + rest) / fs)
+                r = self._distance(source, poses)
+            rest = (r - r0) / self.sound_speed * fs - q * block
+            rel = world_to_head(source.position, poses)
+            hrtfs = self._shared_for(source.hrirs)
+            lower, upper, w = interpolation_weights(hrtfs.azimuths, azimuth(rel[:, 0], rel[:, 1]))
+            onsets = (1 - w[:, None]) * hrtfs.onsets[lower] + w[:, None] * hrtfs.onsets[upper]
+            steps = np.rint((onsets + rest[:, None]) * DELAY_STEPS).astype(np.int64)
+            steps = np.clip(steps, 0, DELAY_STEPS * len(tables.whole_delays) - 1)
+            whole, fraction = np.divmod(steps, DELAY_STEPS)
+            shape = np.ones(n_fft // 2 + 1, np.complex64) * np.float32(source.gain)
+            if source.fir is not None:
+                shape *= sfft.rfft(source.fir, n_fft).astype(np.complex64)
+            plans.append((hrtfs, blocks - q, lower, w.astype(np.float32), whole, fraction,
+                          (r0 / r).astype(np.float32), shape))
+        window = crossfade_window(block).astype(np.float32)
+        padded = np.asarray(signal, dtype=np.float32)
+
+        lo = (first - 1) * block  # block b's output starts at (b - 1)·B
+        out = np.zeros((2, (n_blocks + 1) * block + n_fft))
+        n_parts = n_fft // block
+        for b0 in range(0, n_blocks, SHARED_CHUNK_BLOCKS):
+            b1 = min(b0 + SHARED_CHUNK_BLOCKS, n_blocks)
+            seg_lo = min(int(p[1][b0:b1].min()) for p in plans)
+            seg_hi = max(int(p[1][b0:b1].max()) for p in plans) + 1
+            # dry segment k covers samples [(k - 1)·B, (k + 1)·B), zero outside the signal
+            dry = _samples(padded, (seg_lo - 1) * block, (seg_hi + 1) * block)
+            seg = sliding_window_view(dry, 2 * block)[::block]
+            spectra_dry = sfft.rfft(seg * window, n_fft, axis=-1)  # (segments, bins)
+            spectrum = np.zeros((b1 - b0, 2, n_fft // 2 + 1), np.complex64)
+            for hrtfs, seg_index, lower, w, whole, fraction, gain, shape in plans:
+                low = lower[b0:b1]
+                h = hrtfs.steps[low]
+                h *= w[b0:b1, None, None]
+                h += hrtfs.spectra[low]
+                h *= tables.whole_delays[whole[b0:b1]]
+                h *= aligned.fraction_delays[fraction[b0:b1]]
+                x = spectra_dry[seg_index[b0:b1] - seg_lo]
+                x *= gain[b0:b1, None]
+                x *= shape
+                h *= x[:, None, :]
+                spectrum += h
+            y = sfft.irfft(spectrum, n_fft, axis=-1)  # (blocks, 2, n_fft)
+            nb = b1 - b0
+            parts = y.reshape(nb, 2, n_parts, block).transpose(2, 1, 0, 3).reshape(n_parts, 2, -1)
+            for j in range(n_parts):
+                at = (b0 + j) * block
+                out[:, at : at + nb * block] += parts[j]
+        return out[:, start - lo : stop - lo]
+
+
+@dataclass(frozen=True)
+class _SharedTables:
+    """What `Renderer.render_many_sources` precomputes: HRTFs on its longer FFT grid.
+
+    Attributes
+    ----------
+    aligned : AlignedSpectra
+        On ``n_fft`` = the exact path's FFT length + ``block``.
+    whole_delays : ndarray, shape (n_whole, n_fft // 2 + 1), complex64
+        Phase ramps of 0, 1, … samples: up to the largest onset + ``block`` + 1.
+    """
+
+    aligned: AlignedSpectra
+    whole_delays: np.ndarray
+
+
+def _samples(signal: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    """``signal[lo:hi]``, zero outside ``[0, len(signal))``."""
+    out = np.zeros(hi - lo, dtype=signal.dtype)
+    a, b = max(lo, 0), min(hi, len(signal))
+    if b > a:
+        out[a - lo : b - lo] = signal[a:b]
+    return out

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 
 from binsim_loop.errors import HrirFileError
-from binsim_loop.hrir import HrirSet, resample_hrir_set
 from binsim_loop.geometry import sofa_azimuth_to_theta
+from binsim_loop.hrir import HrirRings, HrirSet, resample_hrir_set
 
-__all__ = ["load_hrir_set"]
+__all__ = ["load_hrir_rings", "load_hrir_set"]
 
 #: Directions with |elevation| below this belong to the horizontal ring, deg.
 ELEVATION_TOLERANCE_DEG = 0.5
@@ -30,7 +30,9 @@ def _spherical_positions(sofa, path: Path) -> np.ndarray:
         elevation = np.rad2deg(np.arcsin(np.clip(z / np.where(r > 0, r, 1), -1, 1)))
         return np.stack([azimuth, elevation, r], axis=1)
     if kind != "spherical":
-        raise HrirFileError(f"{path}: SourcePosition_Type {kind!r} is neither spherical nor cartesian")
+        raise HrirFileError(
+            f"{path}: SourcePosition_Type {kind!r} is neither spherical nor cartesian"
+        )
     units = str(getattr(sofa, "SourcePosition_Units", "degree, degree, metre")).lower()
     if "rad" in units:
         positions = positions.copy()
@@ -75,7 +77,9 @@ def load_hrir_set(path: str | Path, fs: float | None = None) -> HrirSet:
         raise HrirFileError(f"{path}: convention {convention!r}, expected 'SimpleFreeFieldHRIR'")
     ir = np.asarray(sofa.Data_IR, dtype=float)
     if ir.ndim != 3 or ir.shape[1] != 2:
-        raise HrirFileError(f"{path}: Data_IR has shape {ir.shape}, expected (M, 2, N): two receivers")
+        raise HrirFileError(
+            f"{path}: Data_IR has shape {ir.shape}, expected (M, 2, N): two receivers"
+        )
     positions = _spherical_positions(sofa, path)
     if positions.shape != (ir.shape[0], 3):
         raise HrirFileError(
@@ -117,3 +121,62 @@ def load_hrir_set(path: str | Path, fs: float | None = None) -> HrirSet:
         except ValueError as error:
             raise HrirFileError(f"{path}: {error}") from None
     return hrir_set
+
+
+def load_hrir_rings(path: str | Path, fs: float | None = None) -> HrirRings:
+    """Load every ring of constant elevation of a SOFA ``SimpleFreeFieldHRIR`` file.
+
+    The elevation-0 ring is `load_hrir_set`'s (checked the same way). Every other elevation
+    (rounded to 0.1°) with at least one direction becomes a ring sorted by θ (a ring of a
+    single direction, such as the zenith, plays that response from every azimuth).
+
+    Parameters
+    ----------
+    path : str or Path
+        The SOFA file.
+    fs : float, Hz, optional
+        Resample to this rate when the file's differs.
+
+    Returns
+    -------
+    HrirRings
+
+    Raises
+    ------
+    HrirFileError
+        As `load_hrir_set`.
+    """
+    import sofar
+
+    horizontal = load_hrir_set(path, fs)
+    path = Path(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sofa = sofar.read_sofa(str(path), verify=False, verbose=False)
+    ir = np.asarray(sofa.Data_IR, dtype=float)
+    positions = _spherical_positions(sofa, path)
+    receivers = np.asarray(sofa.ReceiverPosition, dtype=float).reshape(2, -1)
+    if receivers[0, 1] < receivers[1, 1]:
+        ir = ir[:, ::-1, :]
+    file_fs = float(np.atleast_1d(np.asarray(sofa.Data_SamplingRate, dtype=float))[0])
+    elevations = np.round(positions[:, 1], 1)
+    rings, angles = [], []
+    for elevation in np.unique(elevations):
+        if abs(elevation) < ELEVATION_TOLERANCE_DEG:
+            rings.append(horizontal)
+            angles.append(0.0)
+            continue
+        ring = elevations == elevation
+        theta, first = np.unique(
+            np.round(sofa_azimuth_to_theta(positions[ring, 0]), 9), return_index=True
+        )
+        ring_set = HrirSet(
+            fs=file_fs,
+            azimuths=np.atleast_1d(theta),
+            hrirs=np.ascontiguousarray(ir[ring][first]),
+            distance_m=horizontal.distance_m,
+            name=f"{path} (elevation {elevation:g} deg)",
+        )
+        rings.append(resample_hrir_set(ring_set, horizontal.fs))
+        angles.append(np.deg2rad(elevation))
+    return HrirRings(np.array(angles), tuple(rings))

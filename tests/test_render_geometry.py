@@ -23,7 +23,9 @@ def lag_of_peak(a, b, fs, oversample=8):
 
 def test_source_on_the_left_leads_and_is_louder(kemar):
     x = np.random.default_rng(0).standard_normal(FS // 2)
-    ears = Renderer(kemar).render(x, [VirtualSource(np.array([2.0, 0.3]))], PoseTrack.static([0, 0, 0]))
+    ears = Renderer(kemar).render(
+        x, [VirtualSource(np.array([2.0, 0.3]))], PoseTrack.static([0, 0, 0])
+    )
     left, right = ears
     assert np.mean(left**2) > 2 * np.mean(right**2)
     assert lag_of_peak(left, right, FS) > 200e-6  # the right ear hears it later

@@ -38,7 +38,9 @@ def test_itd_follows_the_hrirs_while_turning(kemar):
 
     # the HRIRs' own ITD (same estimator, on the HRIRs filtered to the band), per direction
     band = bandpass_noise(FS // 4, FS, np.random.default_rng(8), 1000.0, 1000.0)
-    probe = np.stack([[ssig.fftconvolve(band, h)[: len(band)] for h in pair] for pair in kemar.hrirs])
+    probe = np.stack(
+        [[ssig.fftconvolve(band, h)[: len(band)] for h in pair] for pair in kemar.hrirs]
+    )
     hrir_itd = xcorr_itd(probe[:, 0, 2000:], probe[:, 1, 2000:], FS)
 
     frame = int(0.02 * FS)
@@ -78,7 +80,9 @@ def test_fast_turn_does_not_click(kemar):
     source = [VirtualSource(np.array([0.5, 1.8]))]
     renderer = Renderer(kemar)
     static = renderer.render(x, source, PoseTrack.static([0, 0, 0]))
-    turn = PoseTrack(np.array([0.0, duration]), np.array([[0, 0, 0], [0, 0, np.deg2rad(90 * duration)]]))
+    turn = PoseTrack(
+        np.array([0.0, duration]), np.array([[0, 0, 0], [0, 0, np.deg2rad(90 * duration)]])
+    )
     moving = renderer.render(x, source, turn)
     core = slice(FS // 4, -FS // 4)
     excess_db = 10 * np.log10(hf_share(moving[:, core]) / hf_share(static[:, core]))

@@ -57,7 +57,9 @@ def test_sofa_at_48k_renders_at_44k1(synthetic_sofa):
     expected = ssig.resample_poly(np.asarray(raw.Data_IR)[row], 147, 160, axis=-1)
     x = np.random.default_rng(0).standard_normal(10000)
     ears = Renderer(hrir_set).render(
-        x, [VirtualSource(source_at(np.deg2rad(-60), hrir_set.distance_m))], PoseTrack.static([0, 0, 0])
+        x,
+        [VirtualSource(source_at(np.deg2rad(-60), hrir_set.distance_m))],
+        PoseTrack.static([0, 0, 0]),
     )
     reference = np.stack([ssig.fftconvolve(x, expected[e])[: len(x)] for e in (0, 1)])
     assert rel_rms(ears, reference) <= REL_RMS_TOL
@@ -71,6 +73,11 @@ def test_rendering_in_chunks_equals_rendering_at_once(kemar):
     sources = [VirtualSource(np.array([1.0, 1.5]))]
     renderer = Renderer(kemar)
     whole = renderer.render(x, sources, track)
-    parts = [renderer.render(x, sources, track, a, b) for a, b in [(0, 7001), (7001, 19000), (19000, 30000)]]
+    parts = [
+        renderer.render(x, sources, track, a, b)
+        for a, b in [(0, 7001), (7001, 19000), (19000, 30000)]
+    ]
     # same blocks, same filters; only float32 rounding may differ with the FFT batching
-    np.testing.assert_allclose(np.concatenate(parts, axis=1), whole, atol=1e-6 * np.abs(whole).max())
+    np.testing.assert_allclose(
+        np.concatenate(parts, axis=1), whole, atol=1e-6 * np.abs(whole).max()
+    )
