@@ -1,6 +1,7 @@
 """Planner timings and quality: ``python benchmarks/planner.py [--quick]``.
 
-Prints, per horizon N = 1..7: the median wall time of one planning call over 20 seeded priors,
+Prints, per horizon N = 1..7: the median wall time of one planning call over 20 seeded priors
+(and its median CPU time, which other processes on the machine disturb less),
 the time of one J_N evaluation and of one J_N + gradient (forward-mode duals), and, for N ≤ 2,
 the gap between the plan's J_N and the best of a dense random search (20 000 sequences).
 Targets (one core): planning call N=1 ≤ 5 ms, N=3 ≤ 30 ms, N=5 ≤ 100 ms, N=7 ≤ 300 ms.
@@ -52,12 +53,14 @@ def main(quick=False):
     model = ItdModel.woodworth()
     r = ITD_NOISE_S**2
     priors = seeded_priors(5 if quick else 20)
-    print(f"{'N':>2} {'plan ms':>9} {'iters':>6} {'J ms':>7} {'J+grad ms':>10} "
+    print(f"{'N':>2} {'plan ms':>9} {'cpu ms':>8} {'iters':>6} {'J ms':>7} {'J+grad ms':>10} "
           f"{'gap vs random (nats)':>22}")
     for horizon in range(1, 8):
-        plan_ms, iters, gaps = [], [], []
+        plan_ms, cpu_ms, iters, gaps = [], [], [], []
         for k, (mean, cov) in enumerate(priors):
+            t0 = time.process_time()
             plan = plan_controls(mean, cov, horizon, model, ITD_NOISE_S, R_MAX, PHI_MAX, seed=k)
+            cpu_ms.append(1e3 * (time.process_time() - t0))
             plan_ms.append(plan.ms)
             iters.append(plan.iterations)
             if horizon <= 2 and k < (2 if quick else 5):
@@ -73,7 +76,8 @@ def main(quick=False):
         j_ms = timed(lambda args=args: expected_entropy(*args), 50)
         g_ms = timed(lambda args=args: expected_entropy_and_gradient(*args), 50)
         gap = f"{max(gaps):+.4f} (worst of {len(gaps)})" if gaps else ""
-        print(f"{horizon:>2} {np.median(plan_ms):>9.1f} {np.median(iters):>6.0f} {j_ms:>7.2f} "
+        print(f"{horizon:>2} {np.median(plan_ms):>9.1f} {np.median(cpu_ms):>8.1f} "
+              f"{np.median(iters):>6.0f} {j_ms:>7.2f} "
               f"{g_ms:>10.2f} {gap:>22}")
 
 

@@ -26,6 +26,7 @@ written with these primitives, so the square-root UKF runs unchanged on floats a
 
 from __future__ import annotations
 
+import functools
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -141,7 +142,7 @@ class Dual:
                 self.value * other.value,
                 self.deriv * other.value[..., None] + self.value[..., None] * other.deriv,
             )
-        if np.ndim(other) == 0:
+        if type(other) is float or type(other) is int or np.ndim(other) == 0:
             return Dual(self.value * other, self.deriv * other)
         other = np.asarray(other)
         return Dual(self.value * other, self.deriv * other[..., None])
@@ -154,7 +155,7 @@ class Dual:
             return Dual(
                 v, (self.deriv - v[..., None] * other.deriv) / other.value[..., None]
             )
-        if np.ndim(other) == 0:
+        if type(other) is float or type(other) is int or np.ndim(other) == 0:
             return Dual(self.value / other, self.deriv / other)
         other = np.asarray(other)
         return Dual(self.value / other, self.deriv / other[..., None])
@@ -194,9 +195,9 @@ class Dual:
 
     # -- indexing and reshaping ---------------------------------------------------------------
     def __getitem__(self, index: Any) -> Dual:
-        if not isinstance(index, tuple):
+        if type(index) is not tuple:
             index = (index,)
-        if any(i is Ellipsis for i in index):
+        if index[0] is Ellipsis or any(i is Ellipsis for i in index):
             # the entries after the Ellipsis address the trailing value axes: keep n last.
             dindex = (*index, slice(None))
         else:
@@ -511,19 +512,29 @@ def einsum(subscripts: str, *operands: Any) -> Any:
     duals = [i for i, a in enumerate(operands) if type(a) is Dual]
     if not duals:
         return np.einsum(subscripts, *operands)
-    inputs, output = subscripts.replace(" ", "").split("->")
-    terms = inputs.split(",")
     vals = [value(a) for a in operands]
     v = np.einsum(subscripts, *vals)
     d = None
+    for i, deriv_subscripts in zip(duals, _deriv_subscripts(subscripts, tuple(duals)),
+                                   strict=True):
+        ops = list(vals)
+        ops[i] = operands[i].deriv
+        term = np.einsum(deriv_subscripts, *ops)
+        d = term if d is None else d + term
+    return Dual(v, d)
+
+
+@functools.lru_cache(maxsize=512)
+def _deriv_subscripts(subscripts: str, duals: tuple[int, ...]) -> tuple[str, ...]:
+    """The einsum subscripts of the derivative term of each dual operand (cached)."""
+    inputs, output = subscripts.replace(" ", "").split("->")
+    terms = inputs.split(",")
+    out = []
     for i in duals:
         t = list(terms)
         t[i] = t[i] + _DERIV_LETTER
-        ops = list(vals)
-        ops[i] = operands[i].deriv
-        term = np.einsum(",".join(t) + "->" + output + _DERIV_LETTER, *ops)
-        d = term if d is None else d + term
-    return Dual(v, d)
+        out.append(",".join(t) + "->" + output + _DERIV_LETTER)
+    return tuple(out)
 
 
 def matmul(a: Any, b: Any) -> Any:

@@ -31,7 +31,7 @@ from binsim_loop.geometry import azimuth, head_to_world, pose_after_control, rot
 from binsim_loop.gmukf import AzimuthModes, Mixture, MixtureSettings
 from binsim_loop.itd_model import ItdModel
 from binsim_loop.planner import plan_controls, random_admissible_controls
-from binsim_loop.render import PoseTrack, Renderer, VirtualSource, add_sensor_noise
+from binsim_loop.render import PoseTrack, add_sensor_noise
 
 __all__ = [
     "LoopSettings",
@@ -341,9 +341,8 @@ def run_model_loop(
 def run_audio_loop(
     settings: LoopSettings,
     itd_model: ItdModel,
-    renderer: Renderer,
-    sources: list[VirtualSource],
-    signal: np.ndarray,
+    render: Callable[[PoseTrack, int, int], np.ndarray],
+    fs: float,
     listen: Callable[[np.ndarray], AzimuthModes],
     prior: Mixture | None,
     range_m: tuple[float, float],
@@ -359,11 +358,11 @@ def run_audio_loop(
     settings : LoopSettings
     itd_model : ItdModel
         The planner's h̄ of eq. (2).
-    renderer : Renderer
-    sources : list of VirtualSource
-        The direct path (and a room's image sources).
-    signal : ndarray, shape (n,)
-        The source signal for the whole run.
+    render : callable
+        ``render(track, start, stop)``: the clean ear signals, shape (2, stop - start), of
+        samples ``[start, stop)`` for the head's poses so far (free field or a room; exact in
+        chunks, see `binsim_loop.render`).
+    fs : float, Hz
     listen : callable
         Ear signals of one listening window, shape (2, m), → `AzimuthModes`.
     prior : Mixture or None
@@ -383,7 +382,6 @@ def run_audio_loop(
     """
     t_start = time.perf_counter()
     plan_rng, noise_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
-    fs = renderer.fs
     dt, listen_s = settings.dt, settings.listen_s
     pose = np.asarray(settings.initial_pose, dtype=float)
     times, poses = [0.0], [pose]
@@ -393,7 +391,7 @@ def run_audio_loop(
     def hear(t0: float, t1: float) -> np.ndarray:
         nonlocal noise_rms
         track = PoseTrack(np.array(times), np.array(poses))
-        clean = renderer.render(signal, sources, track, int(round(t0 * fs)), int(round(t1 * fs)))
+        clean = render(track, int(round(t0 * fs)), int(round(t1 * fs)))
         if snr_db is None:
             chunks.append(clean)
             return clean

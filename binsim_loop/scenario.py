@@ -311,7 +311,7 @@ class PlannerConfig:
         True,
         _boolean,
     )
-    random_starts: int = _key("seeded random starts of the optimiser", 3, _integer(0, 100))
+    random_starts: int = _key("seeded random starts of the optimiser", 2, _integer(0, 100))
 
 
 @dataclass(frozen=True)
@@ -339,7 +339,10 @@ class CuesConfig:
 
 @dataclass(frozen=True)
 class RoomConfig:
-    """``[room]``: a shoebox room (pyroomacoustics image sources); no section = free field."""
+    """``[room]``: a shoebox room (pyroomacoustics image sources).
+
+    No section, or ``--set room=false``, is free field.
+    """
 
     dimensions_m: tuple = _key(
         "length (x), width (y), height of the room",
@@ -473,6 +476,7 @@ def scenario_from_dict(
     all_keys = list(TOP_LEVEL) + list(SECTIONS)
     all_keys += [f"{s}.{f.name}" for s, c in SECTIONS.items() for f in dataclasses.fields(c)]
     values: dict[str, Any] = {}
+    data = {k: v for k, v in data.items() if not (k in OPTIONAL_SECTIONS and v is False)}
     for key, value in data.items():
         if key in TOP_LEVEL:
             values[key] = TOP_LEVEL[key][2](value, key)

@@ -17,9 +17,10 @@ from binsim_loop.hrir import HrirSet
 from binsim_loop.itd_model import ItdModel
 from binsim_loop.loop import LoopSettings, RunResult, run_audio_loop, run_model_loop
 from binsim_loop.render import PoseTrack, Renderer, VirtualSource, add_sensor_noise
+from binsim_loop.room import check_room, render_room, room_model
 from binsim_loop.scenario import Scenario
 from binsim_loop.signals import bandpass_noise, fit_length
-from binsim_loop.sofa_io import load_hrir_set
+from binsim_loop.sofa_io import load_hrir_rings, load_hrir_set
 from binsim_loop.ukf import UnscentedParams
 
 __all__ = [
@@ -29,6 +30,7 @@ __all__ = [
     "listener",
     "loop_settings",
     "run_scenario",
+    "scene_renderer",
     "initial_pose",
     "load_scenario_hrirs",
     "noise_rms_for_snr",
@@ -90,6 +92,39 @@ def scripted_track(scenario: Scenario) -> PoseTrack:
     return PoseTrack(w[:, 0], np.column_stack([w[:, 1], w[:, 2], np.deg2rad(w[:, 3])]))
 
 
+def scene_renderer(
+    scenario: Scenario, hrir_set: HrirSet, signal: np.ndarray, rng: np.random.Generator
+) -> Callable[[PoseTrack, int, int], np.ndarray]:
+    """``render(track, start, stop)``: the scenario's scene (free field or its room) heard.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    hrir_set : HrirSet
+        At the scenario's rate.
+    signal : ndarray, shape (n,)
+        The source signal.
+    rng : numpy.random.Generator
+        Draws a room's diffuse tail (once, here).
+
+    Returns
+    -------
+    callable
+        Clean ear signals, shape (2, stop - start); exact in chunks.
+    """
+    renderer = Renderer(
+        hrir_set, block=scenario.audio.block, sound_speed=scenario.planner.sound_speed
+    )
+    source = np.array(scenario.source.position, dtype=float)
+    if scenario.room is None:
+        sources = [VirtualSource(source)]
+        return lambda track, start, stop: renderer.render(signal, sources, track, start, stop)
+    check_room(scenario.room, source, [initial_pose(scenario)[:2]])
+    rings = load_hrir_rings(scenario.hrir_path, fs=scenario.audio.fs)
+    model = room_model(scenario.room, source, hrir_set, renderer.sound_speed, rng, rings)
+    return lambda track, start, stop: render_room(renderer, signal, model, track, start, stop)
+
+
 def noise_rms_for_snr(ears: np.ndarray, snr_db: float) -> float:
     """Sensor-noise RMS giving ``snr_db``: the ears' mean power over the noise power per ear."""
     return float(np.sqrt(np.mean(ears**2)) * 10 ** (-snr_db / 20))
@@ -132,10 +167,10 @@ def render_scenario(scenario: Scenario) -> RenderResult:
     n = int(round(render_duration_s(scenario) * fs))
     signal = source_signal(scenario, n, rng)
     track = scripted_track(scenario)
-    renderer = Renderer(
-        hrir_set, block=scenario.audio.block, sound_speed=scenario.planner.sound_speed
-    )
-    ears = renderer.render(signal, [VirtualSource(np.array(scenario.source.position))], track)
+    if scenario.room is not None:
+        check_room(scenario.room, np.array(scenario.source.position), track.poses[:, :2])
+    render = scene_renderer(scenario, hrir_set, signal, rng)
+    ears = render(track, 0, len(signal))
     noise_rms = 0.0
     if scenario.audio.snr_db is not None:
         noise_rms = noise_rms_for_snr(ears, scenario.audio.snr_db)
@@ -273,17 +308,13 @@ def run_scenario(scenario: Scenario, progress=None) -> RunResult:
     t_total = scenario.run.steps * scenario.run.dt + scenario.run.listen_s
     signal_rng = np.random.default_rng(np.random.SeedSequence(scenario.seed).spawn(3)[2])
     signal = source_signal(scenario, int(np.ceil(t_total * fs)) + fs, signal_rng)
-    renderer = Renderer(
-        hrir_set, block=scenario.audio.block, sound_speed=scenario.planner.sound_speed
-    )
-    sources = [VirtualSource(settings.source_world)]
+    render = scene_renderer(scenario, hrir_set, signal, signal_rng)
     prior = None if scenario.prior.kind == "listen" else mixture_from_gaussian(mean, cov)
     result = run_audio_loop(
         settings,
         model,
-        renderer,
-        sources,
-        signal,
+        render,
+        fs,
         listener(scenario, cues),
         prior,
         scenario.prior.range_m,

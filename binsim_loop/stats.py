@@ -60,3 +60,87 @@ def summary_statistics(records: list[dict]) -> dict:
         "final_entropy_nats_median": float(np.median(ent)),
         "planner_ms_median": float(np.median(ms)) if len(ms) else None,
     }
+
+
+#: Schymura, Grajales, Kolossa, "Monte Carlo exploration for active binaural localization",
+#: ICASSP 2017: median localization error of one-step Monte Carlo exploration with a particle
+#: filter: 0.51 m anechoic to 0.77 m at an RT60 of 750 ms (as reported there).
+SCHYMURA_2017_MEDIAN_ERROR_M = {"anechoic": 0.51, "RT60 0.75 s": 0.77}
+
+
+def strategy_overrides(spec: str) -> tuple[str, ...]:
+    """``nstep:3`` → planner overrides; ``static``, ``random``, ``rotate_toward`` likewise.
+
+    Raises
+    ------
+    ValueError
+        For an unknown strategy or a bad horizon.
+    """
+    name, _, horizon = spec.partition(":")
+    if name == "nstep":
+        if not horizon.isdigit() or int(horizon) < 1:
+            raise ValueError(f"{spec!r}: nstep needs a horizon, e.g. nstep:3")
+        return ("planner.strategy=nstep", f"planner.horizon={int(horizon)}")
+    if name in ("static", "random", "rotate_toward") and not horizon:
+        return (f"planner.strategy={name}",)
+    raise ValueError(f"{spec!r}: strategies are nstep:N, static, random, rotate_toward")
+
+
+def comparison_rows(groups: dict[tuple[str, str], list[dict]]) -> tuple[list[str], list[list]]:
+    """One row per (condition, strategy): median final error, front/back rate, entropy, time."""
+    columns = [
+        "condition",
+        "strategy",
+        "runs",
+        "final_error_m_median",
+        "final_error_m_q90",
+        "front_back_success_rate",
+        "final_entropy_nats_mean",
+        "planner_ms_median",
+    ]
+    rows = []
+    for (condition, strategy), records in groups.items():
+        s = summary_statistics(records)
+        rows.append(
+            [
+                condition,
+                strategy,
+                s["runs"],
+                s["final_error_m_median"],
+                s["final_error_m_q90"],
+                s["front_back_success_rate"],
+                s["final_entropy_nats_mean"],
+                s["planner_ms_median"] if s["planner_ms_median"] is not None else float("nan"),
+            ]
+        )
+    return columns, rows
+
+
+def comparison_markdown(columns: list[str], rows: list[list], title: str) -> str:
+    """The comparison as a Markdown table, with Schymura et al.'s figures beside it."""
+    head = [
+        "condition",
+        "strategy",
+        "runs",
+        "median final error",
+        "90 % below",
+        "front/back right",
+        "final entropy",
+        "planner ms",
+    ]
+    lines = [f"# {title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for c, st, n, med, q90, fb, h, ms in rows:
+        ms_text = "—" if not np.isfinite(ms) else f"{ms:.1f}"
+        lines.append(
+            f"| {c} | {st} | {n} | {med:.3f} m | {q90:.3f} m | {fb * 100:.0f} % | "
+            f"{h:.2f} nats | {ms_text} |"
+        )
+    lines += [
+        "",
+        "For comparison, Schymura et al. (ICASSP 2017), one-step Monte Carlo exploration "
+        "with a particle filter, median localization error: "
+        + ", ".join(f"{k} {v:.2f} m" for k, v in SCHYMURA_2017_MEDIAN_ERROR_M.items())
+        + " (their scenes and source, not ours).",
+        "",
+    ]
+    return "\n".join(lines)

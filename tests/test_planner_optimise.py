@@ -51,3 +51,17 @@ def test_plan_is_close_to_dense_random_search(horizon, prior):
                                          ITD_NOISE_S**2)))
     plan = plan_controls(mean, cov, horizon, model, ITD_NOISE_S, R_MAX, PHI_MAX)
     assert plan.expected_entropy <= best + SEARCH_TOL_NATS, (plan.expected_entropy, best)
+
+
+@pytest.mark.parametrize("horizon", [1, 3])
+def test_warm_start_is_never_lost(horizon):
+    # the closed loop passes the previous plan shifted by one step: the result is at least as
+    # good as that sequence (it is always one of the starts and J only decreases along a run)
+    mean, cov = PRIORS[0]
+    model = ItdModel.woodworth()
+    warm = random_admissible_controls(np.random.default_rng(3), (horizon,), R_MAX, PHI_MAX)
+    j_warm = float(expected_entropy(warm, mean, np.linalg.cholesky(cov), model, ITD_NOISE_S**2))
+    plan = plan_controls(mean, cov, horizon, model, ITD_NOISE_S, R_MAX, PHI_MAX,
+                         initial_controls=warm, n_random_starts=0)
+    assert plan.expected_entropy <= j_warm
+    assert admissible(plan.controls, R_MAX, PHI_MAX, ADMISSIBLE_TOL)

@@ -60,3 +60,40 @@ def plot_batch(records, title=""):
     fb = np.mean([r["front_back_correct"] for r in records]) * 100
     ax2.set_title(f"final error (median {np.median(err):.1f} cm), front/back right {fb:.0f} %")
     return ax1
+
+
+def plot_comparison(grouped: dict):
+    """Final errors (box plots) and mean entropy over time, per (condition, strategy).
+
+    Parameters
+    ----------
+    grouped : dict
+        ``(condition, strategy) → list of batch records``.
+
+    Returns
+    -------
+    matplotlib Axes
+        The first panel.
+    """
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    labels = [f"{c}\n{s}" for c, s in grouped]
+    errors = [np.array([r["final_error_m"] for r in recs]) for recs in grouped.values()]
+    ax1.boxplot(errors, whis=(5, 95), showfliers=True)
+    ax1.set_xticks(np.arange(1, len(labels) + 1), labels, fontsize=7)
+    ax1.set_ylabel("final error (m)")
+    ax1.set_yscale("log")
+    ax1.grid(True, axis="y", alpha=0.3)
+    ax1.set_title("final localization error (boxes 25-75 %, whiskers 5-95 %)")
+    for (condition, strategy), recs in grouped.items():
+        h = np.array([r["entropy_nats"] for r in recs])
+        ax2.plot(
+            recs[0]["t_s"],
+            h.mean(axis=0),
+            ls="-" if condition == "room" else "--",
+            label=f"{strategy} ({condition})",
+        )
+    ax2.set_xlabel("time (s)")
+    ax2.set_ylabel("mean entropy (nats)")
+    ax2.grid(True, alpha=0.3)
+    ax2.legend(fontsize=7)
+    return ax1

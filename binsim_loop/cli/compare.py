@@ -1,0 +1,120 @@
+"""``binsim-loop compare SCENARIO --strategies nstep:1,nstep:3,static --runs R``: a table."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from binsim_loop.batch import BatchJob, dask_executor, local_executor, run_batch
+from binsim_loop.errors import UserError
+from binsim_loop.outputs import output_dir, write_csv_atomic, write_json_atomic, write_text_atomic
+from binsim_loop.progress import ProgressBar
+from binsim_loop.scenario import load_scenario
+from binsim_loop.stats import comparison_markdown, comparison_rows, strategy_overrides
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``compare``."""
+    parser = subparsers.add_parser(
+        "compare",
+        help="compare motion strategies over seeded runs, anechoic and in the scenario's room",
+        description="Run SCENARIO for every strategy and --runs seeds, in the scenario's room "
+        "and anechoic (the same scenario with room=false), and write comparison.csv, "
+        "comparison.md and comparison.png to DIR. Runs are saved as they finish; running the "
+        "same command again resumes.",
+    )
+    parser.add_argument("scenario", help="scenario TOML file")
+    parser.add_argument(
+        "--strategies",
+        default="nstep:1,nstep:3,static,rotate_toward",
+        help="comma-separated: nstep:N, static, random, rotate_toward",
+    )
+    parser.add_argument(
+        "--runs", type=int, default=20, help="seeds per strategy and condition (20)"
+    )
+    parser.add_argument("--out", required=True, help="output folder (created)")
+    parser.add_argument("--jobs", type=int, default=2, help="local worker processes (2)")
+    parser.add_argument(
+        "--scheduler", metavar="ADDRESS", help="Dask scheduler instead of local processes"
+    )
+    parser.add_argument(
+        "--conditions",
+        default="auto",
+        help="'auto' (anechoic, plus room if the scenario has one), 'anechoic' or 'room'",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario key (for every run)",
+    )
+    parser.add_argument("--quiet", action="store_true")
+    parser.set_defaults(func=run)
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run every (condition, strategy, seed) and tabulate."""
+    from binsim_loop.plotting.batch import plot_comparison, save_figure
+
+    if args.runs < 1:
+        raise UserError(f"--runs: must be at least 1, got {args.runs}")
+    try:
+        strategies = {spec: strategy_overrides(spec) for spec in args.strategies.split(",") if spec}
+    except ValueError as error:
+        raise UserError(f"--strategies: {error}") from None
+    if not strategies:
+        raise UserError("--strategies: name at least one strategy")
+    scenario = load_scenario(args.scenario, args.set)
+    if args.conditions == "auto":
+        conditions = ["anechoic"] + (["room"] if scenario.room is not None else [])
+    elif args.conditions in ("anechoic", "room"):
+        conditions = [args.conditions]
+    else:
+        raise UserError(f"--conditions: 'auto', 'anechoic' or 'room', got {args.conditions!r}")
+    if "room" in conditions and scenario.room is None:
+        raise UserError(f"--conditions room: {args.scenario} has no [room] section")
+    path = str(Path(args.scenario).resolve())
+    jobs, groups = [], {}
+    for condition in conditions:
+        extra = ("room=false",) if condition == "anechoic" and scenario.room is not None else ()
+        for spec, overrides in strategies.items():
+            label = f"{condition}_{spec.replace(':', '')}"
+            group = [
+                BatchJob(path, (*args.set, *extra, *overrides), scenario.seed + i, label)
+                for i in range(args.runs)
+            ]
+            groups[(condition, spec)] = group
+            jobs += group
+    for job in jobs:  # every configuration must load before any work starts
+        load_scenario(job.scenario, list(job.overrides))
+    out = output_dir(args.out)
+    executor = dask_executor(args.scheduler) if args.scheduler else local_executor(args.jobs)
+    with executor as pool:
+        records = run_batch(
+            jobs, out, pool, ProgressBar(f"compare {scenario.name}", enabled=not args.quiet)
+        )
+    by_job = dict(zip([j.filename for j in jobs], records, strict=True))
+    grouped = {key: [by_job[j.filename] for j in group] for key, group in groups.items()}
+    columns, rows = comparison_rows(grouped)
+    write_csv_atomic(out / "comparison.csv", columns, rows)
+    markdown = comparison_markdown(
+        columns, rows, f"{scenario.name}: {args.runs} seeds per strategy"
+    )
+    write_text_atomic(out / "comparison.md", markdown)
+    save_figure(plot_comparison(grouped), out / "comparison.png")
+    write_json_atomic(
+        out / "compare.json",
+        {
+            "strategies": list(strategies),
+            "conditions": conditions,
+            "runs": args.runs,
+            "scenario": scenario.to_dict(),
+        },
+    )
+    if not args.quiet:
+        print(markdown)
+    return 0
