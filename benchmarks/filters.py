@@ -1,7 +1,8 @@
 """Filter timings: ``python benchmarks/filters.py``.
 
-One square-root UKF step (predict with Q, then an ITD update), median over many calls.
-`bench_gaussian_mixture` is the place to add the Gaussian-mixture filter when it exists.
+One square-root UKF step (predict with Q, then an ITD update), and one Gaussian-mixture srUKF
+step (predict every component, Gaussian-sum update with the azimuth modes of a listen, prune,
+merge, cap) at the component counts a `listen` prior starts with and settles to; medians.
 """
 
 from __future__ import annotations
@@ -10,8 +11,10 @@ import time
 
 import numpy as np
 
+from binsim_loop import gmukf
+from binsim_loop.gmukf import AzimuthModes, MixtureSettings
 from binsim_loop.itd_model import ItdModel
-from binsim_loop.ukf import predict, update
+from binsim_loop.ukf import DEFAULT_PARAMS, predict, update
 
 
 def median_us(fn, repeat=2000):
@@ -38,13 +41,39 @@ def bench_srukf():
     t_step = median_us(step)
     t_pred = median_us(lambda: predict(mean, sqrt_cov, u, sqrt_q))
     t_upd = median_us(lambda: update(mean, sqrt_cov, -3e-4, model.of_position, r))
-    print(f"srUKF predict+update: {t_step:.1f} µs  (predict {t_pred:.1f} µs, "
-          f"update {t_upd:.1f} µs)")
+    print(
+        f"srUKF predict+update: {t_step:.1f} µs  (predict {t_pred:.1f} µs, update {t_upd:.1f} µs)"
+    )
 
 
 def bench_gaussian_mixture():
-    """Placeholder: time one Gaussian-mixture srUKF step once `binsim_loop` has one."""
-    print("Gaussian-mixture srUKF: not implemented yet")
+    settings = MixtureSettings()
+    sqrt_q = 0.005 * np.eye(2)
+    u = np.array([0.0, 0.0, np.deg2rad(15)])
+    # a first listen of a source at 150 deg: front and back modes
+    modes = AzimuthModes(
+        np.deg2rad([150.0, 30.0]), np.deg2rad([2.0, 2.0]) ** 2, np.array([0.9, 0.1])
+    )
+    start = gmukf.initial_mixture(modes, (0.5, 5.0), 6, settings)
+    later = AzimuthModes(
+        np.deg2rad([135.0, 45.0, 140.0]),
+        np.deg2rad([2.0, 2.0, 3.0]) ** 2,
+        np.array([0.8, 0.1, 0.1]),
+    )
+    settled = start
+    for _ in range(5):
+        settled = gmukf.update(gmukf.predict(settled, u, sqrt_q, DEFAULT_PARAMS), later, settings)
+    for name, mixture in (("first listen", start), ("settled", settled)):
+        t = median_us(
+            lambda m=mixture: gmukf.update(
+                gmukf.predict(m, u, sqrt_q, DEFAULT_PARAMS), later, settings
+            ),
+            repeat=500,
+        )
+        print(
+            f"GMsrUKF step, {len(mixture)} components x {len(later.means)} modes ({name}): "
+            f"{t:.0f} µs"
+        )
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from fractions import Fraction
+from functools import cached_property
 
 import numpy as np
 import scipy.fft as sfft
@@ -65,6 +66,18 @@ class HrirSet:
     def n_taps(self) -> int:
         """Length of each response, samples."""
         return self.hrirs.shape[-1]
+
+    @cached_property
+    def onsets(self) -> np.ndarray:
+        """Each response's onset delay (`onset_delays`), shape (n_directions, 2), samples."""
+        return onset_delays(self.hrirs)
+
+    def aligned(self, n_fft: int) -> AlignedSpectra:
+        """`aligned_spectra` of this set at ``n_fft`` (complex128), computed once per length."""
+        cache = self.__dict__.setdefault("_aligned", {})
+        if n_fft not in cache:
+            cache[n_fft] = aligned_spectra(self, n_fft)
+        return cache[n_fft]
 
 
 def resample_hrir_set(hrir_set: HrirSet, fs: float) -> HrirSet:
@@ -175,7 +188,7 @@ def aligned_spectra(hrir_set: HrirSet, n_fft: int, dtype=np.complex128) -> Align
     """
     if n_fft < hrir_set.n_taps:
         raise ValueError(f"n_fft = {n_fft} is shorter than the {hrir_set.n_taps} HRIR taps")
-    onsets = onset_delays(hrir_set.hrirs)
+    onsets = hrir_set.onsets
     spectra = sfft.rfft(hrir_set.hrirs, n_fft, axis=-1) * _phase_ramp(-onsets, n_fft)
     n_whole = int(np.ceil(onsets.max())) + 2
     return AlignedSpectra(
@@ -259,7 +272,7 @@ def interpolate_hrir(hrir_set: HrirSet, theta: float, margin: int = 32) -> np.nd
     ndarray, shape (2, n_taps + margin)
     """
     n_fft = sfft.next_fast_len(2 * (hrir_set.n_taps + margin))
-    spectra = spectra_at(aligned_spectra(hrir_set, n_fft), theta)[0]
+    spectra = spectra_at(hrir_set.aligned(n_fft), theta)[0]
     return sfft.irfft(spectra, n_fft, axis=-1)[:, : hrir_set.n_taps + margin]
 
 

@@ -254,6 +254,11 @@ class RunConfig:
     measurement: str = _key(
         '"audio" (renderer + cues) or "model" (eq. (2))', "audio", _choice("audio", "model")
     )
+    truth: str = _key(
+        '"source": the source is at source.position; "prior": drawn from the prior per run',
+        "source",
+        _choice("source", "prior"),
+    )
     listen_s: float = _key(
         "audio analysed at the end of each step, head still",
         0.5,

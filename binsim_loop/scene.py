@@ -6,12 +6,14 @@ for the pure modules (`render`, `cues`, the filters and the planner).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from binsim_loop.audio_io import read_mono_wav
+from binsim_loop.geometry import head_to_world
 from binsim_loop.gmukf import AzimuthModes, MixtureSettings, mixture_from_gaussian
 from binsim_loop.hrir import HrirSet
 from binsim_loop.itd_model import ItdModel
@@ -261,6 +263,19 @@ def prior_in_head_frame(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     return np.array(scenario.prior.mean, dtype=float), np.array(scenario.prior.cov, dtype=float)
 
 
+def true_source_from_prior(scenario: Scenario) -> np.ndarray:
+    """A source position drawn from the Gaussian prior (``run.truth = "prior"``), world frame.
+
+    With the truth distributed as the prior, the average over runs of the posterior entropy is
+    the expectation the planner's J_N approximates (eqs. (5)-(9)); with a fixed source it is
+    that expectation conditioned on one position.
+    """
+    rng = np.random.default_rng(np.random.SeedSequence(scenario.seed).spawn(4)[3])
+    mean, cov = prior_in_head_frame(scenario)
+    x0 = rng.multivariate_normal(mean, cov)
+    return head_to_world(x0, initial_pose(scenario))
+
+
 def listener(scenario: Scenario, cues) -> Callable[[np.ndarray], AzimuthModes]:
     """Ear signals of one window → the Gaussian mixture of its azimuth pseudo-likelihood."""
     from binsim_loop.cues import gcc_likelihood, hrtf_likelihood, mixture_summary
@@ -292,6 +307,10 @@ def run_scenario(scenario: Scenario, progress=None) -> RunResult:
     settings = loop_settings(scenario)
     kwargs = {} if progress is None else {"progress": progress}
     mean, cov = prior_in_head_frame(scenario)
+    if scenario.run.truth == "prior":
+        if scenario.prior.kind != "gaussian":
+            raise ScenarioError('run.truth: "prior" needs a "gaussian" prior')
+        settings = dataclasses.replace(settings, source_world=true_source_from_prior(scenario))
     if scenario.run.measurement == "model":
         if scenario.prior.kind != "gaussian":
             raise ScenarioError('prior.kind: model mode needs a "gaussian" prior')

@@ -109,6 +109,7 @@ def plot_fig3(by_label: dict, names: dict | None = None, ax=None):
             h,
             positions=pos,
             widths=width * 0.85,
+            manage_ticks=False,
             whis=(0, 100),
             patch_artist=True,
             showfliers=False,

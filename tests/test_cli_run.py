@@ -1,0 +1,111 @@
+"""``binsim-loop run`` and ``figures`` and ``compare``: outputs whole, reproducible, errors clear."""
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from binsim_loop.cli import main
+from binsim_loop.figures import FIG3_CONFIGS, fig3_tables
+
+ROOT = Path(__file__).resolve().parents[1]
+FIG2 = str(ROOT / "scenarios" / "paper_fig2.toml")
+FIG3 = str(ROOT / "scenarios" / "paper_fig3.toml")
+OUTPUTS = ("binaural.wav", "steps.csv", "summary.json", "trajectory.png", "entropy.png")
+
+
+def test_audio_run_writes_everything_and_repeats_exactly(tmp_path, capsys):
+    args = ["run", FIG2, "--set", "run.steps=3", "--set", "planner.horizon=2"]
+    assert main([*args, "--out", str(tmp_path / "a")]) == 0
+    assert "entropy went from" in capsys.readouterr().out
+    for name in OUTPUTS:
+        assert (tmp_path / "a" / name).is_file()
+    assert main([*args, "--out", str(tmp_path / "b"), "--quiet"]) == 0
+    a = (tmp_path / "a" / "steps.csv").read_text()
+    assert a == (tmp_path / "b" / "steps.csv").read_text()
+    rows = list(csv.DictReader(a.splitlines()))
+    assert [int(r["k"]) for r in rows] == [0, 1, 2, 3]
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    for key in (
+        "final_error_m",
+        "final_entropy_nats",
+        "front_back_correct",
+        "planner_ms_median",
+        "wall_s",
+    ):
+        assert key in summary
+    assert summary["scenario"]["planner"]["horizon"] == 2 and summary["seed"] == 1
+    # the csv's estimate and error agree with each other and with the source
+    last = rows[-1]
+    err = np.hypot(float(last["est_y"]) - 1.5, float(last["est_z"]) - 1.5)
+    assert err == pytest.approx(float(last["error_m"]))
+    assert summary["final_error_m"] == pytest.approx(err)
+
+
+def test_model_run_has_no_wav(tmp_path):
+    assert main(["run", FIG3, "--out", str(tmp_path), "--quiet"]) == 0
+    assert not (tmp_path / "binaural.wav").exists() and (tmp_path / "steps.csv").is_file()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--set", "planner.strategy=greedy"], "planner.strategy: must be one of"),
+        (
+            ["--set", "run.measurement=model", "--set", "prior.kind=listen"],
+            "prior.kind: model mode",
+        ),
+        (["--set", "run.listen_s=2"], "run.listen_s: must be <= run.dt"),
+        (["--set", "nosuch=1"], "unknown key nosuch"),
+    ],
+)
+def test_run_bad_input_exit_2(tmp_path, capsys, args, message):
+    assert main(["run", FIG2, "--out", str(tmp_path / "o"), "--quiet", *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert not (tmp_path / "o" / "summary.json").exists()
+
+
+def test_fig3_tables_against_numpy():
+    rng = np.random.default_rng(0)
+    by_label = {
+        f"fig3_{k}": [{"seed": s, "entropy_nats": list(rng.normal(size=8))} for s in range(9)]
+        for k in FIG3_CONFIGS
+    }
+    (_, run_rows), (_, stat_rows) = fig3_tables(by_label)
+    assert len(run_rows) == 27
+    h = np.array([r["entropy_nats"] for r in by_label["fig3_N2"]])
+    row = next(r for r in stat_rows if r[0] == "fig3_N2" and r[1] == 5)
+    assert row[2] == pytest.approx(h[:, 5].mean()) and row[5] == pytest.approx(np.median(h[:, 5]))
+
+
+def test_compare_table(tmp_path):
+    out = tmp_path / "cmp"
+    assert (
+        main(
+            [
+                "compare",
+                FIG3,
+                "--strategies",
+                "nstep:1,static",
+                "--runs",
+                "3",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    rows = list(csv.DictReader((out / "comparison.csv").read_text().splitlines()))
+    assert [r["strategy"] for r in rows] == ["nstep:1", "static"]
+    assert float(rows[0]["final_entropy_nats_mean"]) < float(rows[1]["final_entropy_nats_mean"])
+    assert "Schymura" in (out / "comparison.md").read_text()
+    assert (out / "comparison.png").is_file()
+
+
+def test_compare_bad_strategy(tmp_path, capsys):
+    assert main(["compare", FIG3, "--strategies", "nstep", "--out", str(tmp_path), "--quiet"]) == 2
+    assert "--strategies" in capsys.readouterr().err

@@ -1,0 +1,31 @@
+"""The loop in a room: it runs through image sources and tail, and still localizes."""
+
+from pathlib import Path
+
+import numpy as np
+
+from binsim_loop.scenario import load_scenario
+from binsim_loop.scene import run_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+OFFICE = ROOT / "scenarios" / "room_office.toml"
+
+
+def test_office_loop_closes_in_on_the_source():
+    scenario = load_scenario(OFFICE, ["run.steps=8", "planner.horizon=2"])
+    result = run_scenario(scenario)
+    assert result.ears is not None and result.ears.shape[0] == 2
+    entropies = [r.entropy for r in result.records]
+    assert entropies[-1] < entropies[0] - 1.0
+    assert result.final.error_m < result.records[0].error_m
+    assert result.front_back_correct
+
+
+def test_room_false_is_free_field():
+    room = run_scenario(load_scenario(OFFICE, ["run.steps=2", "planner.strategy=static"]))
+    free = run_scenario(
+        load_scenario(OFFICE, ["run.steps=2", "planner.strategy=static", "room=false"])
+    )
+    n = min(room.ears.shape[1], free.ears.shape[1])
+    # the reflections add energy and make the two renderings differ
+    assert np.mean(room.ears[:, :n] ** 2) > 1.1 * np.mean(free.ears[:, :n] ** 2)
