@@ -133,6 +133,10 @@ MIXTURE_TOLERANCE = 0.04
 MAX_COMPONENTS = 8
 #: EM iterations after each split of a mixture component.
 EM_ITERATIONS = 25
+#: EM stops early when no mean or spread moves by more than this, rad ...
+EM_TOLERANCE_RAD = 1e-5
+#: ... and no weight by more than this.
+EM_TOLERANCE_WEIGHT = 1e-5
 #: Guard against dividing by an empty bin.
 _TINY = 1e-300
 
@@ -844,8 +848,16 @@ def _em_on_grid(grid, p, means, variances, weights, step, iterations: int = EM_I
         d = wrap_angle(grid[:, None] - means[None, :]).reshape(len(grid), -1)
         shift = (resp * d).sum(axis=0) / mass
         means = wrap_angle(means + shift).reshape(-1)
-        variances = np.maximum((resp * (d - shift) ** 2).sum(axis=0) / mass, floor)
-        weights = mass / mass.sum()
+        new_variances = np.maximum((resp * (d - shift) ** 2).sum(axis=0) / mass, floor)
+        new_weights = mass / mass.sum()
+        converged = (
+            np.max(np.abs(shift)) < EM_TOLERANCE_RAD
+            and np.max(np.abs(new_weights - weights)) < EM_TOLERANCE_WEIGHT
+            and np.max(np.abs(np.sqrt(new_variances) - np.sqrt(variances))) < EM_TOLERANCE_RAD
+        )
+        variances, weights = new_variances, new_weights
+        if converged:
+            break
     return means, variances, weights
 
 

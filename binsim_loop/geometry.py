@@ -43,8 +43,8 @@ def wrap_angle(angle):
     float or ndarray, rad
         The same angle in (-π, π].
     """
-    wrapped = np.mod(np.asarray(angle, dtype=float) + np.pi, 2 * np.pi) - np.pi
-    wrapped = np.where(wrapped == -np.pi, np.pi, wrapped)
+    # π - ((π - a) mod 2π) lies in (-π, π] and maps -π to π
+    wrapped = np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2 * np.pi)
     return wrapped if wrapped.ndim else float(wrapped)
 
 

@@ -55,6 +55,7 @@ __all__ = [
     "Renderer",
     "VirtualSource",
     "add_sensor_noise",
+    "constant_delay",
     "crossfade_window",
     "fractional_delay",
 ]
@@ -174,20 +175,72 @@ def fractional_delay(signal: np.ndarray, read_at: np.ndarray, half_width: int = 
     ndarray, shape (m,)
     """
     read_at = np.asarray(read_at, dtype=float)
+    if len(read_at) == 0:
+        return np.zeros(0)
     base = np.floor(read_at)
     frac = read_at - base
-    # padded[j] = signal[j - pad]; positions outside the signal read zeros
-    pad = half_width + 1
-    padded = np.concatenate([np.zeros(pad), signal, np.zeros(pad)]).astype(np.float32)
-    base = np.clip(base.astype(np.int64) + pad, half_width - 1, len(padded) - half_width - 1)
+    base = base.astype(np.int64)
+    # padded[j] = signal[j + lo]: only the stretch that is read, zeros outside the signal
+    lo = int(base.min()) - half_width
+    padded = _stretch(signal, lo, int(base.max()) + half_width + 2).astype(np.float32)
+    base -= lo
     if not np.any(frac):
         return padded[base].astype(float)
     if half_width not in _SINC:
         _SINC[half_width] = _sinc_table(half_width, FRACTIONS)
-    weights = _SINC[half_width][np.rint(frac * FRACTIONS).astype(np.int64)]
-    # row i of `neighbours` holds padded[base_i - half_width + 1 : base_i + half_width + 1]
-    neighbours = sliding_window_view(padded, 2 * half_width)[base - half_width + 1]
-    return np.einsum("ij,ij->i", neighbours, weights).astype(float)
+    table = _SINC[half_width]
+    index = np.rint(frac * FRACTIONS).astype(np.int64)
+    out = np.empty(len(read_at))
+    windows = sliding_window_view(padded, 2 * half_width)
+    for c in range(0, len(read_at), _FD_CHUNK):  # chunks that stay in cache
+        sl = slice(c, c + _FD_CHUNK)
+        # row i of the window view holds padded[i : i + 2·half_width]
+        neighbours = windows[base[sl] - half_width + 1]
+        out[sl] = np.einsum("ij,ij->i", neighbours, table[index[sl]])
+    return out
+
+
+def constant_delay(signal: np.ndarray, start: int, stop: int, delay: float,
+                   half_width: int = 8) -> np.ndarray:
+    """``signal`` delayed by a constant ``delay`` on output samples ``[start, stop)``.
+
+    The same interpolator as `fractional_delay` (it gives the same samples), as one short FIR:
+    a constant delay is a time-invariant filter.
+
+    Parameters
+    ----------
+    signal : ndarray, shape (n,)
+    start, stop : int, samples
+    delay : float, samples
+
+    Returns
+    -------
+    ndarray, shape (stop - start,)
+    """
+    first = start - delay
+    base = int(np.floor(first))
+    frac = first - base
+    if frac == 0:
+        return _stretch(signal, base, base + stop - start)
+    if half_width not in _SINC:
+        _SINC[half_width] = _sinc_table(half_width, FRACTIONS)
+    weights = _SINC[half_width][int(np.rint(frac * FRACTIONS))]
+    lo = base - half_width + 1
+    stretch = _stretch(signal, lo, lo + stop - start + 2 * half_width - 1)
+    return np.correlate(stretch, weights.astype(float), mode="valid")
+
+
+def _stretch(signal: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    """``signal[lo:hi]``, with zeros where the range leaves the signal."""
+    out = np.zeros(hi - lo)
+    a, b = max(lo, 0), min(hi, len(signal))
+    if b > a:
+        out[a - lo : b - lo] = signal[a:b]
+    return out
+
+
+#: Samples per pass of `fractional_delay` (its temporaries then stay in cache).
+_FD_CHUNK = 1 << 14
 
 
 def crossfade_window(block: int) -> np.ndarray:
@@ -338,7 +391,11 @@ class Renderer:
         r = np.interp(n, centres, r_blocks)
         r0 = self.hrir_set.distance_m
         delay = (r - r0) / self.sound_speed * self.fs
-        return (fractional_delay(signal, n - delay) * (r0 / r)).astype(np.float32)
+        if np.all(delay == delay[0]):  # a head turning in place: a time-invariant delay
+            delayed = constant_delay(signal, lo, hi, float(delay[0]))
+        else:
+            delayed = fractional_delay(signal, n - delay)
+        return (delayed * (r0 / r)).astype(np.float32)
 
     @staticmethod
     def _distance(source: VirtualSource, poses: np.ndarray) -> np.ndarray:
