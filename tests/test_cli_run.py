@@ -109,3 +109,24 @@ def test_compare_table(tmp_path):
 def test_compare_bad_strategy(tmp_path, capsys):
     assert main(["compare", FIG3, "--strategies", "nstep", "--out", str(tmp_path), "--quiet"]) == 2
     assert "--strategies" in capsys.readouterr().err
+
+
+def test_figures_command_writes_every_figure_and_its_data(tmp_path, capsys):
+    out = tmp_path / "figs"
+    assert main(["figures", "--out", str(out), "--runs", "3", "--jobs", "2"]) == 0
+    assert "Mean entropy at k = 7" in capsys.readouterr().out
+    for name in ("fig2a_trajectories", "fig2b_entropy", "fig3_entropy_boxplots"):
+        assert (out / f"{name}.png").is_file()
+    runs = list(csv.DictReader((out / "fig3_entropy_runs.csv").read_text().splitlines()))
+    assert len(runs) == 9
+    # k = 1: no spread within a horizon (the first control ignores the measurements)
+    for config in ("fig3_N1", "fig3_N2", "fig3_N7_open_loop"):
+        k1 = {r["entropy_k1_nats"] for r in runs if r["config"] == config}
+        assert len(k1) == 1
+    entropy = list(csv.DictReader((out / "fig2b_entropy.csv").read_text().splitlines()))
+    assert (
+        len(entropy) == 26
+        and float(entropy[-1]["entropy_N3_nats"]) < float(entropy[0]["entropy_N3_nats"]) - 2.5
+    )
+    figures = json.loads((out / "figures.json").read_text())
+    assert set(figures["timings_s"]) == {"fig2_s", "fig3_s"}
