@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from binsim_loop.batch import BatchJob, dask_executor, local_executor, run_batch
+from binsim_loop.batch import BatchJob, run_batch
+from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments, batch_executor
 from binsim_loop.errors import UserError
 from binsim_loop.outputs import output_dir, write_csv_atomic, write_json_atomic, write_text_atomic
 from binsim_loop.progress import ProgressBar
@@ -25,33 +26,18 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "comparison.md and comparison.png to DIR. Runs are saved as they finish; running the "
         "same command again resumes.",
     )
-    parser.add_argument("scenario", help="scenario TOML file")
+    add_scenario_arguments(parser)
+    add_batch_arguments(parser, 20, "seeds per strategy and condition")
     parser.add_argument(
         "--strategies",
         default="nstep:1,nstep:3,static,rotate_toward",
         help="comma-separated: nstep:N, static, random, rotate_toward",
     )
     parser.add_argument(
-        "--runs", type=int, default=20, help="seeds per strategy and condition (20)"
-    )
-    parser.add_argument("--out", required=True, help="output folder (created)")
-    parser.add_argument("--jobs", type=int, default=2, help="local worker processes (2)")
-    parser.add_argument(
-        "--scheduler", metavar="ADDRESS", help="Dask scheduler instead of local processes"
-    )
-    parser.add_argument(
         "--conditions",
         default="auto",
         help="'auto' (anechoic, plus room if the scenario has one), 'anechoic' or 'room'",
     )
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a scenario key (for every run)",
-    )
-    parser.add_argument("--quiet", action="store_true")
     parser.set_defaults(func=run)
     return parser
 
@@ -60,8 +46,7 @@ def run(args: argparse.Namespace) -> int:
     """Run every (condition, strategy, seed) and tabulate."""
     from binsim_loop.plotting.batch import plot_comparison, save_figure
 
-    if args.runs < 1:
-        raise UserError(f"--runs: must be at least 1, got {args.runs}")
+    executor = batch_executor(args)  # checks --runs and --jobs first
     try:
         strategies = {spec: strategy_overrides(spec) for spec in args.strategies.split(",") if spec}
     except ValueError as error:
@@ -92,7 +77,6 @@ def run(args: argparse.Namespace) -> int:
     for job in jobs:  # every configuration must load before any work starts
         load_scenario(job.scenario, list(job.overrides))
     out = output_dir(args.out)
-    executor = dask_executor(args.scheduler) if args.scheduler else local_executor(args.jobs)
     with executor as pool:
         records = run_batch(
             jobs, out, pool, ProgressBar(f"compare {scenario.name}", enabled=not args.quiet)

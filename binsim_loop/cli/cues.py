@@ -43,17 +43,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--hrir", required=True, help="SOFA SimpleFreeFieldHRIR file")
     parser.add_argument("--out", required=True, help="output folder (created)")
     parser.add_argument(
-        "--extractor", choices=("hrtf", "gcc"), default="hrtf",
+        "--extractor",
+        choices=("hrtf", "gcc"),
+        default="hrtf",
         help="pseudo-likelihood: HRTF criterion (Portello et al. 2013) or GCC-PHAT at ITD(θ)",
     )
     parser.add_argument("--frame-s", type=float, default=0.02, help="frame length, s")
-    parser.add_argument(
-        "--window-s", type=float, default=0.25, help="pseudo-likelihood window, s"
-    )
+    parser.add_argument("--window-s", type=float, default=0.25, help="pseudo-likelihood window, s")
     parser.add_argument("--center-hz", type=float, default=1000.0, help="source band centre, Hz")
-    parser.add_argument(
-        "--bandwidth-hz", type=float, default=1000.0, help="source band width, Hz"
-    )
+    parser.add_argument("--bandwidth-hz", type=float, default=1000.0, help="source band width, Hz")
     parser.set_defaults(func=run)
     return parser
 
@@ -121,15 +119,18 @@ def read_render_truth(path: Path):
         poses = info["poses"]
         track = PoseTrack(
             np.asarray(poses["t_s"], dtype=float),
-            np.column_stack([
-                np.asarray(poses["y"], dtype=float),
-                np.asarray(poses["z"], dtype=float),
-                np.deg2rad(np.asarray(poses["heading_deg"], dtype=float)),
-            ]),
+            np.column_stack(
+                [
+                    np.asarray(poses["y"], dtype=float),
+                    np.asarray(poses["z"], dtype=float),
+                    np.deg2rad(np.asarray(poses["heading_deg"], dtype=float)),
+                ]
+            ),
         )
     except (OSError, ValueError, KeyError, TypeError) as error:
-        raise UserError(f"{path}: not a usable render.json ({type(error).__name__}: {error})") \
-            from None
+        raise UserError(
+            f"{path}: not a usable render.json ({type(error).__name__}: {error})"
+        ) from None
     return source, track
 
 
@@ -171,8 +172,9 @@ def _csv_text(times_s, itd_s, best, mirror) -> str:
     """The ``cues.csv`` document."""
     out = io.StringIO()
     out.write("t_s,itd_us,best_azimuth_deg,mirror_azimuth_deg\n")
-    for t, itd, b, m in zip(times_s, itd_s * 1e6, np.rad2deg(best), np.rad2deg(mirror),
-                            strict=True):
+    for t, itd, b, m in zip(
+        times_s, itd_s * 1e6, np.rad2deg(best), np.rad2deg(mirror), strict=True
+    ):
         mirror_text = "" if np.isnan(m) else f"{m:.2f}"
         out.write(f"{t:.4f},{itd:.2f},{b:.2f},{mirror_text}\n")
     return out.getvalue()
@@ -198,7 +200,9 @@ def run(args: argparse.Namespace) -> int:
     hrir_set = load_hrir_set(args.hrir, fs=fs)  # resampled to the WAV's rate
     try:
         model = cues.calibrate(
-            hrir_set, center_hz=args.center_hz, bandwidth_hz=args.bandwidth_hz,
+            hrir_set,
+            center_hz=args.center_hz,
+            bandwidth_hz=args.bandwidth_hz,
             frame_s=args.frame_s,
         )
     except ValueError as error:
@@ -206,7 +210,7 @@ def run(args: argparse.Namespace) -> int:
 
     itd_s, confidence = cues.frame_itd(ears, model)
     times = cues.frame_times(model, len(itd_s))
-    track = (cues.hrtf_likelihood_track if args.extractor == "hrtf" else cues.gcc_likelihood_track)
+    track = cues.hrtf_likelihood_track if args.extractor == "hrtf" else cues.gcc_likelihood_track
     likelihood = track(ears, model, args.window_s)
     best, mirror = cues.front_back_peaks(model.grid, likelihood)
     truth = None if truth_source is None else true_azimuth(*truth_source, times)

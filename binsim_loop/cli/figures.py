@@ -7,8 +7,8 @@ import time
 
 import numpy as np
 
-from binsim_loop.batch import dask_executor, local_executor, run_batch
-from binsim_loop.errors import UserError
+from binsim_loop.batch import run_batch
+from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments, batch_executor
 from binsim_loop.figures import (
     FIG2_HORIZONS,
     FIG3_CONFIGS,
@@ -39,13 +39,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "(audio mode, N = 1, 2, 3, 5) and Fig. 3 (model mode, --runs runs for N = 1, 2 and 7). "
         "Runs are saved in DIR/runs/ as they finish; running again resumes.",
     )
-    parser.add_argument("--out", required=True, help="output folder (created)")
-    parser.add_argument("--runs", type=int, default=1000, help="Monte Carlo runs of Fig. 3 (1000)")
-    parser.add_argument("--jobs", type=int, default=2, help="local worker processes (2)")
-    parser.add_argument(
-        "--scheduler", metavar="ADDRESS", help="Dask scheduler instead of local processes"
-    )
-    parser.add_argument("--quiet", action="store_true")
+    add_scenario_arguments(parser, scenario=False)
+    add_batch_arguments(parser, 1000, "Monte Carlo runs of Fig. 3 per horizon")
     parser.set_defaults(func=run)
     return parser
 
@@ -55,13 +50,9 @@ def run(args: argparse.Namespace) -> int:
     from binsim_loop.plotting.figures import plot_fig2a, plot_fig2b, plot_fig3
     from binsim_loop.plotting.run import save_figure
 
-    if args.runs < 1:
-        raise UserError(f"--runs: must be at least 1, got {args.runs}")
-    if args.jobs < 1:
-        raise UserError(f"--jobs: must be at least 1, got {args.jobs}")
+    executor = batch_executor(args)  # checks --runs and --jobs first
     out = output_dir(args.out)
     timings = {}
-    executor = dask_executor(args.scheduler) if args.scheduler else local_executor(args.jobs)
     with executor as pool:
         t0 = time.perf_counter()
         fig3 = run_batch(

@@ -6,7 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
-from binsim_loop.batch import BatchJob, dask_executor, local_executor, run_batch
+from binsim_loop.batch import BatchJob, run_batch
+from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments, batch_executor
 from binsim_loop.errors import UserError
 from binsim_loop.outputs import output_dir, write_csv_atomic, write_json_atomic
 from binsim_loop.progress import ProgressBar
@@ -26,17 +27,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "DIR/runs/ as it completes; running the same command again resumes. Writes runs.csv, "
         "entropy_per_step.csv, summary.json and montecarlo.png.",
     )
-    parser.add_argument("scenario", help="scenario TOML file")
-    parser.add_argument("--runs", type=int, default=100, help="number of runs (default 100)")
-    parser.add_argument("--out", required=True, help="output folder (created)")
-    parser.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
-    parser.add_argument(
-        "--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://host:8786"
-    )
-    parser.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario key"
-    )
-    parser.add_argument("--quiet", action="store_true")
+    add_scenario_arguments(parser)
+    add_batch_arguments(parser, 100, "number of runs")
     parser.set_defaults(func=run)
     return parser
 
@@ -45,10 +37,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the batch and write its statistics."""
     from binsim_loop.plotting.batch import plot_batch, save_figure
 
-    if args.runs < 1:
-        raise UserError(f"--runs: must be at least 1, got {args.runs}")
-    if args.jobs < 1:
-        raise UserError(f"--jobs: must be at least 1, got {args.jobs}")
+    executor = batch_executor(args)  # checks --runs and --jobs first
     scenario = load_scenario(args.scenario, args.set)  # checks everything before any work
     out = output_dir(args.out)
     identity = {"scenario": str(Path(args.scenario).resolve()), "overrides": list(args.set)}
@@ -62,7 +51,6 @@ def run(args: argparse.Namespace) -> int:
         BatchJob(identity["scenario"], tuple(args.set), scenario.seed + i, "run")
         for i in range(args.runs)
     ]
-    executor = dask_executor(args.scheduler) if args.scheduler else local_executor(args.jobs)
     with executor as pool:
         records = run_batch(jobs, out, pool, ProgressBar(scenario.name, enabled=not args.quiet))
     write_csv_atomic(out / "runs.csv", *run_rows(records))

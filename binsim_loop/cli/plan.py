@@ -39,35 +39,82 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "controls from the belief N(mean, cov) in the head frame, or evaluate --controls. "
         "Controls are [T_y_m, T_z_m, phi_deg]; entropies in nats.",
     )
-    parser.add_argument("--mean", nargs=2, type=float, required=True, metavar=("Y", "Z"),
-                        help="belief mean (e_y, e_z), m")
-    parser.add_argument("--cov", nargs=3, type=float, required=True,
-                        metavar=("PYY", "PYZ", "PZZ"), help="belief covariance entries, m²")
+    parser.add_argument(
+        "--mean",
+        nargs=2,
+        type=float,
+        required=True,
+        metavar=("Y", "Z"),
+        help="belief mean (e_y, e_z), m",
+    )
+    parser.add_argument(
+        "--cov",
+        nargs=3,
+        type=float,
+        required=True,
+        metavar=("PYY", "PYZ", "PZZ"),
+        help="belief covariance entries, m²",
+    )
     parser.add_argument("--horizon", type=int, required=True, metavar="N", help="N >= 1")
-    parser.add_argument("--controls", metavar="JSON",
-                        help='evaluate these N controls instead of optimising, e.g. '
-                        '"[[0.1, 0, 15]]" ([T_y_m, T_z_m, phi_deg] per step)')
+    parser.add_argument(
+        "--controls",
+        metavar="JSON",
+        help="evaluate these N controls instead of optimising, e.g. "
+        '"[[0.1, 0, 15]]" ([T_y_m, T_z_m, phi_deg] per step)',
+    )
     parser.add_argument("--json", action="store_true", help="print JSON on stdout")
-    parser.add_argument("--itd-model", choices=["woodworth", "sine"], default="woodworth",
-                        help="h̄ of eq. (2) (default woodworth)")
-    parser.add_argument("--sine-coefficients", nargs=3, type=float, metavar=("B1", "B3", "B5"),
-                        help="sine-series coefficients, s (default: fitted to the MIT KEMAR "
-                        "set's calibrated ITDs)")
-    parser.add_argument("--head-radius-m", type=float, default=DEFAULT_HEAD_RADIUS_M,
-                        help="Woodworth head radius, m (default %(default)s)")
-    parser.add_argument("--sound-speed", type=float, default=DEFAULT_SOUND_SPEED,
-                        help="speed of sound, m/s (default %(default)s)")
-    parser.add_argument("--itd-noise-us", type=float, default=30.0,
-                        help="sqrt(R) of eq. (2), µs (default %(default)s)")
-    parser.add_argument("--r-max", type=float, default=0.1,
-                        help="largest translation per step, m (default %(default)s)")
-    parser.add_argument("--phi-max-deg", type=float, default=15.0,
-                        help="largest rotation per step, deg (default %(default)s)")
+    parser.add_argument(
+        "--itd-model",
+        choices=["woodworth", "sine"],
+        default="woodworth",
+        help="h̄ of eq. (2) (default woodworth)",
+    )
+    parser.add_argument(
+        "--sine-coefficients",
+        nargs=3,
+        type=float,
+        metavar=("B1", "B3", "B5"),
+        help="sine-series coefficients, s (default: fitted to the MIT KEMAR set's calibrated ITDs)",
+    )
+    parser.add_argument(
+        "--head-radius-m",
+        type=float,
+        default=DEFAULT_HEAD_RADIUS_M,
+        help="Woodworth head radius, m (default %(default)s)",
+    )
+    parser.add_argument(
+        "--sound-speed",
+        type=float,
+        default=DEFAULT_SOUND_SPEED,
+        help="speed of sound, m/s (default %(default)s)",
+    )
+    parser.add_argument(
+        "--itd-noise-us",
+        type=float,
+        default=30.0,
+        help="sqrt(R) of eq. (2), µs (default %(default)s)",
+    )
+    parser.add_argument(
+        "--r-max",
+        type=float,
+        default=0.1,
+        help="largest translation per step, m (default %(default)s)",
+    )
+    parser.add_argument(
+        "--phi-max-deg",
+        type=float,
+        default=15.0,
+        help="largest rotation per step, deg (default %(default)s)",
+    )
     parser.add_argument("--ut-alpha", type=float, default=1.0, help="default %(default)s")
     parser.add_argument("--ut-beta", type=float, default=2.0, help="default %(default)s")
     parser.add_argument("--ut-kappa", type=float, default=0.0, help="default %(default)s")
-    parser.add_argument("--seed", type=int, default=0,
-                        help="seed of the planner's random starts (default %(default)s)")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of the planner's random starts (default %(default)s)",
+    )
     parser.set_defaults(func=run)
     return parser
 
@@ -86,15 +133,18 @@ def _belief(args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray]:
     pyy, pyz, pzz = args.cov
     cov = np.array([[pyy, pyz], [pyz, pzz]], dtype=float)
     if not np.all(np.isfinite(cov)) or pyy <= 0 or pyy * pzz - pyz * pyz <= 0:
-        raise UserError(f"--cov: {pyy:g} {pyz:g} {pzz:g} is not positive definite "
-                        "(need PYY > 0 and PYY·PZZ > PYZ²)")
+        raise UserError(
+            f"--cov: {pyy:g} {pyz:g} {pzz:g} is not positive definite "
+            "(need PYY > 0 and PYY·PZZ > PYZ²)"
+        )
     return mean, cov
 
 
 def _itd_model(args: argparse.Namespace) -> ItdModel:
     if args.itd_model == "woodworth":
-        return ItdModel.woodworth(_positive(args, "--head-radius-m"),
-                                  _positive(args, "--sound-speed"))
+        return ItdModel.woodworth(
+            _positive(args, "--head-radius-m"), _positive(args, "--sound-speed")
+        )
     if args.sine_coefficients is not None:
         coefficients = np.asarray(args.sine_coefficients, dtype=float)
         if not np.all(np.isfinite(coefficients)):
@@ -110,10 +160,13 @@ def _kemar_sine_coefficients(sound_speed: float) -> np.ndarray:
         from binsim_loop.scenario import default_hrir_path
         from binsim_loop.sofa_io import load_hrir_set
     except ImportError as error:  # pragma: no cover - depends on the installed modules
-        raise UserError("--itd-model sine: give --sine-coefficients B1 B3 B5 (s); the KEMAR "
-                        f"calibration is unavailable ({error})") from None
-    model = calibrate(load_hrir_set(default_hrir_path()), sound_speed=sound_speed,
-                      sharpness_snr_db=None)
+        raise UserError(
+            "--itd-model sine: give --sine-coefficients B1 B3 B5 (s); the KEMAR "
+            f"calibration is unavailable ({error})"
+        ) from None
+    model = calibrate(
+        load_hrir_set(default_hrir_path()), sound_speed=sound_speed, sharpness_snr_db=None
+    )
     return np.asarray(model.sine_coefficients, dtype=float)
 
 
@@ -125,8 +178,10 @@ def _unscented_params(args: argparse.Namespace, horizon: int) -> UnscentedParams
         raise UserError(f"--ut-alpha: must be positive, got {args.ut_alpha:g}")
     for n in range(1, max(horizon - 1, 2) + 1):  # the dimensions of every UT inside J_N
         if n + params.lam(n) <= 0:
-            raise UserError(f"--ut-kappa: n + λ = α²(n + κ) must be positive for n = {n}, "
-                            f"got {n + params.lam(n):g}")
+            raise UserError(
+                f"--ut-kappa: n + λ = α²(n + κ) must be positive for n = {n}, "
+                f"got {n + params.lam(n):g}"
+            )
     return params
 
 
@@ -141,8 +196,10 @@ def _parse_controls(text: str, horizon: int, r_max: float, phi_max_deg: float) -
     except (TypeError, ValueError):
         raise UserError("--controls: must be a list of [T_y_m, T_z_m, phi_deg] numbers") from None
     if controls.shape != (horizon, 3):
-        raise UserError(f"--controls: need {horizon} controls [T_y_m, T_z_m, phi_deg] "
-                        f"(--horizon {horizon}), got an array of shape {controls.shape}")
+        raise UserError(
+            f"--controls: need {horizon} controls [T_y_m, T_z_m, phi_deg] "
+            f"(--horizon {horizon}), got an array of shape {controls.shape}"
+        )
     if not np.all(np.isfinite(controls)):
         raise UserError("--controls: must be finite numbers")
     controls[:, 2] = np.deg2rad(controls[:, 2])
@@ -152,7 +209,8 @@ def _parse_controls(text: str, horizon: int, r_max: float, phi_max_deg: float) -
             raise UserError(
                 f"--controls: step {step} is not admissible: |T| = {np.hypot(u[0], u[1]):g} m "
                 f"(--r-max {r_max:g}), |phi| = {abs(np.rad2deg(u[2])):g} deg "
-                f"(--phi-max-deg {phi_max_deg:g})")
+                f"(--phi-max-deg {phi_max_deg:g})"
+            )
     return controls
 
 
@@ -181,13 +239,18 @@ def run(args: argparse.Namespace) -> int:
     params = _unscented_params(args, args.horizon)
     model = _itd_model(args)
 
-    result: dict[str, Any] = {"horizon": args.horizon, "mean": mean.tolist(),
-                              "cov": cov.tolist(), "itd_model": model.name}
+    result: dict[str, Any] = {
+        "horizon": args.horizon,
+        "mean": mean.tolist(),
+        "cov": cov.tolist(),
+        "itd_model": model.name,
+    }
     sqrt_cov = np.linalg.cholesky(cov)
     if args.controls is not None:
         controls = _parse_controls(args.controls, args.horizon, r_max, phi_max_deg)
-        j, gradient = expected_entropy_and_gradient(controls, mean, sqrt_cov, model,
-                                                    itd_noise_s**2, params)
+        j, gradient = expected_entropy_and_gradient(
+            controls, mean, sqrt_cov, model, itd_noise_s**2, params
+        )
         result.update(
             controls=_to_user_units(controls),
             expected_entropy=float(j),
@@ -197,8 +260,17 @@ def run(args: argparse.Namespace) -> int:
             ms=1e3 * (time.perf_counter() - t0),
         )
     else:
-        plan = plan_controls(mean, cov, args.horizon, model, itd_noise_s, r_max,
-                             float(np.deg2rad(phi_max_deg)), params, seed=args.seed)
+        plan = plan_controls(
+            mean,
+            cov,
+            args.horizon,
+            model,
+            itd_noise_s,
+            r_max,
+            float(np.deg2rad(phi_max_deg)),
+            params,
+            seed=args.seed,
+        )
         result.update(
             controls=_to_user_units(plan.controls),
             expected_entropy=plan.expected_entropy,
@@ -219,7 +291,9 @@ def _table(result: dict[str, Any]) -> str:
     for step, (ty, tz, phi) in enumerate(result["controls"]):
         lines.append(f"{step:>4} {ty:>9.4f} {tz:>9.4f} {phi:>10.3f}")
     lines.append(f"prior entropy      {result['entropy']:.4f} nats")
-    lines.append(f"expected entropy   {result['expected_entropy']:.4f} nats "
-                 f"(N = {result['horizon']}, {result['itd_model']})")
+    lines.append(
+        f"expected entropy   {result['expected_entropy']:.4f} nats "
+        f"(N = {result['horizon']}, {result['itd_model']})"
+    )
     lines.append(f"iterations {result['iterations']}, {result['ms']:.1f} ms")
     return "\n".join(lines)

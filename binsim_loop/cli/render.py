@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from binsim_loop.audio_io import write_binaural_wav
+from binsim_loop.cli.options import add_scenario_arguments
 from binsim_loop.outputs import output_dir, pose_track_json, write_json_atomic
 from binsim_loop.scenario import load_scenario
 from binsim_loop.scene import render_scenario
@@ -20,11 +21,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description="Render the source of SCENARIO as heard by the head moving along "
         "[head].waypoints; write DIR/binaural.wav (left first, peak -1 dBFS) and DIR/render.json.",
     )
-    parser.add_argument("scenario", help="scenario TOML file")
-    parser.add_argument("--out", required=True, help="output folder (created)")
-    parser.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario key"
-    )
+    add_scenario_arguments(parser)
     parser.set_defaults(func=run)
     return parser
 

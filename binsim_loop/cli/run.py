@@ -8,6 +8,7 @@ import time
 import numpy as np
 
 from binsim_loop.audio_io import write_binaural_wav
+from binsim_loop.cli.options import add_scenario_arguments
 from binsim_loop.outputs import (
     STEP_COLUMNS,
     output_dir,
@@ -31,15 +32,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description="Run the closed loop of SCENARIO and write DIR/binaural.wav (audio mode), "
         "steps.csv, summary.json, trajectory.png and entropy.png.",
     )
-    parser.add_argument("scenario", help="scenario TOML file")
-    parser.add_argument("--out", required=True, help="output folder (created)")
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a scenario key (TOML value; a bare word is a string)",
-    )
+    add_scenario_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     parser.set_defaults(func=run)
     return parser

@@ -1,0 +1,46 @@
+"""Options shared by the subcommands, defined once."""
+
+from __future__ import annotations
+
+import argparse
+
+from binsim_loop.batch import dask_executor, local_executor
+from binsim_loop.errors import UserError
+
+__all__ = ["add_batch_arguments", "add_scenario_arguments", "batch_executor"]
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser, scenario: bool = True) -> None:
+    """``SCENARIO``, ``--out DIR`` and ``--set KEY=VALUE`` (repeatable)."""
+    if scenario:
+        parser.add_argument("scenario", help="scenario TOML file")
+    parser.add_argument("--out", required=True, help="output folder (created)")
+    if scenario:
+        parser.add_argument(
+            "--set",
+            action="append",
+            default=[],
+            metavar="KEY=VALUE",
+            help="override a scenario key (TOML value; a bare word is a string)",
+        )
+
+
+def add_batch_arguments(parser: argparse.ArgumentParser, runs: int, runs_help: str) -> None:
+    """``--runs``, ``--jobs``, ``--scheduler`` and ``--quiet`` of the batch commands."""
+    parser.add_argument("--runs", type=int, default=runs, help=f"{runs_help} (default {runs})")
+    parser.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="a Dask scheduler (e.g. tcp://host:8786) instead of local processes",
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+
+
+def batch_executor(args: argparse.Namespace):
+    """Check ``--runs``/``--jobs`` and return the executor's context manager."""
+    if args.runs < 1:
+        raise UserError(f"--runs: must be at least 1, got {args.runs}")
+    if args.jobs < 1:
+        raise UserError(f"--jobs: must be at least 1, got {args.jobs}")
+    return dask_executor(args.scheduler) if args.scheduler else local_executor(args.jobs)
