@@ -75,11 +75,14 @@ def main():
         + elapsed["gcc likelihood + mixture summary per window"]
         + elapsed["hrtf likelihood + mixture summary per window"]
     )
-    print(f"ITD + both likelihoods with mixture summaries: {total * 1e3:.1f} ms, "
-          f"{DURATION_S / total:.0f}× real time (target ≥ 50×)")
+    print(
+        f"ITD + both likelihoods with mixture summaries: {total * 1e3:.1f} ms, "
+        f"{DURATION_S / total:.0f}× real time (target ≥ 50×)"
+    )
     one = windows[0]
-    seconds, _ = best_of(lambda: cues.mixture_summary(model.grid, cues.hrtf_likelihood(one, model)),
-                         repeats=20)
+    seconds, _ = best_of(
+        lambda: cues.mixture_summary(model.grid, cues.hrtf_likelihood(one, model)), repeats=20
+    )
     print(f"one closed-loop step (hrtf likelihood of 0.25 s + mixture): {seconds * 1e3:.2f} ms")
 
 

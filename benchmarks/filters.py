@@ -12,7 +12,8 @@ import time
 import numpy as np
 
 from binsim_loop import gmukf
-from binsim_loop.gmukf import AzimuthModes, MixtureSettings
+from binsim_loop.cues import AzimuthMixture
+from binsim_loop.gmukf import MixtureSettings
 from binsim_loop.itd_model import ItdModel
 from binsim_loop.ukf import DEFAULT_PARAMS, predict, update
 
@@ -51,11 +52,11 @@ def bench_gaussian_mixture():
     sqrt_q = 0.005 * np.eye(2)
     u = np.array([0.0, 0.0, np.deg2rad(15)])
     # a first listen of a source at 150 deg: front and back modes
-    modes = AzimuthModes(
+    modes = AzimuthMixture(
         np.deg2rad([150.0, 30.0]), np.deg2rad([2.0, 2.0]) ** 2, np.array([0.9, 0.1])
     )
     start = gmukf.initial_mixture(modes, (0.5, 5.0), 6, settings)
-    later = AzimuthModes(
+    later = AzimuthMixture(
         np.deg2rad([135.0, 45.0, 140.0]),
         np.deg2rad([2.0, 2.0, 3.0]) ** 2,
         np.array([0.8, 0.1, 0.1]),

@@ -53,8 +53,10 @@ def main(quick=False):
     model = ItdModel.woodworth()
     r = ITD_NOISE_S**2
     priors = seeded_priors(5 if quick else 20)
-    print(f"{'N':>2} {'plan ms':>9} {'cpu ms':>8} {'iters':>6} {'J ms':>7} {'J+grad ms':>10} "
-          f"{'gap vs random (nats)':>22}")
+    print(
+        f"{'N':>2} {'plan ms':>9} {'cpu ms':>8} {'iters':>6} {'J ms':>7} {'J+grad ms':>10} "
+        f"{'gap vs random (nats)':>22}"
+    )
     for horizon in range(1, 8):
         plan_ms, cpu_ms, iters, gaps = [], [], [], []
         for k, (mean, cov) in enumerate(priors):
@@ -66,8 +68,9 @@ def main(quick=False):
             if horizon <= 2 and k < (2 if quick else 5):
                 rng = np.random.default_rng(1000 + k)
                 cand = random_admissible_controls(rng, (20_000, horizon), R_MAX, PHI_MAX)
-                best = float(np.min(expected_entropy(cand, mean, np.linalg.cholesky(cov),
-                                                     model, r)))
+                best = float(
+                    np.min(expected_entropy(cand, mean, np.linalg.cholesky(cov), model, r))
+                )
                 gaps.append(plan.expected_entropy - best)
         mean, cov = priors[0]
         sqrt_cov = np.linalg.cholesky(cov)
@@ -76,9 +79,11 @@ def main(quick=False):
         j_ms = timed(lambda args=args: expected_entropy(*args), 50)
         g_ms = timed(lambda args=args: expected_entropy_and_gradient(*args), 50)
         gap = f"{max(gaps):+.4f} (worst of {len(gaps)})" if gaps else ""
-        print(f"{horizon:>2} {np.median(plan_ms):>9.1f} {np.median(cpu_ms):>8.1f} "
-              f"{np.median(iters):>6.0f} {j_ms:>7.2f} "
-              f"{g_ms:>10.2f} {gap:>22}")
+        print(
+            f"{horizon:>2} {np.median(plan_ms):>9.1f} {np.median(cpu_ms):>8.1f} "
+            f"{np.median(iters):>6.0f} {j_ms:>7.2f} "
+            f"{g_ms:>10.2f} {gap:>22}"
+        )
 
 
 if __name__ == "__main__":

@@ -31,8 +31,15 @@ from binsim_loop.scenario import RoomConfig, default_hrir_path  # noqa: E402
 from binsim_loop.sofa_io import load_hrir_rings, load_hrir_set  # noqa: E402
 
 OFFICE = RoomConfig(
-    dimensions_m=(5.0, 4.0, 3.0), origin_m=(2.0, 1.5), heading_deg=0.0, ear_height_m=1.2,
-    source_height_m=1.2, rt60_s=0.4, materials=None, max_order=3, air_absorption=True,
+    dimensions_m=(5.0, 4.0, 3.0),
+    origin_m=(2.0, 1.5),
+    heading_deg=0.0,
+    ear_height_m=1.2,
+    source_height_m=1.2,
+    rt60_s=0.4,
+    materials=None,
+    max_order=3,
+    air_absorption=True,
     tail=True,
 )
 
@@ -83,13 +90,10 @@ def free_field(renderer, x, source, motions, pair, d, repeats) -> None:
         f"{'motion':32s} {'best ms':>8s} {'median ms':>10s} {'x real time':>12s} {'/ oaconvolve':>13s}"
     )
     for name, track in motions.items():
-        best, median = best_time(
-            lambda track=track: renderer.render(x, source, track), repeats
-        )
+        best, median = best_time(lambda track=track: renderer.render(x, source, track), repeats)
         print(
             f"{name:32s} {best * 1e3:8.0f} {median * 1e3:10.0f} {d / best:12.0f} {best / oa_best:13.2f}"
         )
-
 
 
 def room(renderer, x, d, repeats) -> None:
@@ -97,25 +101,39 @@ def room(renderer, x, d, repeats) -> None:
     hrir_set = renderer.hrir_set
     rings = load_hrir_rings(default_hrir_path())
     t0 = time.perf_counter()
-    model = room_model(OFFICE, np.array([1.5, 1.5]), hrir_set, renderer.sound_speed,
-                       np.random.default_rng(0), rings)
+    model = room_model(
+        OFFICE,
+        np.array([1.5, 1.5]),
+        hrir_set,
+        renderer.sound_speed,
+        np.random.default_rng(0),
+        rings,
+    )
     build = time.perf_counter() - t0
     track = PoseTrack(np.array([0, d]), np.array([[0, 0, 0], [0, 0, np.deg2rad(30 * d)]]))
     renderer.render_many_sources(x[:4096], model.sources, track, 0, 4096)  # build the tables
-    print(f"\noffice room, order 3: {len(model.sources)} image sources, tail "
-          f"{model.tail.filters.shape[1] / hrir_set.fs:.2f} s; model built in {build * 1e3:.0f} ms")
-    print(f"{'turning 30 deg/s in the office':42s} {'best ms':>8s} {'median ms':>10s} {'x real time':>12s}")
+    print(
+        f"\noffice room, order 3: {len(model.sources)} image sources, tail "
+        f"{model.tail.filters.shape[1] / hrir_set.fs:.2f} s; model built in {build * 1e3:.0f} ms"
+    )
+    print(
+        f"{'turning 30 deg/s in the office':42s} {'best ms':>8s} {'median ms':>10s} {'x real time':>12s}"
+    )
     runs = {
         "render_room (shared FFT + tail)": lambda: render_room(renderer, x, model, track),
-        "image sources, shared-FFT path": lambda: renderer.render_many_sources(x, model.sources, track),
+        "image sources, shared-FFT path": lambda: renderer.render_many_sources(
+            x, model.sources, track
+        ),
     }
     for name, fn in runs.items():
         best, median = best_time(fn, repeats)
         print(f"{name:42s} {best * 1e3:8.0f} {median * 1e3:10.0f} {d / best:12.1f}")
     n_exact = int(min(d, 10.0) * hrir_set.fs)  # the exact path is slow: time 10 s of it
     best, median = best_time(lambda: renderer.render(x[:n_exact], model.sources, track), 1)
-    print(f"{'image sources, exact path (10 s)':42s} {best * 1e3:8.0f} {median * 1e3:10.0f} "
-          f"{n_exact / hrir_set.fs / best:12.1f}")
+    print(
+        f"{'image sources, exact path (10 s)':42s} {best * 1e3:8.0f} {median * 1e3:10.0f} "
+        f"{n_exact / hrir_set.fs / best:12.1f}"
+    )
 
 
 if __name__ == "__main__":

@@ -152,9 +152,7 @@ class Dual:
     def __truediv__(self, other: Any) -> Dual:
         if type(other) is Dual:
             v = self.value / other.value
-            return Dual(
-                v, (self.deriv - v[..., None] * other.deriv) / other.value[..., None]
-            )
+            return Dual(v, (self.deriv - v[..., None] * other.deriv) / other.value[..., None])
         if type(other) is float or type(other) is int or np.ndim(other) == 0:
             return Dual(self.value / other, self.deriv / other)
         other = np.asarray(other)
@@ -430,8 +428,9 @@ def sum(  # noqa: A001 - numpy's name
         axes = tuple(_axis(a, nd) for a in axis)
     else:
         axes = (_axis(axis, nd),)
-    return Dual(x.value.sum(axis=axes, keepdims=keepdims),
-                x.deriv.sum(axis=axes, keepdims=keepdims))
+    return Dual(
+        x.value.sum(axis=axes, keepdims=keepdims), x.deriv.sum(axis=axes, keepdims=keepdims)
+    )
 
 
 def stack(arrays: Sequence[Any], axis: int = 0) -> Any:
@@ -488,8 +487,9 @@ def broadcast_to(x: Any, shape: tuple[int, ...]) -> Any:
     """Broadcast the values to ``shape`` (read-only views)."""
     if type(x) is not Dual:
         return np.broadcast_to(x, shape)
-    return Dual(np.broadcast_to(x.value, shape),
-                np.broadcast_to(x.deriv, tuple(shape) + (x.n_directions,)))
+    return Dual(
+        np.broadcast_to(x.value, shape), np.broadcast_to(x.deriv, tuple(shape) + (x.n_directions,))
+    )
 
 
 _DERIV_LETTER = "Z"
@@ -515,8 +515,7 @@ def einsum(subscripts: str, *operands: Any) -> Any:
     vals = [value(a) for a in operands]
     v = np.einsum(subscripts, *vals)
     d = None
-    for i, deriv_subscripts in zip(duals, _deriv_subscripts(subscripts, tuple(duals)),
-                                   strict=True):
+    for i, deriv_subscripts in zip(duals, _deriv_subscripts(subscripts, tuple(duals)), strict=True):
         ops = list(vals)
         ops[i] = operands[i].deriv
         term = np.einsum(deriv_subscripts, *ops)

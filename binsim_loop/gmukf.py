@@ -23,10 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from binsim_loop import ukf
+from binsim_loop.cues import AzimuthMixture
 from binsim_loop.itd_model import position_azimuth
 
 __all__ = [
-    "AzimuthModes",
     "Mixture",
     "MixtureSettings",
     "handoff",
@@ -37,24 +37,6 @@ __all__ = [
     "reduce",
     "update",
 ]
-
-
-@dataclass(frozen=True)
-class AzimuthModes:
-    """A Gaussian mixture in azimuth: what one listen says about θ.
-
-    Attributes
-    ----------
-    means : ndarray, shape (m,), rad
-        θ of each mode (positive to the right).
-    variances : ndarray, shape (m,), rad²
-    weights : ndarray, shape (m,)
-        Probability mass of each mode; sums to one.
-    """
-
-    means: np.ndarray
-    variances: np.ndarray
-    weights: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -122,7 +104,7 @@ def mixture_from_gaussian(mean: np.ndarray, cov: np.ndarray) -> Mixture:
 
 
 def initial_mixture(
-    modes: AzimuthModes, range_m: tuple[float, float], n_ranges: int, settings: MixtureSettings
+    modes: AzimuthMixture, range_m: tuple[float, float], n_ranges: int, settings: MixtureSettings
 ) -> Mixture:
     """The belief after a first listen, when the range is unknown.
 
@@ -132,7 +114,7 @@ def initial_mixture(
 
     Parameters
     ----------
-    modes : AzimuthModes
+    modes : AzimuthMixture
     range_m : (float, float), m
     n_ranges : int
     settings : MixtureSettings
@@ -192,14 +174,14 @@ def predict(mixture: Mixture, u: np.ndarray, sqrt_q: np.ndarray | None, params) 
     return Mixture(mixture.weights, means, sqrt_covs)
 
 
-def update(mixture: Mixture, modes: AzimuthModes, settings: MixtureSettings) -> Mixture:
+def update(mixture: Mixture, modes: AzimuthMixture, settings: MixtureSettings) -> Mixture:
     """Gaussian-sum update with an azimuth mixture, then `reduce`.
 
     Parameters
     ----------
     mixture : Mixture
         c components.
-    modes : AzimuthModes
+    modes : AzimuthMixture
         m modes of the pseudo-likelihood.
     settings : MixtureSettings
 

@@ -216,16 +216,23 @@ class ItdModel:
         cls, radius: float = DEFAULT_HEAD_RADIUS_M, c: float = DEFAULT_SOUND_SPEED
     ) -> ItdModel:
         """Woodworth-Schlosberg model of radius ``radius`` (m), speed of sound ``c`` (m/s)."""
-        return cls("woodworth", woodworth_itd, {"head_radius_m": float(radius),
-                                                "sound_speed": float(c)})
+        return cls(
+            "woodworth", woodworth_itd, {"head_radius_m": float(radius), "sound_speed": float(c)}
+        )
 
     @classmethod
     def sine(
         cls, coeffs: Sequence[float] | np.ndarray, orders: Sequence[int] = DEFAULT_ORDERS
     ) -> ItdModel:
         """Sine-series model with coefficients ``coeffs`` (s) for ``orders`` (default 1, 3, 5)."""
-        return cls("sine", sine_series_itd, {"coefficients": tuple(float(b) for b in coeffs),
-                                             "orders": tuple(int(m) for m in orders)})
+        return cls(
+            "sine",
+            sine_series_itd,
+            {
+                "coefficients": tuple(float(b) for b in coeffs),
+                "orders": tuple(int(m) for m in orders),
+            },
+        )
 
     def __call__(self, theta: Any) -> Any:
         """h̄(θ): ITD in seconds of azimuth ``theta`` (rad), float or dual."""

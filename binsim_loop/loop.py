@@ -27,8 +27,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from binsim_loop import gmukf, ukf
+from binsim_loop.cues import AzimuthMixture
 from binsim_loop.geometry import azimuth, head_to_world, pose_after_control, rotation, world_to_head
-from binsim_loop.gmukf import AzimuthModes, Mixture, MixtureSettings
+from binsim_loop.gmukf import Mixture, MixtureSettings
 from binsim_loop.itd_model import ItdModel
 from binsim_loop.planner import plan_controls, random_admissible_controls
 from binsim_loop.render import PoseTrack, add_sensor_noise
@@ -343,7 +344,7 @@ def run_audio_loop(
     itd_model: ItdModel,
     render: Callable[[PoseTrack, int, int], np.ndarray],
     fs: float,
-    listen: Callable[[np.ndarray], AzimuthModes],
+    listen: Callable[[np.ndarray], AzimuthMixture],
     prior: Mixture | None,
     range_m: tuple[float, float],
     n_ranges: int,
@@ -364,7 +365,7 @@ def run_audio_loop(
         chunks, see `binsim_loop.render`).
     fs : float, Hz
     listen : callable
-        Ear signals of one listening window, shape (2, m), → `AzimuthModes`.
+        Ear signals of one listening window, shape (2, m), → `AzimuthMixture`.
     prior : Mixture or None
         The initial belief in F_0; None: listen first (``prior.kind = "listen"``) and build
         the mixture from that pseudo-likelihood (`gmukf.initial_mixture`).

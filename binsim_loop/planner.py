@@ -198,9 +198,11 @@ def _rotate_cov(p: tuple, k: tuple) -> tuple:
     """
     p00, p10, p11 = p
     cc, ss, cs2, cs, c2s2 = k
-    return (cc * p00 + cs2 * p10 + ss * p11,
-            cs * (p11 - p00) + c2s2 * p10,
-            ss * p00 - cs2 * p10 + cc * p11)
+    return (
+        cc * p00 + cs2 * p10 + ss * p11,
+        cs * (p11 - p00) + c2s2 * p10,
+        ss * p00 - cs2 * p10 + cc * p11,
+    )
 
 
 def _predict_measurement(m: Any, p: tuple, h: Any, r: float, w: Any, xp: Any) -> tuple:
@@ -292,15 +294,12 @@ def expected_entropy(
         x = sigma_points(mean, sqrt_cov, params)  # (5, 2)
         xs = []
         for step in range(horizon - 1):
-            x = xp.einsum("...ij,...sj->...si", rot[..., step, :, :],
-                          x - shift[..., step, None, :])
+            x = xp.einsum("...ij,...sj->...si", rot[..., step, :, :], x - shift[..., step, None, :])
             xs.append(x)
         z_sigma = h(xp.stack(xs, axis=-2))  # (..., 5, N-1): one call for all steps
         z_hat = xp.einsum("s,...sl->...l", w2.mean, z_sigma)
         dev = z_sigma - z_hat[..., None, :]
-        cov = xp.einsum("...sa,...sb->...ab", dev * w2.cov[:, None], dev) + r * np.eye(
-            horizon - 1
-        )
+        cov = xp.einsum("...sa,...sb->...ab", dev * w2.cov[:, None], dev) + r * np.eye(horizon - 1)
         chol = dual.cholesky(cov)  # C = L Lᵀ, (..., N-1, N-1)
         offsets = xp.swapaxes(chol[..., :, lay.column], -1, -2)  # (..., M, N-1)
         z_points = z_hat[..., None, :] + lay.coefficient * offsets  # Z_j, (..., M, N-1)
@@ -309,15 +308,20 @@ def expected_entropy(
     # Time update with Q = 0, exact for the rigid motion: m' = Rᵀ(m - T), P' = Rᵀ P R.
     cov0 = sqrt_cov @ sqrt_cov.T
     m = xp.einsum("...ij,...j->...i", rot[..., 0, :, :], mean - shift[..., 0, :])[..., None, :]
-    p = _rotate_cov((cov0[0, 0], cov0[1, 0], cov0[1, 1]),
-                    tuple(q[..., None, 0] for q in (cc, ss, cs2, cs, c2s2)))
+    p = _rotate_cov(
+        (cov0[0, 0], cov0[1, 0], cov0[1, 1]),
+        tuple(q[..., None, 0] for q in (cc, ss, cs2, cs, c2s2)),
+    )
     z_mean, variance, cross_cov = _predict_measurement(m, p, h, r, w2, xp)
     reward = 0.5 * (LOG_2PI_E + xp.log(variance[..., 0]))
     for step in range(1, horizon):
         keep = lay.n_ge[step + 1]  # trajectories with i > step
         if step > 1:
-            z_mean, variance, cross_cov = (z_mean[..., :keep], variance[..., :keep],
-                                           cross_cov[..., :keep, :])
+            z_mean, variance, cross_cov = (
+                z_mean[..., :keep],
+                variance[..., :keep],
+                cross_cov[..., :keep, :],
+            )
             m, p = m[..., :keep, :], tuple(q[..., :keep] for q in p)
         # eq. (7): Kalman update with the sigma-point measurement z_{k+step} of each trajectory
         gain = cross_cov / variance[..., None]
@@ -462,8 +466,12 @@ def _starts(
     ]
     if extra is not None:
         fixed.insert(0, extra.reshape(1, horizon, 3))
-    pool = np.concatenate([np.zeros((1, horizon, 3)),
-                           random_admissible_controls(rng, (n_screen, horizon), r_max, phi_max)])
+    pool = np.concatenate(
+        [
+            np.zeros((1, horizon, 3)),
+            random_admissible_controls(rng, (n_screen, horizon), r_max, phi_max),
+        ]
+    )
     j_pool = np.asarray(objective(pool))
     # the fixed starts lie in different basins (J_N is multimodal), the screen adds the best
     # of the zero and the random sequences
@@ -494,8 +502,11 @@ def _bfgs_inverse_update(h_inv: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.
     hy = np.einsum("bij,bj->bi", h, y)
     yhy = np.einsum("bi,bi->b", y, hy)
     # H' = H - ρ (H y sᵀ + s yᵀ H) + (ρ² yᵀHy + ρ) s sᵀ   (H symmetric)
-    h = (h - rho[:, None, None] * (hy[:, :, None] * s[:, None, :] + s[:, :, None] * hy[:, None, :])
-         + (rho * rho * yhy + rho)[:, None, None] * s[:, :, None] * s[:, None, :])
+    h = (
+        h
+        - rho[:, None, None] * (hy[:, :, None] * s[:, None, :] + s[:, :, None] * hy[:, None, :])
+        + (rho * rho * yhy + rho)[:, None, None] * s[:, :, None] * s[:, None, :]
+    )
     out = h_inv.copy()
     out[ok] = h
     return out
@@ -620,8 +631,12 @@ def _projected_gradient(
         g_free = _reduced_gradient(v[idx], g)
         newton = -np.einsum("bij,bj->bi", h_inv[idx], g_free.reshape(-1, n)).reshape(g.shape)
         directions = np.concatenate(
-            [-steps[..., None, None] * g[:, None],
-             shrink[None, :n_newton_trials, None, None] * newton[:, None]], axis=1)
+            [
+                -steps[..., None, None] * g[:, None],
+                shrink[None, :n_newton_trials, None, None] * newton[:, None],
+            ],
+            axis=1,
+        )
         trial = project_controls(v[idx, None] + directions, 1.0, 1.0)  # (b, 2K, N, 3)
         j_trial = np.asarray(objective(trial * scale))  # (b, 2K)
         decrease = np.sum(g[:, None] * (v[idx, None] - trial), axis=(-2, -1))
@@ -644,13 +659,13 @@ def _projected_gradient(
             jv, g_new = objective_and_gradient(v_new * scale)
             g_new = g_new * scale
             y_vec = g_new - grad[moved]
-            y_free = _reduced_gradient(v_new, g_new) - _reduced_gradient(v_new - s_vec,
-                                                                         grad[moved])
+            y_free = _reduced_gradient(v_new, g_new) - _reduced_gradient(v_new - s_vec, grad[moved])
             sy = np.sum(s_vec * y_vec, axis=(1, 2))
             ss = np.sum(s_vec * s_vec, axis=(1, 2))
             # Barzilai-Borwein trial step for the next iteration (spectral projected gradient)
-            taken = np.where(pick[sel] < n_backtracks, steps[sel, pick[sel] % n_backtracks],
-                             step[moved])
+            taken = np.where(
+                pick[sel] < n_backtracks, steps[sel, pick[sel] % n_backtracks], step[moved]
+            )
             bb = np.where(sy > 0, ss / np.where(sy > 0, sy, 1.0), 4.0 * taken)
             step[moved] = np.clip(bb, 1e-6, 1e3)
             # inverse-Hessian approximation: scaled by sᵀy/yᵀy before its first update
@@ -660,8 +675,9 @@ def _projected_gradient(
             if first.any():
                 h_inv[moved[first]] = (sy_free[first] / yy_free[first])[:, None, None] * np.eye(n)
                 fresh[moved[first]] = False
-            h_inv[moved] = _bfgs_inverse_update(h_inv[moved], s_vec.reshape(-1, n),
-                                                y_free.reshape(-1, n))
+            h_inv[moved] = _bfgs_inverse_update(
+                h_inv[moved], s_vec.reshape(-1, n), y_free.reshape(-1, n)
+            )
             history[moved] = np.concatenate([history[moved, 1:], jv[:, None]], axis=1)
             better = jv < best_j[moved]
             bm = moved[better]
@@ -783,14 +799,27 @@ def plan_controls(
         n_screen = min(1024, max(32, 4096 // horizon**3))
     extra = None
     if initial_controls is not None:
-        extra = project_controls(np.asarray(initial_controls, float).reshape(horizon, 3),
-                                 r_max, phi_max)
-    starts, j_zero = _starts(mean, horizon, r_max, phi_max, max(0, n_random_starts), n_screen, rng,
-                             objective, extra)
+        extra = project_controls(
+            np.asarray(initial_controls, float).reshape(horizon, 3), r_max, phi_max
+        )
+    starts, j_zero = _starts(
+        mean, horizon, r_max, phi_max, max(0, n_random_starts), n_screen, rng, objective, extra
+    )
 
     v, j_val, grad, iterations = _projected_gradient(
-        starts / scale, scale, objective, objective_and_gradient, max_iterations, ftol_nats,
-        n_stall, n_backtracks, armijo, n_memory, n_newton_trials, prune_every)
+        starts / scale,
+        scale,
+        objective,
+        objective_and_gradient,
+        max_iterations,
+        ftol_nats,
+        n_stall,
+        n_backtracks,
+        armijo,
+        n_memory,
+        n_newton_trials,
+        prune_every,
+    )
     best = int(np.argmin(j_val))
     controls = project_controls(v[best] * scale, r_max, phi_max)
     j_best, g_best, it_best = float(j_val[best]), grad[best] / scale, int(iterations[best])

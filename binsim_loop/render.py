@@ -200,8 +200,9 @@ def fractional_delay(signal: np.ndarray, read_at: np.ndarray, half_width: int = 
     return out
 
 
-def constant_delay(signal: np.ndarray, start: int, stop: int, delay: float,
-                   half_width: int = 8) -> np.ndarray:
+def constant_delay(
+    signal: np.ndarray, start: int, stop: int, delay: float, half_width: int = 8
+) -> np.ndarray:
     """``signal`` delayed by a constant ``delay`` on output samples ``[start, stop)``.
 
     The same interpolator as `fractional_delay` (it gives the same samples), as one short FIR:
@@ -302,7 +303,9 @@ class Renderer:
     def __post_init__(self):
         if self.block < 1:
             raise ValueError("block must be at least one sample")
-        n_fft = self.block * -(-(2 * self.block + self.hrir_set.n_taps + DELAY_MARGIN) // self.block)
+        n_fft = self.block * -(
+            -(2 * self.block + self.hrir_set.n_taps + DELAY_MARGIN) // self.block
+        )
         object.__setattr__(
             self, "aligned", aligned_spectra(self.hrir_set, n_fft, dtype=np.complex64)
         )
@@ -512,8 +515,18 @@ class Renderer:
             shape = np.ones(n_fft // 2 + 1, np.complex64) * np.float32(source.gain)
             if source.fir is not None:
                 shape *= sfft.rfft(source.fir, n_fft).astype(np.complex64)
-            plans.append((hrtfs, blocks - q, lower, w.astype(np.float32), whole, fraction,
-                          (r0 / r).astype(np.float32), shape))
+            plans.append(
+                (
+                    hrtfs,
+                    blocks - q,
+                    lower,
+                    w.astype(np.float32),
+                    whole,
+                    fraction,
+                    (r0 / r).astype(np.float32),
+                    shape,
+                )
+            )
         window = crossfade_window(block).astype(np.float32)
         padded = np.asarray(signal, dtype=np.float32)
 

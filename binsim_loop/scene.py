@@ -13,8 +13,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from binsim_loop.audio_io import read_mono_wav
+from binsim_loop.cues import (
+    AzimuthMixture,
+    calibrate,
+    gcc_likelihood,
+    hrtf_likelihood,
+    mixture_summary,
+)
+from binsim_loop.errors import ScenarioError
 from binsim_loop.geometry import head_to_world
-from binsim_loop.gmukf import AzimuthModes, MixtureSettings, mixture_from_gaussian
+from binsim_loop.gmukf import MixtureSettings, mixture_from_gaussian
 from binsim_loop.hrir import HrirSet
 from binsim_loop.itd_model import ItdModel
 from binsim_loop.loop import LoopSettings, RunResult, run_audio_loop, run_model_loop
@@ -201,8 +209,6 @@ def cue_model(scenario: Scenario, hrir_set: HrirSet):
         scenario.planner.sound_speed,
     )
     if key not in _CUE_MODELS:
-        from binsim_loop.cues import calibrate
-
         _CUE_MODELS.clear()  # one at a time: a batch uses one set and band
         _CUE_MODELS[key] = calibrate(
             hrir_set,
@@ -276,15 +282,12 @@ def true_source_from_prior(scenario: Scenario) -> np.ndarray:
     return head_to_world(x0, initial_pose(scenario))
 
 
-def listener(scenario: Scenario, cues) -> Callable[[np.ndarray], AzimuthModes]:
+def listener(scenario: Scenario, cues) -> Callable[[np.ndarray], AzimuthMixture]:
     """Ear signals of one window → the Gaussian mixture of its azimuth pseudo-likelihood."""
-    from binsim_loop.cues import gcc_likelihood, hrtf_likelihood, mixture_summary
-
     likelihood = hrtf_likelihood if scenario.cues.extractor == "hrtf" else gcc_likelihood
 
-    def listen(ears: np.ndarray) -> AzimuthModes:
-        summary = mixture_summary(cues.grid, likelihood(ears, cues))
-        return AzimuthModes(summary.means, summary.variances, summary.weights)
+    def listen(ears: np.ndarray) -> AzimuthMixture:
+        return mixture_summary(cues.grid, likelihood(ears, cues))
 
     return listen
 
@@ -302,8 +305,6 @@ def run_scenario(scenario: Scenario, progress=None) -> RunResult:
     -------
     RunResult
     """
-    from binsim_loop.errors import ScenarioError
-
     settings = loop_settings(scenario)
     kwargs = {} if progress is None else {"progress": progress}
     mean, cov = prior_in_head_frame(scenario)

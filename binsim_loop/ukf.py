@@ -282,8 +282,9 @@ def predict(
     compound = xp.concatenate(blocks, axis=-2) if len(blocks) > 1 else blocks[0]
     new_sqrt = dual.tria(xp.swapaxes(compound, -1, -2))
     if w.cov[0] < 0:
-        new_sqrt = dual.cholupdate(new_sqrt, dev[..., 0, :] * np.sqrt(-w.cov[0]), -1.0,
-                                   floor=DOWNDATE_FLOOR)
+        new_sqrt = dual.cholupdate(
+            new_sqrt, dev[..., 0, :] * np.sqrt(-w.cov[0]), -1.0, floor=DOWNDATE_FLOOR
+        )
     return new_mean, new_sqrt
 
 
@@ -360,8 +361,9 @@ def predict_measurement(
     x = sigma_points(mean, sqrt_cov, params)
     z = measurement_fn(x)
     if innovation == "angle":
-        z_mean = xp.arctan2(xp.einsum("s,...s->...", w.mean, xp.sin(z)),
-                            xp.einsum("s,...s->...", w.mean, xp.cos(z)))
+        z_mean = xp.arctan2(
+            xp.einsum("s,...s->...", w.mean, xp.sin(z)), xp.einsum("s,...s->...", w.mean, xp.cos(z))
+        )
         dz = wrap_innovation(z - z_mean[..., None])
     elif innovation == "plain":
         z_mean = xp.einsum("s,...s->...", w.mean, z)
@@ -574,12 +576,13 @@ class SquareRootUKF:
 
     def predict(self, u: np.ndarray) -> None:
         """Apply control ``u = (T_y, T_z, φ)`` (m, m, rad)."""
-        self.mean, self.sqrt_cov = predict(self.mean, self.sqrt_cov, np.asarray(u, float),
-                                           self.sqrt_q, self.params)
+        self.mean, self.sqrt_cov = predict(
+            self.mean, self.sqrt_cov, np.asarray(u, float), self.sqrt_q, self.params
+        )
 
     def update(self, z: float) -> Innovation:
         """Assimilate the measurement ``z``; returns the innovation statistics."""
-        self.mean, self.sqrt_cov, stats = update(self.mean, self.sqrt_cov, z,
-                                                 self.measurement_fn, self.r, self.params,
-                                                 self.innovation)
+        self.mean, self.sqrt_cov, stats = update(
+            self.mean, self.sqrt_cov, z, self.measurement_fn, self.r, self.params, self.innovation
+        )
         return stats

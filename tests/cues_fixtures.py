@@ -23,8 +23,12 @@ N_OFF_GRID = 20
 
 
 def render_static(
-    hrir_set: HrirSet, theta: float, duration_s: float, snr_db: float | None,
-    rng: np.random.Generator, renderer: Renderer | None = None,
+    hrir_set: HrirSet,
+    theta: float,
+    duration_s: float,
+    snr_db: float | None,
+    rng: np.random.Generator,
+    renderer: Renderer | None = None,
 ) -> np.ndarray:
     """Band-passed noise (1 kHz ± 500 Hz) from θ at the measurement distance, head still.
 

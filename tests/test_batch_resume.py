@@ -63,7 +63,9 @@ def test_statistics_against_numpy():
     np.testing.assert_allclose([row[2] for row in rows], h.mean(axis=0))
     np.testing.assert_allclose([row[5] for row in rows], np.median(h, axis=0))
     stats = summary_statistics(records)
-    assert stats["final_error_m_median"] == pytest.approx(np.median([r["final_error_m"] for r in records]))
+    assert stats["final_error_m_median"] == pytest.approx(
+        np.median([r["final_error_m"] for r in records])
+    )
 
 
 def test_montecarlo_command_and_its_resume(tmp_path, capsys):
@@ -85,13 +87,30 @@ def test_montecarlo_command_and_its_resume(tmp_path, capsys):
 def test_dask_cluster_runs_the_same_batch(tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(
-        n_workers=1, threads_per_worker=1, processes=False, protocol="tcp", host="127.0.0.1",
+        n_workers=1,
+        threads_per_worker=1,
+        processes=False,
+        protocol="tcp",
+        host="127.0.0.1",
         dashboard_address=None,
     ) as cluster:
         out = tmp_path / "dask"
-        args = ["montecarlo", FIG3, "--runs", "3", "--out", str(out), "--scheduler",
-                cluster.scheduler_address, "--quiet", *[f"--set={o}" for o in OVERRIDES]]
+        args = [
+            "montecarlo",
+            FIG3,
+            "--runs",
+            "3",
+            "--out",
+            str(out),
+            "--scheduler",
+            cluster.scheduler_address,
+            "--quiet",
+            *[f"--set={o}" for o in OVERRIDES],
+        ]
         assert main(args) == 0
-    local = [run_one(j)[1] for j in [BatchJob(str(Path(FIG3).resolve()), OVERRIDES, s, "run") for s in (1, 2, 3)]]
+    local = [
+        run_one(j)[1]
+        for j in [BatchJob(str(Path(FIG3).resolve()), OVERRIDES, s, "run") for s in (1, 2, 3)]
+    ]
     remote = [json.loads(p.read_text()) for p in sorted((out / "runs").glob("*.json"))]
     assert [r["entropy_nats"] for r in remote] == [r["entropy_nats"] for r in local]

@@ -32,13 +32,21 @@ def test_json_plan_is_admissible_and_consistent(capsys):
     result = json.loads(out.out)
     controls = np.array(result["controls"], dtype=float)
     assert controls.shape == (2, 3)
-    assert admissible(np.column_stack([controls[:, :2], np.deg2rad(controls[:, 2])]), 0.1,
-                      np.deg2rad(15.0))
+    assert admissible(
+        np.column_stack([controls[:, :2], np.deg2rad(controls[:, 2])]), 0.1, np.deg2rad(15.0)
+    )
     assert result["entropy"] == pytest.approx(
-        0.5 * np.log((2 * np.pi * np.e) ** 2 * (0.126**2 - 0.124**2)))
+        0.5 * np.log((2 * np.pi * np.e) ** 2 * (0.126**2 - 0.124**2))
+    )
     assert result["expected_entropy"] < result["entropy"]
-    assert set(result) >= {"controls", "expected_entropy", "entropy", "gradient",
-                           "iterations", "ms"}
+    assert set(result) >= {
+        "controls",
+        "expected_entropy",
+        "entropy",
+        "gradient",
+        "iterations",
+        "ms",
+    }
 
 
 def test_given_controls_give_the_library_expected_entropy(capsys):
@@ -49,21 +57,30 @@ def test_given_controls_give_the_library_expected_entropy(capsys):
     u = np.array(given)
     u[:, 2] = np.deg2rad(u[:, 2])
     cov = np.array([[0.126, 0.124], [0.124, 0.126]])
-    j = float(expected_entropy(u, np.array([1.06, 1.06]), np.linalg.cholesky(cov),
-                               ItdModel.woodworth(), R))
+    j = float(
+        expected_entropy(
+            u, np.array([1.06, 1.06]), np.linalg.cholesky(cov), ItdModel.woodworth(), R
+        )
+    )
     assert abs(result["expected_entropy"] - j) <= J_ATOL
     np.testing.assert_allclose(result["controls"], given, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("model", [["--itd-model", "woodworth"],
-                                   ["--itd-model", "sine", "--sine-coefficients", "0.00066",
-                                    "-0.000055", "-0.000009"]], ids=["woodworth", "sine"])
+@pytest.mark.parametrize(
+    "model",
+    [
+        ["--itd-model", "woodworth"],
+        ["--itd-model", "sine", "--sine-coefficients", "0.00066", "-0.000055", "-0.000009"],
+    ],
+    ids=["woodworth", "sine"],
+)
 def test_gradient_per_degree_matches_finite_differences(capsys, model):
     given = np.array([[0.04, -0.05, 7.0], [-0.02, 0.06, -11.0]])
 
     def j_of(controls):
-        status, out = run_plan(capsys, "--horizon", "2", "--controls",
-                               json.dumps(controls.tolist()), "--json", *model)
+        status, out = run_plan(
+            capsys, "--horizon", "2", "--controls", json.dumps(controls.tolist()), "--json", *model
+        )
         assert status == 0
         return json.loads(out.out)
 
@@ -93,8 +110,7 @@ def test_human_readable_table(capsys):
         (["--horizon", "2", "--controls", "[[0, 0, 0]]"], "--controls"),
         (["--horizon", "2", "--controls", '[[0, 0, 0], [0, 0, "x"]]'], "--controls"),
         (["--horizon", "1", "--controls", "[[0.2, 0, 0]]"], "step 0 is not admissible"),
-        (["--horizon", "2", "--controls", "[[0, 0, 0], [0, 0, 20]]"],
-         "step 1 is not admissible"),
+        (["--horizon", "2", "--controls", "[[0, 0, 0], [0, 0, 20]]"], "step 1 is not admissible"),
         (["--horizon", "1", "--r-max", "-0.1"], "--r-max"),
         (["--horizon", "1", "--phi-max-deg", "-5"], "--phi-max-deg"),
         (["--horizon", "1", "--itd-noise-us", "0"], "--itd-noise-us"),

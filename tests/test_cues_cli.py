@@ -36,11 +36,23 @@ def turning_recording(tmp_path_factory, kemar):
     track = PoseTrack(np.array([0.0, 1.0, 3.0]), poses)
     ears = Renderer(kemar).render(signal, [VirtualSource(np.array([1.5, 1.5]))], track)
     wav = write_wav(folder / "binaural.wav", ears, fs)
-    (folder / "render.json").write_text(json.dumps({
-        "fs": fs, "hrir": "kemar", "gain": 1.0, "seed": 0, "source_position": [1.5, 1.5],
-        "poses": {"t_s": [0.0, 1.0, 3.0], "y": [0, 0, 0], "z": [0, 0, 0],
-                  "heading_deg": [0.0, 0.0, -90.0]},
-    }))
+    (folder / "render.json").write_text(
+        json.dumps(
+            {
+                "fs": fs,
+                "hrir": "kemar",
+                "gain": 1.0,
+                "seed": 0,
+                "source_position": [1.5, 1.5],
+                "poses": {
+                    "t_s": [0.0, 1.0, 3.0],
+                    "y": [0, 0, 0],
+                    "z": [0, 0, 0],
+                    "heading_deg": [0.0, 0.0, -90.0],
+                },
+            }
+        )
+    )
     return wav
 
 
@@ -52,8 +64,18 @@ def read_rows(path):
 @pytest.mark.parametrize("extractor", ["hrtf", "gcc"])
 def test_writes_csv_and_plots(turning_recording, kemar_sofa, tmp_path, extractor, capsys):
     out = tmp_path / "out"
-    status = main(["cues", str(turning_recording), "--hrir", str(kemar_sofa), "--out", str(out),
-                   "--extractor", extractor])
+    status = main(
+        [
+            "cues",
+            str(turning_recording),
+            "--hrir",
+            str(kemar_sofa),
+            "--out",
+            str(out),
+            "--extractor",
+            extractor,
+        ]
+    )
     assert status == 0
     assert "render.json" in capsys.readouterr().out
     rows = read_rows(out / "cues.csv")
@@ -116,13 +138,16 @@ def test_errors_are_one_line(tmp_path, kemar_sofa, kemar, capsys):
     bad_sofa.write_bytes(b"nope")
     hrir = ["--hrir", str(kemar_sofa), "--out", out]
     assert "missing.wav: no such audio file" in _error(
-        ["cues", str(tmp_path / "missing.wav"), *hrir], capsys)
+        ["cues", str(tmp_path / "missing.wav"), *hrir], capsys
+    )
     assert "junk.wav: not a readable audio file" in _error(["cues", str(junk), *hrir], capsys)
     assert "1 channel(s), expected 2" in _error(["cues", str(mono), *hrir], capsys)
     assert "no such SOFA file" in _error(
-        ["cues", str(good), "--hrir", str(tmp_path / "none.sofa"), "--out", out], capsys)
+        ["cues", str(good), "--hrir", str(tmp_path / "none.sofa"), "--out", out], capsys
+    )
     assert "bad.sofa: not a readable SOFA file" in _error(
-        ["cues", str(good), "--hrir", str(bad_sofa), "--out", out], capsys)
+        ["cues", str(good), "--hrir", str(bad_sofa), "--out", out], capsys
+    )
     assert "--window-s" in _error(["cues", str(good), *hrir, "--window-s", "0.001"], capsys)
     assert "--frame-s" in _error(["cues", str(good), *hrir, "--frame-s", "0"], capsys)
     assert "--center-hz" in _error(["cues", str(good), *hrir, "--center-hz", "21900"], capsys)
@@ -133,6 +158,7 @@ def test_bad_render_json_is_named(tmp_path, kemar_sofa, kemar, capsys):
     ears = render_static(kemar, 0.3, 0.3, None, np.random.default_rng(3))
     wav = write_wav(tmp_path / "binaural.wav", ears, kemar.fs)
     (tmp_path / "render.json").write_text('{"source_position": [1, 2]}')
-    err = _error(["cues", str(wav), "--hrir", str(kemar_sofa), "--out", str(tmp_path / "o")],
-                 capsys)
+    err = _error(
+        ["cues", str(wav), "--hrir", str(kemar_sofa), "--out", str(tmp_path / "o")], capsys
+    )
     assert "render.json: not a usable render.json" in err

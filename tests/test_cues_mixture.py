@@ -64,7 +64,7 @@ def test_light_modes_are_merged_into_a_neighbour():
 
 
 def test_flat_topped_mode_is_split_until_it_fits():
-    p = np.exp(-((np.rad2deg(GRID) - 90.0) / 12.0) ** 4)  # platykurtic lump, like ±90°
+    p = np.exp(-(((np.rad2deg(GRID) - 90.0) / 12.0) ** 4))  # platykurtic lump, like ±90°
     p /= p.sum()
     m = cues.mixture_summary(GRID, p)
     assert len(m) >= 2

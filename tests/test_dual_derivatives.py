@@ -98,8 +98,11 @@ def test_abs_derivative_at_zero_is_zero():
 
 def spd(x):
     a = x.reshape(3, 3)
-    return a @ a.T + 3.0 * np.eye(3) if not isinstance(a, dual.Dual) else (
-        dual.matmul(a, dual.swapaxes(a, -1, -2)) + 3.0 * np.eye(3))
+    return (
+        a @ a.T + 3.0 * np.eye(3)
+        if not isinstance(a, dual.Dual)
+        else (dual.matmul(a, dual.swapaxes(a, -1, -2)) + 3.0 * np.eye(3))
+    )
 
 
 def test_cholesky_of_dual_matrix_matches_finite_differences():

@@ -11,9 +11,14 @@ import numpy as np
 import pytest
 
 from binsim_loop import gmukf
-from binsim_loop.cues import calibrate, gcc_likelihood, hrtf_likelihood, mixture_summary
+from binsim_loop.cues import (
+    calibrate,
+    gcc_likelihood,
+    hrtf_likelihood,
+    mixture_summary,
+)
 from binsim_loop.geometry import azimuth, pose_after_control, world_to_head
-from binsim_loop.gmukf import AzimuthModes, MixtureSettings
+from binsim_loop.gmukf import MixtureSettings
 from binsim_loop.render import PoseTrack, Renderer, VirtualSource, add_sensor_noise
 from binsim_loop.signals import bandpass_noise
 
@@ -37,8 +42,7 @@ def listen(renderer, cues, extractor, source, pose, rng):
     clean = renderer.render(x, [VirtualSource(source)], PoseTrack.static(pose), 2048, n + 2048)
     heard = add_sensor_noise(clean, np.sqrt(np.mean(clean**2)) * 10 ** (-SNR_DB / 20), rng)
     p = (hrtf_likelihood if extractor == "hrtf" else gcc_likelihood)(heard, cues)
-    m = mixture_summary(cues.grid, p)
-    return AzimuthModes(m.means, m.variances, m.weights)
+    return mixture_summary(cues.grid, p)
 
 
 def run(pipeline, extractor, source, phi, steps, seed):

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from binsim_loop import gmukf
-from binsim_loop.gmukf import AzimuthModes, Mixture, MixtureSettings
+from binsim_loop.cues import AzimuthMixture
+from binsim_loop.gmukf import Mixture, MixtureSettings
 from binsim_loop.ukf import DEFAULT_PARAMS
 
 #: A far, compact prior makes θ(x) nearly linear over it, so the UKF's Gaussian-sum posterior
@@ -41,7 +42,7 @@ def test_two_mode_update_matches_grid_bayes():
     prior_mean = np.array([-1.2, 2.5])  # front-right, 2.8 m
     prior_cov = np.array([[0.09, 0.02], [0.02, 0.06]])
     theta0 = -np.arctan2(prior_mean[0], prior_mean[1])
-    modes = AzimuthModes(
+    modes = AzimuthMixture(
         means=np.array([theta0 + 0.05, theta0 - 0.08]),
         variances=np.array([0.03, 0.02]) ** 2,
         weights=np.array([0.6, 0.4]),
@@ -67,7 +68,7 @@ def test_listen_favours_the_hypothesis_on_the_heard_side():
         np.linalg.cholesky(np.stack([cov, cov])),
     )
     theta_front = -np.arctan2(0.3, 2.0)
-    modes = AzimuthModes(np.array([theta_front]), np.array([0.02**2]), np.array([1.0]))
+    modes = AzimuthMixture(np.array([theta_front]), np.array([0.02**2]), np.array([1.0]))
     post = gmukf.update(prior, modes, MixtureSettings())
     top = post.means[np.argmax(post.weights)]
     assert top[1] > 0 and post.weights.max() > 0.99
@@ -75,7 +76,7 @@ def test_listen_favours_the_hypothesis_on_the_heard_side():
 
 def test_motion_moves_every_component_by_eq_3():
     mixture = gmukf.initial_mixture(
-        AzimuthModes(np.array([0.4, np.pi - 0.4]), np.array([0.05**2] * 2), np.array([0.5, 0.5])),
+        AzimuthMixture(np.array([0.4, np.pi - 0.4]), np.array([0.05**2] * 2), np.array([0.5, 0.5])),
         (0.5, 5.0),
         6,
         MixtureSettings(merge_distance=0.0),
@@ -90,7 +91,7 @@ def test_motion_moves_every_component_by_eq_3():
 
 
 def test_initial_mixture_lies_along_the_modes():
-    modes = AzimuthModes(
+    modes = AzimuthMixture(
         np.array([0.3, np.pi - 0.3]), np.array([0.04**2, 0.04**2]), np.array([0.7, 0.3])
     )
     mixture = gmukf.initial_mixture(modes, (0.5, 5.0), 6, MixtureSettings(merge_distance=0.0))

@@ -40,9 +40,8 @@ def test_gradient_matches_finite_differences(horizon, model):
         u = random_admissible_controls(rng, (horizon,), 0.1, np.deg2rad(15.0))
         _, grad = expected_entropy_and_gradient(u, mean, sqrt_cov, model, R)
         eye = np.eye(3 * horizon).reshape(3 * horizon, horizon, 3)
-        j = expected_entropy(np.concatenate([u + H * eye, u - H * eye]), mean, sqrt_cov,
-                             model, R)
-        fd = ((j[: 3 * horizon] - j[3 * horizon:]) / (2 * H)).reshape(horizon, 3)
+        j = expected_entropy(np.concatenate([u + H * eye, u - H * eye]), mean, sqrt_cov, model, R)
+        fd = ((j[: 3 * horizon] - j[3 * horizon :]) / (2 * H)).reshape(horizon, 3)
         assert np.all(np.isfinite(grad))
         worst = max(worst, np.linalg.norm(grad - fd) / np.linalg.norm(fd))
     assert worst <= RTOL
@@ -52,6 +51,7 @@ def test_gradient_is_finite_at_the_woodworth_kink():
     # the prior mean straight to the right with a sigma point exactly on θ = 90°
     mean = np.array([0.0, 0.0]) + np.array([-2.0, 0.0])
     sqrt_cov = np.diag([0.1, 0.2])
-    j, grad = expected_entropy_and_gradient(np.zeros((3, 3)), mean, sqrt_cov,
-                                            ItdModel.woodworth(), R)
+    j, grad = expected_entropy_and_gradient(
+        np.zeros((3, 3)), mean, sqrt_cov, ItdModel.woodworth(), R
+    )
     assert np.isfinite(j) and np.all(np.isfinite(grad))

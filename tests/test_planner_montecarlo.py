@@ -44,11 +44,12 @@ def test_expected_entropy_matches_monte_carlo(prior, horizon):
     assert np.sqrt(np.linalg.eigvalsh(cov).max()) <= 0.15 * np.linalg.norm(mean)
     model = ItdModel.woodworth()
     rng = np.random.default_rng(31 + horizon)
-    sequences = [np.zeros((horizon, 3)),
-                 random_admissible_controls(rng, (horizon,), 0.1, PHI_MAX),
-                 plan_controls(mean, cov, horizon, model, ITD_NOISE_S).controls]
+    sequences = [
+        np.zeros((horizon, 3)),
+        random_admissible_controls(rng, (horizon,), 0.1, PHI_MAX),
+        plan_controls(mean, cov, horizon, model, ITD_NOISE_S).controls,
+    ]
     for controls in sequences:
-        j = float(expected_entropy(controls, mean, np.linalg.cholesky(cov), model,
-                                   ITD_NOISE_S**2))
+        j = float(expected_entropy(controls, mean, np.linalg.cholesky(cov), model, ITD_NOISE_S**2))
         mc = monte_carlo_entropy(controls, mean, cov, model, rng)
         assert abs(j - mc) <= TOL_NATS, (j, mc)

@@ -33,8 +33,9 @@ def test_plan_is_admissible_and_never_worse_than_zero(horizon, prior):
     assert admissible(plan.controls, R_MAX, PHI_MAX, ADMISSIBLE_TOL)
     sqrt_cov = np.linalg.cholesky(cov)
     j = expected_entropy(plan.controls, mean, sqrt_cov, ItdModel.woodworth(), ITD_NOISE_S**2)
-    j0 = expected_entropy(np.zeros((horizon, 3)), mean, sqrt_cov, ItdModel.woodworth(),
-                          ITD_NOISE_S**2)
+    j0 = expected_entropy(
+        np.zeros((horizon, 3)), mean, sqrt_cov, ItdModel.woodworth(), ITD_NOISE_S**2
+    )
     assert abs(j - plan.expected_entropy) < 1e-9
     assert j <= j0
     assert plan.entropy == pytest.approx(0.5 * np.log((2 * np.pi * np.e) ** 2 * np.linalg.det(cov)))
@@ -47,8 +48,9 @@ def test_plan_is_close_to_dense_random_search(horizon, prior):
     model = ItdModel.woodworth()
     rng = np.random.default_rng(555 + 10 * horizon + prior)
     candidates = random_admissible_controls(rng, (N_SEARCH, horizon), R_MAX, PHI_MAX)
-    best = float(np.min(expected_entropy(candidates, mean, np.linalg.cholesky(cov), model,
-                                         ITD_NOISE_S**2)))
+    best = float(
+        np.min(expected_entropy(candidates, mean, np.linalg.cholesky(cov), model, ITD_NOISE_S**2))
+    )
     plan = plan_controls(mean, cov, horizon, model, ITD_NOISE_S, R_MAX, PHI_MAX)
     assert plan.expected_entropy <= best + SEARCH_TOL_NATS, (plan.expected_entropy, best)
 
@@ -61,7 +63,16 @@ def test_warm_start_is_never_lost(horizon):
     model = ItdModel.woodworth()
     warm = random_admissible_controls(np.random.default_rng(3), (horizon,), R_MAX, PHI_MAX)
     j_warm = float(expected_entropy(warm, mean, np.linalg.cholesky(cov), model, ITD_NOISE_S**2))
-    plan = plan_controls(mean, cov, horizon, model, ITD_NOISE_S, R_MAX, PHI_MAX,
-                         initial_controls=warm, n_random_starts=0)
+    plan = plan_controls(
+        mean,
+        cov,
+        horizon,
+        model,
+        ITD_NOISE_S,
+        R_MAX,
+        PHI_MAX,
+        initial_controls=warm,
+        n_random_starts=0,
+    )
     assert plan.expected_entropy <= j_warm
     assert admissible(plan.controls, R_MAX, PHI_MAX, ADMISSIBLE_TOL)

@@ -111,6 +111,7 @@ def test_expected_entropy_matches_loop_reference(horizon, ut):
     for mean, cov in priors:
         for _ in range(3):
             controls = random_admissible_controls(rng, (horizon,), 0.1, np.deg2rad(15))
-            got = expected_entropy(controls, mean, np.linalg.cholesky(cov), model, R,
-                                   UnscentedParams(*ut))
+            got = expected_entropy(
+                controls, mean, np.linalg.cholesky(cov), model, R, UnscentedParams(*ut)
+            )
             assert abs(got - j_reference(controls, mean, cov, ut)) <= ATOL

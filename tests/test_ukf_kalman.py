@@ -24,8 +24,11 @@ def kalman_update(x, p, z, c, r):
 
 @pytest.mark.parametrize(
     "params",
-    [UnscentedParams(), UnscentedParams(alpha=0.5, beta=2.0, kappa=0.0),  # W0c < 0: downdate
-     UnscentedParams(alpha=1.0, beta=0.0, kappa=1.0)],
+    [
+        UnscentedParams(),
+        UnscentedParams(alpha=0.5, beta=2.0, kappa=0.0),  # W0c < 0: downdate
+        UnscentedParams(alpha=1.0, beta=0.0, kappa=1.0),
+    ],
 )
 def test_srukf_equals_kalman_filter_with_linear_models(params):
     rng = np.random.default_rng(4)

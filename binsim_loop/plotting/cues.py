@@ -57,7 +57,13 @@ def plot_itd(
         ax.plot(times_s, itd_s * 1e6, ".", ms=3, label="frame ITD")
     else:
         points = ax.scatter(
-            times_s, itd_s * 1e6, c=confidence, s=6, cmap="viridis", vmin=0, vmax=1,
+            times_s,
+            itd_s * 1e6,
+            c=confidence,
+            s=6,
+            cmap="viridis",
+            vmin=0,
+            vmax=1,
             label="frame ITD",
         )
         ax.figure.colorbar(points, ax=ax, label="confidence")
@@ -108,18 +114,27 @@ def plot_likelihood(
     dt = times_s[1] - times_s[0] if len(times_s) > 1 else 1.0
     step = np.rad2deg(grid[1] - grid[0])
     extent = (
-        times_s[0] - dt / 2, times_s[-1] + dt / 2,
-        np.rad2deg(grid[0]) - step / 2, np.rad2deg(grid[-1]) + step / 2,
+        times_s[0] - dt / 2,
+        times_s[-1] + dt / 2,
+        np.rad2deg(grid[0]) - step / 2,
+        np.rad2deg(grid[-1]) + step / 2,
     )
     shown = ax.imshow(
-        image.T, origin="lower", aspect="auto", extent=extent, cmap="magma",
-        norm=LogNorm(vmin=floor, vmax=1.0), interpolation="nearest",
+        image.T,
+        origin="lower",
+        aspect="auto",
+        extent=extent,
+        cmap="magma",
+        norm=LogNorm(vmin=floor, vmax=1.0),
+        interpolation="nearest",
     )
     ax.figure.colorbar(shown, ax=ax, label="pseudo-likelihood / its maximum")
     if true_azimuth is not None:
         mirror = np.angle(-np.exp(-1j * np.asarray(true_azimuth)))  # π - θ, wrapped
-        for angle, style, label in ((true_azimuth, "-", "true azimuth"),
-                                    (mirror, "--", "front/back mirror")):
+        for angle, style, label in (
+            (true_azimuth, "-", "true azimuth"),
+            (mirror, "--", "front/back mirror"),
+        ):
             t, a = _wrapped_line(times_s, np.rad2deg(angle))
             ax.plot(t, a, style, color="cyan", lw=0.8, alpha=0.6, label=label)
         ax.legend(loc="upper right", fontsize="small")
