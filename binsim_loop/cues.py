@@ -1209,11 +1209,12 @@ def calibrate_sharpness(
     window_s: float = SHARPNESS_WINDOW_S,
     n_trials: int = SHARPNESS_TRIALS,
     rng: np.random.Generator | None = None,
+    simulate=None,
 ) -> tuple[float, float]:
     """Monte Carlo sharpness κ of both pseudo-likelihoods.
 
     ``n_trials`` windows of band-passed noise at azimuths drawn uniformly on the circle are
-    simulated (`simulate_window`). In each, the mode of the score ``S`` nearest the truth gives
+    simulated (`simulate_window`, or ``simulate``: a room, say). In each, the mode of the score ``S`` nearest the truth gives
     the actual error ``e`` (its peak, refined by a parabola) and the curvature ``c = -S''`` there;
     the likelihood ``exp(κ S)`` has the local (Laplace) variance ``1 / (κ c)``. κ is set so that
     the median of the normalised squared error ``e² κ c`` is the median of χ²₁ (0.455): the
@@ -1233,6 +1234,9 @@ def calibrate_sharpness(
     n_trials : int
     rng : numpy.random.Generator, optional
         Default: seed 0.
+    simulate : callable, optional
+        ``simulate(theta, n_samples, snr_db, rng) -> ears (2, n_samples)``: the listening
+        conditions to calibrate for; default the anechoic `simulate_window` of ``hrir_set``.
 
     Returns
     -------
@@ -1240,13 +1244,18 @@ def calibrate_sharpness(
         Per frame.
     """
     rng = np.random.default_rng(0) if rng is None else rng
+    if simulate is None:
+
+        def simulate(theta, n, snr, gen):
+            return simulate_window(
+                hrir_set, theta, n, snr, gen, model.center_hz, model.bandwidth_hz
+            )
+
     n_samples = max(int(round(window_s * model.fs)), model.frame_len)
     truth = rng.uniform(-np.pi, np.pi, n_trials)
     products = np.empty((2, n_trials))
     for i, theta in enumerate(truth):
-        ears = simulate_window(
-            hrir_set, theta, n_samples, snr_db, rng, model.center_hz, model.bandwidth_hz
-        )
+        ears = simulate(theta, n_samples, snr_db, rng)
         spectra = frame_spectra(ears, model)
         for e, score in enumerate((gcc_scores(spectra, model), hrtf_scores(spectra, model))):
             error, curvature = _peak_error_and_curvature(score, theta, model.grid)

@@ -16,6 +16,7 @@ from binsim_loop.audio_io import read_mono_wav
 from binsim_loop.cues import (
     AzimuthMixture,
     calibrate,
+    calibrate_sharpness,
     gcc_likelihood,
     hrtf_likelihood,
     mixture_summary,
@@ -192,11 +193,13 @@ def render_scenario(scenario: Scenario) -> RenderResult:
 
 
 def cue_model(scenario: Scenario, hrir_set: HrirSet):
-    """The cue extractor calibrated on the scenario's HRIR set and source band.
+    """The cue extractor calibrated on the scenario's HRIR set, source band, noise and room.
 
-    The calibration (about a second) belongs to the HRIR set, the band and the sensor noise,
-    not to a run: its Monte Carlo (at the scenario's ``audio.snr_db``) is seeded with 0, and the
-    result is kept per process for the next run of a batch with the same set, band and noise.
+    The calibration belongs to the HRIR set, the band, the sensor noise and the room, not to a
+    run: its Monte Carlo (at the scenario's ``audio.snr_db``) is seeded with 0, and the result
+    is kept per process for the next run of a batch with the same conditions. In a room the
+    sharpness is calibrated on windows rendered in that room (`room_listening`), so the
+    pseudo-likelihood is as broad as the reflections make the errors (about 10 s, once).
     """
     snr = scenario.audio.snr_db
     key = (
@@ -207,19 +210,67 @@ def cue_model(scenario: Scenario, hrir_set: HrirSet):
         scenario.source.bandwidth_hz,
         scenario.cues.frame_s,
         scenario.planner.sound_speed,
+        scenario.room,
     )
     if key not in _CUE_MODELS:
         _CUE_MODELS.clear()  # one at a time: a batch uses one set and band
-        _CUE_MODELS[key] = calibrate(
+        sharpness_snr = SHARPNESS_SNR_NO_NOISE_DB if snr is None else snr
+        model = calibrate(
             hrir_set,
             center_hz=scenario.source.center_hz,
             bandwidth_hz=scenario.source.bandwidth_hz,
             frame_s=scenario.cues.frame_s,
             sound_speed=scenario.planner.sound_speed,
-            sharpness_snr_db=SHARPNESS_SNR_NO_NOISE_DB if snr is None else snr,
+            sharpness_snr_db=None if scenario.room is not None else sharpness_snr,
             seed=0,
         )
+        if scenario.room is not None:
+            gcc_k, hrtf_k = calibrate_sharpness(
+                model,
+                hrir_set,
+                sharpness_snr,
+                rng=np.random.default_rng(0),
+                simulate=room_listening(scenario, hrir_set),
+            )
+            model = dataclasses.replace(model, gcc_sharpness=gcc_k, hrtf_sharpness=hrtf_k)
+        _CUE_MODELS[key] = model
     return _CUE_MODELS[key]
+
+
+def room_listening(scenario: Scenario, hrir_set: HrirSet):
+    """``simulate(theta, n, snr_db, rng)`` of the scenario's room, for `calibrate_sharpness`.
+
+    A still head at its start hears band-passed noise from azimuth θ at the source's distance
+    (brought closer where a wall is nearer), after 0.3 s of reverberation building up.
+    """
+    room = scenario.room
+    pose = initial_pose(scenario)
+    distance = float(np.hypot(*(np.array(scenario.source.position) - pose[:2])))
+    renderer = Renderer(
+        hrir_set, block=scenario.audio.block, sound_speed=scenario.planner.sound_speed
+    )
+    rings = load_hrir_rings(scenario.hrir_path, fs=scenario.audio.fs)
+    track = PoseTrack.static(pose)
+    lead = int(0.3 * hrir_set.fs)
+
+    def simulate(theta, n, snr_db, rng):
+        for r in distance * 0.8 ** np.arange(12):  # the farthest spot inside the room
+            source = head_to_world(np.array([-r * np.sin(theta), r * np.cos(theta)]), pose)
+            try:
+                check_room(room, source, [pose[:2]])
+                break
+            except ScenarioError:
+                continue
+        model = room_model(room, source, hrir_set, renderer.sound_speed, rng, rings)
+        signal = bandpass_noise(
+            lead + n, hrir_set.fs, rng, scenario.source.center_hz, scenario.source.bandwidth_hz
+        )
+        ears = render_room(renderer, signal, model, track, lead, lead + n)
+        if snr_db is None:
+            return ears
+        return add_sensor_noise(ears, noise_rms_for_snr(ears, snr_db), rng)
+
+    return simulate
 
 
 #: SNR of the sharpness calibration when the scenario has no sensor noise, dB.

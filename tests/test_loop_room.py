@@ -29,3 +29,15 @@ def test_room_false_is_free_field():
     n = min(room.ears.shape[1], free.ears.shape[1])
     # the reflections add energy and make the two renderings differ
     assert np.mean(room.ears[:, :n] ** 2) > 1.1 * np.mean(free.ears[:, :n] ** 2)
+
+
+def test_cues_are_calibrated_for_the_room():
+    """Reflections make the azimuth errors larger: the room's pseudo-likelihood is broader."""
+    from binsim_loop.scene import cue_model, load_scenario_hrirs
+
+    anechoic = load_scenario(OFFICE, ["room=false"])
+    room = load_scenario(OFFICE)
+    free = cue_model(anechoic, load_scenario_hrirs(anechoic))
+    inside = cue_model(room, load_scenario_hrirs(room))
+    assert inside.gcc_sharpness < 0.2 * free.gcc_sharpness
+    assert inside.hrtf_sharpness < 0.2 * free.hrtf_sharpness
