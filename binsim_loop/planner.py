@@ -697,6 +697,41 @@ def _projected_gradient(
     return best_v, best_j, best_g, best_it
 
 
+#: Random sequences screened for N = 2 (about 15 ms; 48 of 48 lateral cases within 0.005 nats
+#: of a 20 000-sample search, against 9 of 48 with the general rule).
+SCREEN_N2 = 8192
+#: Samples per round of the derivative-free polish (`_polish`), used by default for N = 2.
+POLISH_SAMPLES = 512
+#: Radii of its rounds, in units of (r_max, r_max, φ_max); two rounds each.
+POLISH_RADII = (0.3, 0.1, 0.03, 0.01)
+
+
+def _polish(controls, j_best, scale, objective, rng, r_max, phi_max, n_samples):
+    """Batched random search around the gradient's answer, in shrinking neighbourhoods.
+
+    Where sigma points cross the Woodworth kink (lateral beliefs) J_N is a landscape of creases
+    whose minimum often sits on a crease, where projected gradient zig-zags short of it (by up
+    to 0.07 nats at N = 2). A few batched evaluations around the point find the crease's
+    bottom; every candidate is projected onto the admissible set, so the result stays
+    admissible and is never worse than its start.
+
+    Returns
+    -------
+    controls : ndarray, shape (N, 3)
+    j : float, nats
+    """
+    v = controls / scale
+    for radius in POLISH_RADII:
+        for _ in range(2):
+            cand = v + radius * rng.standard_normal((n_samples,) + v.shape)
+            cand = project_controls(cand * scale, r_max, phi_max)
+            j = np.asarray(objective(cand))
+            i = int(np.argmin(j))
+            if j[i] < j_best:
+                v, j_best = cand[i] / scale, float(j[i])
+    return project_controls(v * scale, r_max, phi_max), j_best
+
+
 def plan_controls(
     mean: np.ndarray,
     cov: np.ndarray,
@@ -719,6 +754,7 @@ def plan_controls(
     armijo: float = 1e-4,
     n_memory: int = 5,
     prune_every: int = 3,
+    n_polish: int | None = None,
 ) -> Plan:
     """Receding-horizon planning: the admissible sequence minimising J_N, eqs. (13)-(14).
 
@@ -746,7 +782,8 @@ def plan_controls(
         ± full rotation): the lowest-J_N of the zero sequence and ``n_screen`` seeded random
         admissible sequences, screened in one batched float pass.
     n_screen : int, optional
-        Random sequences screened; default ``min(1024, max(32, 4096 // N³))`` (J_N is rugged where sigma
+        Random sequences screened; default `SCREEN_N2` for N = 2, else
+        ``min(1024, max(32, 4096 // N³))`` (J_N is rugged where sigma
         points cross the Woodworth kink, so a cheap global screen matters most for short
         horizons).
     max_iterations : int
@@ -773,6 +810,11 @@ def plan_controls(
     prune_every : int
         Every ``prune_every`` iterations the start with the highest J_N stops, until one is
         left (the cost of an iteration grows with the number of starts).
+    n_polish : int, optional
+        Samples per round of a derivative-free polish of the answer (`_polish`); default
+        `POLISH_SAMPLES` for N = 2 (about 8 ms; it closes gaps of up to 0.07 nats on
+        lateral beliefs) and none otherwise (N = 1 does not need it; for N ≥ 3 it would cost
+        the speed targets).
 
     Returns
     -------
@@ -796,7 +838,9 @@ def plan_controls(
         return expected_entropy_and_gradient(u, mean, sqrt_cov, itd_model, r, params)
 
     if n_screen is None:
-        n_screen = min(1024, max(32, 4096 // horizon**3))
+        # N = 2 is cheap to evaluate in bulk and, on lateral beliefs, creased enough that a
+        # small screen misses the best basin (by up to 0.07 nats); see `_polish`
+        n_screen = SCREEN_N2 if horizon == 2 else min(1024, max(32, 4096 // horizon**3))
     extra = None
     if initial_controls is not None:
         extra = project_controls(
@@ -823,6 +867,15 @@ def plan_controls(
     best = int(np.argmin(j_val))
     controls = project_controls(v[best] * scale, r_max, phi_max)
     j_best, g_best, it_best = float(j_val[best]), grad[best] / scale, int(iterations[best])
+    if n_polish is None:
+        n_polish = POLISH_SAMPLES if horizon == 2 else 0
+    if n_polish:
+        polished, j_polished = _polish(
+            controls, j_best, scale, objective, rng, r_max, phi_max, n_polish
+        )
+        if j_polished < j_best:
+            j_new, g_new = objective_and_gradient(polished)
+            controls, j_best, g_best = polished, float(j_new), g_new
     if j_best > j_zero:
         # never worse than doing nothing (the zero sequence is screened but may not be a start)
         controls = np.zeros((horizon, 3))

@@ -76,3 +76,27 @@ def test_warm_start_is_never_lost(horizon):
     )
     assert plan.expected_entropy <= j_warm
     assert admissible(plan.controls, R_MAX, PHI_MAX, ADMISSIBLE_TOL)
+
+
+LATERAL_PRIORS = [
+    (np.array([-1.5, 0.1]), np.array([[0.05, 0.0], [0.0, 0.02]])),
+    (np.array([1.2, -0.2]), np.array([[0.08, 0.01], [0.01, 0.03]])),
+    (np.array([-0.8, -0.5]), np.array([[0.02, 0.0], [0.0, 0.05]])),
+]
+
+
+@pytest.mark.parametrize("prior", range(len(LATERAL_PRIORS)))
+def test_n2_near_random_search_on_lateral_beliefs_for_any_seed(prior):
+    """Regression: with a 512-sequence screen, 9 of 48 (prior, seed) pairs missed the 20 000-
+    sample search by up to 0.07 nats (sigma points crossing the Woodworth kink crease J_N)."""
+    mean, cov = LATERAL_PRIORS[prior]
+    model = ItdModel.woodworth()
+    rng = np.random.default_rng(7)
+    candidates = random_admissible_controls(rng, (N_SEARCH, 2), R_MAX, PHI_MAX)
+    best = float(
+        np.min(expected_entropy(candidates, mean, np.linalg.cholesky(cov), model, ITD_NOISE_S**2))
+    )
+    for seed in range(4):
+        plan = plan_controls(mean, cov, 2, model, ITD_NOISE_S, R_MAX, PHI_MAX, seed=seed)
+        assert plan.expected_entropy <= best + SEARCH_TOL_NATS, (seed, plan.expected_entropy, best)
+        assert admissible(plan.controls, R_MAX, PHI_MAX, ADMISSIBLE_TOL)
