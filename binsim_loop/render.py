@@ -244,6 +244,20 @@ def _stretch(signal: np.ndarray, lo: int, hi: int) -> np.ndarray:
 _FD_CHUNK = 1 << 14
 
 
+def _overlap_add(out: np.ndarray, y: np.ndarray, b0: int, block: int) -> None:
+    """Add the blocks' outputs ``y``, shape (nb, 2, n_fft), into ``out`` (2, n) in place.
+
+    Block ``b0 + i`` of the chunk starts at sample ``(b0 + i)·block`` of ``out``; ``n_fft`` is a
+    multiple of ``block``, so the sum is a few strided additions.
+    """
+    nb, _, n_fft = y.shape
+    n_parts = n_fft // block
+    parts = y.reshape(nb, 2, n_parts, block).transpose(2, 1, 0, 3).reshape(n_parts, 2, -1)
+    for j in range(n_parts):
+        at = (b0 + j) * block
+        out[:, at : at + nb * block] += parts[j]
+
+
 def crossfade_window(block: int) -> np.ndarray:
     """The segment window: ``g(1 - |m|/B)`` for ``m = -B … B-1``, ``g(u) = sin²(π/2 · sin²(πu/2))``.
 
@@ -358,7 +372,6 @@ class Renderer:
         window = crossfade_window(block).astype(np.float32)
 
         out = np.zeros((2, hi - lo + n_fft))
-        n_parts = n_fft // block
         for b0 in range(0, n_blocks, CHUNK_BLOCKS):
             b1 = min(b0 + CHUNK_BLOCKS, n_blocks)
             spectrum = None
@@ -371,12 +384,7 @@ class Renderer:
                     h *= fir.astype(h.dtype)
                 h *= (source.gain * x)[:, None, :]
                 spectrum = h if spectrum is None else spectrum + h
-            y = sfft.irfft(spectrum, n_fft, axis=-1)  # (blocks, 2, n_fft)
-            nb = b1 - b0
-            parts = y.reshape(nb, 2, n_parts, block).transpose(2, 1, 0, 3).reshape(n_parts, 2, -1)
-            for j in range(n_parts):
-                at = (b0 + j) * block
-                out[:, at : at + nb * block] += parts[j]
+            _overlap_add(out, sfft.irfft(spectrum, n_fft, axis=-1), b0, block)
         return out[:, start - lo : stop - lo]
 
     def _propagate(
@@ -532,7 +540,6 @@ class Renderer:
 
         lo = (first - 1) * block  # block b's output starts at (b - 1)·B
         out = np.zeros((2, (n_blocks + 1) * block + n_fft))
-        n_parts = n_fft // block
         for b0 in range(0, n_blocks, SHARED_CHUNK_BLOCKS):
             b1 = min(b0 + SHARED_CHUNK_BLOCKS, n_blocks)
             seg_lo = min(int(p[1][b0:b1].min()) for p in plans)
@@ -554,12 +561,7 @@ class Renderer:
                 x *= shape
                 h *= x[:, None, :]
                 spectrum += h
-            y = sfft.irfft(spectrum, n_fft, axis=-1)  # (blocks, 2, n_fft)
-            nb = b1 - b0
-            parts = y.reshape(nb, 2, n_parts, block).transpose(2, 1, 0, 3).reshape(n_parts, 2, -1)
-            for j in range(n_parts):
-                at = (b0 + j) * block
-                out[:, at : at + nb * block] += parts[j]
+            _overlap_add(out, sfft.irfft(spectrum, n_fft, axis=-1), b0, block)
         return out[:, start - lo : stop - lo]
 
 
