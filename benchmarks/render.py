@@ -27,21 +27,11 @@ import scipy.signal as ssig  # noqa: E402
 
 from binsim_loop.render import PoseTrack, Renderer, VirtualSource  # noqa: E402
 from binsim_loop.room import render_room, room_model  # noqa: E402
-from binsim_loop.scenario import RoomConfig, default_hrir_path  # noqa: E402
+from binsim_loop.scenario import default_hrir_path, load_scenario, shipped_scenario  # noqa: E402
 from binsim_loop.sofa_io import load_hrir_rings, load_hrir_set  # noqa: E402
 
-OFFICE = RoomConfig(
-    dimensions_m=(5.0, 4.0, 3.0),
-    origin_m=(2.0, 1.5),
-    heading_deg=0.0,
-    ear_height_m=1.2,
-    source_height_m=1.2,
-    rt60_s=0.4,
-    materials=None,
-    max_order=3,
-    air_absorption=True,
-    tail=True,
-)
+#: The shipped office (5 x 4 x 3 m, RT60 0.4 s, order 3).
+OFFICE = load_scenario(shipped_scenario("room_office.toml")).room
 
 
 def best_time(fn, repeats):

@@ -6,7 +6,7 @@ import scipy.signal as ssig
 
 from binsim_loop.render import PoseTrack, Renderer
 from binsim_loop.room import render_room, room_model
-from binsim_loop.scenario import RoomConfig
+from binsim_loop.scenario import load_scenario, shipped_scenario
 from binsim_loop.sofa_io import load_hrir_rings
 
 FS = 44100
@@ -18,18 +18,8 @@ CLICK_TOL_DB = 3.0
 #: of a different length rounds differently: 1e-9 of the peak is far above that rounding.
 CHUNK_TOL = 1e-9
 
-OFFICE = RoomConfig(
-    dimensions_m=(5.0, 4.0, 3.0),
-    origin_m=(2.0, 1.5),
-    heading_deg=0.0,
-    ear_height_m=1.2,
-    source_height_m=1.2,
-    rt60_s=0.4,
-    materials=None,
-    max_order=3,
-    air_absorption=True,
-    tail=True,
-)
+#: The shipped office (5 x 4 x 3 m, RT60 0.4 s, order 3).
+OFFICE = load_scenario(shipped_scenario("room_office.toml")).room
 
 
 @pytest.fixture(scope="module")
