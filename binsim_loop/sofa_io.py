@@ -40,29 +40,19 @@ def _spherical_positions(sofa, path: Path) -> np.ndarray:
     return positions
 
 
-def load_hrir_set(path: str | Path, fs: float | None = None) -> HrirSet:
-    """Load the horizontal-plane HRIRs of a SOFA ``SimpleFreeFieldHRIR`` file.
-
-    Parameters
-    ----------
-    path : str or Path
-        The SOFA file.
-    fs : float, Hz, optional
-        Resample to this rate when the file's differs.
+def _read_checked(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
+    """Read and check a SOFA ``SimpleFreeFieldHRIR`` file.
 
     Returns
     -------
-    HrirSet
-        The elevation-0 ring, sorted by θ; left ear first whatever the file's receiver order.
-
-    Raises
-    ------
-    HrirFileError
-        One line naming the file and what is wrong with it.
+    ir : ndarray, shape (M, 2, N)
+        Left ear first, whatever the file's receiver order.
+    positions : ndarray, shape (M, 3)
+        Azimuth (deg, SOFA convention), elevation (deg), distance (m).
+    fs : float, Hz
     """
     import sofar  # the only module that needs sofar (and netCDF4)
 
-    path = Path(path)
     if not path.is_file():
         raise HrirFileError(f"{path}: no such SOFA file")
     try:
@@ -93,7 +83,13 @@ def load_hrir_set(path: str | Path, fs: float | None = None) -> HrirSet:
     samplerate = np.atleast_1d(np.asarray(sofa.Data_SamplingRate, dtype=float))
     if samplerate.size != 1 or not samplerate[0] > 0:
         raise HrirFileError(f"{path}: Data_SamplingRate must be one positive rate")
+    return ir, positions, float(samplerate[0])
 
+
+def _horizontal_ring(
+    ir: np.ndarray, positions: np.ndarray, file_fs: float, path: Path, fs: float | None
+) -> HrirSet:
+    """The checked elevation-0 ring, sorted by θ, resampled to ``fs``."""
     ring = np.abs(positions[:, 1]) < ELEVATION_TOLERANCE_DEG
     if np.count_nonzero(ring) < 4:
         raise HrirFileError(f"{path}: fewer than 4 directions at elevation 0")
@@ -109,7 +105,7 @@ def load_hrir_set(path: str | Path, fs: float | None = None) -> HrirSet:
     if not distance > 0:
         raise HrirFileError(f"{path}: the measurement distance must be positive")
     hrir_set = HrirSet(
-        fs=float(samplerate[0]),
+        fs=file_fs,
         azimuths=theta,
         hrirs=np.ascontiguousarray(ir[ring][first]),
         distance_m=distance,
@@ -121,6 +117,31 @@ def load_hrir_set(path: str | Path, fs: float | None = None) -> HrirSet:
         except ValueError as error:
             raise HrirFileError(f"{path}: {error}") from None
     return hrir_set
+
+
+def load_hrir_set(path: str | Path, fs: float | None = None) -> HrirSet:
+    """Load the horizontal-plane HRIRs of a SOFA ``SimpleFreeFieldHRIR`` file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The SOFA file.
+    fs : float, Hz, optional
+        Resample to this rate when the file's differs.
+
+    Returns
+    -------
+    HrirSet
+        The elevation-0 ring, sorted by θ; left ear first whatever the file's receiver order.
+
+    Raises
+    ------
+    HrirFileError
+        One line naming the file and what is wrong with it.
+    """
+    path = Path(path)
+    ir, positions, file_fs = _read_checked(path)
+    return _horizontal_ring(ir, positions, file_fs, path, fs)
 
 
 def load_hrir_rings(path: str | Path, fs: float | None = None) -> HrirRings:
@@ -146,19 +167,9 @@ def load_hrir_rings(path: str | Path, fs: float | None = None) -> HrirRings:
     HrirFileError
         As `load_hrir_set`.
     """
-    import sofar
-
-    horizontal = load_hrir_set(path, fs)
     path = Path(path)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        sofa = sofar.read_sofa(str(path), verify=False, verbose=False)
-    ir = np.asarray(sofa.Data_IR, dtype=float)
-    positions = _spherical_positions(sofa, path)
-    receivers = np.asarray(sofa.ReceiverPosition, dtype=float).reshape(2, -1)
-    if receivers[0, 1] < receivers[1, 1]:
-        ir = ir[:, ::-1, :]
-    file_fs = float(np.atleast_1d(np.asarray(sofa.Data_SamplingRate, dtype=float))[0])
+    ir, positions, file_fs = _read_checked(path)
+    horizontal = _horizontal_ring(ir, positions, file_fs, path, fs)
     elevations = np.round(positions[:, 1], 1)
     rings, angles = [], []
     for elevation in np.unique(elevations):
