@@ -7,6 +7,7 @@ for the pure modules (`render`, `cues`, the filters and the planner).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -50,6 +51,16 @@ __all__ = [
     "scripted_track",
     "source_signal",
 ]
+
+
+def scenario_rings(scenario: Scenario):
+    """The SOFA file's elevation rings at the scenario's rate (read once per process)."""
+    return _load_rings(str(scenario.hrir_path), scenario.audio.fs)
+
+
+@functools.lru_cache(maxsize=2)
+def _load_rings(path: str, fs: float):
+    return load_hrir_rings(path, fs=fs)
 
 
 def load_scenario_hrirs(scenario: Scenario) -> HrirSet:
@@ -131,7 +142,7 @@ def scene_renderer(
         sources = [VirtualSource(source)]
         return lambda track, start, stop: renderer.render(signal, sources, track, start, stop)
     check_room(scenario.room, source, [initial_pose(scenario)[:2]])
-    rings = load_hrir_rings(scenario.hrir_path, fs=scenario.audio.fs)
+    rings = scenario_rings(scenario)
     model = room_model(scenario.room, source, hrir_set, renderer.sound_speed, rng, rings)
     return lambda track, start, stop: render_room(renderer, signal, model, track, start, stop)
 
@@ -249,7 +260,7 @@ def room_listening(scenario: Scenario, hrir_set: HrirSet):
     renderer = Renderer(
         hrir_set, block=scenario.audio.block, sound_speed=scenario.planner.sound_speed
     )
-    rings = load_hrir_rings(scenario.hrir_path, fs=scenario.audio.fs)
+    rings = scenario_rings(scenario)
     track = PoseTrack.static(pose)
     lead = int(0.3 * hrir_set.fs)
 
