@@ -153,12 +153,16 @@ def _sinc_table(half_width: int, n_fractions: int) -> np.ndarray:
     return (np.sinc(x) * window).astype(np.float32)
 
 
+#: Half-width of the fractional-delay interpolator (it reads 2·FD_HALF_WIDTH samples).
+FD_HALF_WIDTH = 8
 #: Fractional delays are rounded to 1/FRACTIONS of a sample (0.02 µs at 44.1 kHz).
 FRACTIONS = 1024
 _SINC = {}
 
 
-def fractional_delay(signal: np.ndarray, read_at: np.ndarray, half_width: int = 8) -> np.ndarray:
+def fractional_delay(
+    signal: np.ndarray, read_at: np.ndarray, half_width: int = FD_HALF_WIDTH
+) -> np.ndarray:
     """Read ``signal`` at fractional sample positions (Kaiser-windowed sinc interpolation).
 
     Parameters
@@ -166,7 +170,7 @@ def fractional_delay(signal: np.ndarray, read_at: np.ndarray, half_width: int = 
     signal : ndarray, shape (n,)
         Zero outside ``[0, n)``.
     read_at : ndarray, shape (m,), samples
-        Positions to read at; when all are whole numbers they are read exactly.
+        Positions to read at; whole numbers are read exactly.
     half_width : int
         The interpolator uses ``2·half_width`` neighbouring samples.
 
@@ -177,31 +181,44 @@ def fractional_delay(signal: np.ndarray, read_at: np.ndarray, half_width: int = 
     read_at = np.asarray(read_at, dtype=float)
     if len(read_at) == 0:
         return np.zeros(0)
-    base = np.floor(read_at)
-    frac = read_at - base
-    base = base.astype(np.int64)
-    # padded[j] = signal[j + lo]: only the stretch that is read, zeros outside the signal
-    lo = int(base.min()) - half_width
-    padded = _stretch(signal, lo, int(base.max()) + half_width + 2).astype(np.float32)
-    base -= lo
-    if not np.any(frac):
-        return padded[base].astype(float)
-    if half_width not in _SINC:
-        _SINC[half_width] = _sinc_table(half_width, FRACTIONS)
-    table = _SINC[half_width]
-    index = np.rint(frac * FRACTIONS).astype(np.int64)
+    padded, lo = _padded(signal, read_at.min(), read_at.max(), half_width)
     out = np.empty(len(read_at))
-    windows = sliding_window_view(padded, 2 * half_width)
-    for c in range(0, len(read_at), _FD_CHUNK):  # chunks that stay in cache
+    for c in range(0, len(read_at), _FD_CHUNK):  # chunks whose temporaries stay in cache
         sl = slice(c, c + _FD_CHUNK)
-        # row i of the window view holds padded[i : i + 2·half_width]
-        neighbours = windows[base[sl] - half_width + 1]
-        out[sl] = np.einsum("ij,ij->i", neighbours, table[index[sl]])
+        out[sl] = _interpolate(padded, read_at[sl] - lo, half_width)
     return out
 
 
+def _padded(
+    signal: np.ndarray, first: float, last: float, half_width: int
+) -> tuple[np.ndarray, int]:
+    """The stretch of ``signal`` that reads on ``[first, last]`` need, float32, and its offset.
+
+    ``padded[j] = signal[j + lo]``, zero outside the signal.
+    """
+    lo = int(np.floor(first)) - half_width
+    return _stretch(signal, lo, int(np.floor(last)) + half_width + 2).astype(np.float32), lo
+
+
+def _interpolate(padded: np.ndarray, at: np.ndarray, half_width: int) -> np.ndarray:
+    """``padded`` read at positions ``at`` (samples, each at least ``half_width`` from the ends)."""
+    base = np.floor(at)
+    index = np.rint((at - base) * FRACTIONS).astype(np.intp)
+    # row i of the window view holds padded[i : i + 2·half_width]
+    windows = sliding_window_view(padded, 2 * half_width)
+    neighbours = windows[base.astype(np.intp) - half_width + 1]
+    return np.einsum("ij,ij->i", neighbours, _sinc(half_width)[index])
+
+
+def _sinc(half_width: int) -> np.ndarray:
+    """The interpolator's table (`_sinc_table` at ``FRACTIONS``), built once per width."""
+    if half_width not in _SINC:
+        _SINC[half_width] = _sinc_table(half_width, FRACTIONS)
+    return _SINC[half_width]
+
+
 def constant_delay(
-    signal: np.ndarray, start: int, stop: int, delay: float, half_width: int = 8
+    signal: np.ndarray, start: int, stop: int, delay: float, half_width: int = FD_HALF_WIDTH
 ) -> np.ndarray:
     """``signal`` delayed by a constant ``delay`` on output samples ``[start, stop)``.
 
@@ -223,9 +240,7 @@ def constant_delay(
     frac = first - base
     if frac == 0:
         return _stretch(signal, base, base + stop - start)
-    if half_width not in _SINC:
-        _SINC[half_width] = _sinc_table(half_width, FRACTIONS)
-    weights = _SINC[half_width][int(np.rint(frac * FRACTIONS))]
+    weights = _sinc(half_width)[int(np.rint(frac * FRACTIONS))]
     lo = base - half_width + 1
     stretch = _stretch(signal, lo, lo + stop - start + 2 * half_width - 1)
     return np.correlate(stretch, weights.astype(float), mode="valid")
@@ -240,7 +255,7 @@ def _stretch(signal: np.ndarray, lo: int, hi: int) -> np.ndarray:
     return out
 
 
-#: Samples per pass of `fractional_delay` (its temporaries then stay in cache).
+#: Samples per pass of the fractional-delay reader (its temporaries then stay in cache).
 _FD_CHUNK = 1 << 14
 
 
@@ -395,18 +410,24 @@ class Renderer:
         Delay ``(r - r₀)/c`` and gain ``r₀/r``, with ``r`` computed at the block centres
         ``lo + B, lo + 2B, …`` and interpolated linearly in between.
         """
-        planar = np.hypot(*(np.asarray(source.position)[:, None] - block_poses[:, :2].T))
-        r_blocks = np.maximum(np.hypot(planar, source.height), MIN_DISTANCE_M)
-        n = np.arange(lo, hi)
-        centres = lo + self.block * np.arange(1, len(block_poses) + 1)
-        r = np.interp(n, centres, r_blocks)
+        r_blocks = self._distance(source, block_poses)
         r0 = self.hrir_set.distance_m
-        delay = (r - r0) / self.sound_speed * self.fs
-        if np.all(delay == delay[0]):  # a head turning in place: a time-invariant delay
-            delayed = constant_delay(signal, lo, hi, float(delay[0]))
-        else:
-            delayed = fractional_delay(signal, n - delay)
-        return (delayed * (r0 / r)).astype(np.float32)
+        samples_per_m = self.fs / self.sound_speed
+        if np.all(r_blocks == r_blocks[0]):  # a head turning in place: a time-invariant delay
+            delay = float((r_blocks[0] - r0) * samples_per_m)
+            return (constant_delay(signal, lo, hi, delay) * (r0 / r_blocks[0])).astype(np.float32)
+        centres = lo + self.block * np.arange(1, len(block_poses) + 1)
+        # r is interpolated linearly between the centres (and held beyond them), so the delay
+        # stays within its values there
+        delays = (r_blocks - r0) * samples_per_m
+        padded, p_lo = _padded(signal, lo - delays.max(), hi - 1 - delays.min(), FD_HALF_WIDTH)
+        out = np.empty(hi - lo, dtype=np.float32)
+        for c in range(lo, hi, _FD_CHUNK):  # chunks whose temporaries stay in cache
+            n = np.arange(c, min(c + _FD_CHUNK, hi))
+            r = np.interp(n, centres, r_blocks)
+            read_at = n - p_lo - (r - r0) * samples_per_m
+            out[c - lo : c - lo + len(n)] = _interpolate(padded, read_at, FD_HALF_WIDTH) * (r0 / r)
+        return out
 
     @staticmethod
     def _distance(source: VirtualSource, poses: np.ndarray) -> np.ndarray:

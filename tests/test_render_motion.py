@@ -87,3 +87,32 @@ def test_fast_turn_does_not_click(kemar):
     core = slice(FS // 4, -FS // 4)
     excess_db = 10 * np.log10(hf_share(moving[:, core]) / hf_share(static[:, core]))
     assert excess_db <= CLICK_TOL_DB
+
+
+def test_walking_toward_the_source_is_heard_doppler_shifted(kemar):
+    """A head walking at 1 m/s straight at the source hears f·(1 + v/c), louder as r₀/r.
+
+    The ear signal is read at t - (r(t) - r₀)/c with r(t) = r_start - v·t, so a tone's phase
+    advances at f·(1 + v/c) (the Doppler shift of a receiver moving towards a source), and its
+    amplitude follows r₀/r(t) once the HRIR's own gain is divided out.
+    """
+    speed, f0, c = 1.0, 1000.0, 343.0
+    duration = 1.5
+    t = np.arange(int(duration * FS)) / FS
+    tone = np.sin(2 * np.pi * f0 * t)
+    r_start = 3.0
+    track = PoseTrack(np.array([0.0, duration]), np.array([[0, 0, 0], [speed * duration, 0, 0]]))
+    ears = Renderer(kemar, sound_speed=c).render(
+        tone, [VirtualSource(np.array([r_start, 0.0]))], track
+    )
+
+    keep = (t > 0.2) & (t < 1.3)  # away from the onset and the end
+    analytic = ssig.hilbert(ears[0])[keep]
+    phase = np.unwrap(np.angle(analytic))
+    heard_hz = np.polyfit(t[keep], phase, 1)[0] / (2 * np.pi)
+    assert abs(heard_hz - f0 * (1 + speed / c)) < 0.01  # the shift itself is 2.92 Hz
+
+    envelope = np.abs(analytic)
+    r = r_start - speed * t[keep]
+    gain = envelope * r / kemar.distance_m  # the HRIR's gain at 1 kHz: constant
+    assert np.std(gain[2000:-2000]) / np.mean(gain[2000:-2000]) < 0.002
