@@ -10,12 +10,16 @@ Targets (one core): planning call N=1 ≤ 5 ms, N=3 ≤ 30 ms, N=5 ≤ 100 ms, N
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
-import numpy as np
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # the targets are for one core
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from binsim_loop.itd_model import ItdModel
-from binsim_loop.planner import (
+import numpy as np  # noqa: E402
+
+from binsim_loop.itd_model import ItdModel  # noqa: E402
+from binsim_loop.planner import (  # noqa: E402
     expected_entropy,
     expected_entropy_and_gradient,
     plan_controls,
@@ -58,20 +62,22 @@ def main(quick=False):
         f"{'gap vs random (nats)':>22}"
     )
     for horizon in range(1, 8):
-        plan_ms, cpu_ms, iters, gaps = [], [], [], []
+        plan_ms, cpu_ms, iters, plans, gaps = [], [], [], [], []
+        plan_controls(*priors[0], horizon, model, ITD_NOISE_S, R_MAX, PHI_MAX)  # warm-up
         for k, (mean, cov) in enumerate(priors):
             t0 = time.process_time()
             plan = plan_controls(mean, cov, horizon, model, ITD_NOISE_S, R_MAX, PHI_MAX, seed=k)
             cpu_ms.append(1e3 * (time.process_time() - t0))
             plan_ms.append(plan.ms)
             iters.append(plan.iterations)
-            if horizon <= 2 and k < (2 if quick else 5):
-                rng = np.random.default_rng(1000 + k)
-                cand = random_admissible_controls(rng, (20_000, horizon), R_MAX, PHI_MAX)
-                best = float(
-                    np.min(expected_entropy(cand, mean, np.linalg.cholesky(cov), model, r))
-                )
-                gaps.append(plan.expected_entropy - best)
+            plans.append(plan)
+        # the random-search reference, after the timing (its large batches would evict the
+        # caches between the timed calls)
+        for k, (mean, cov) in enumerate(priors[: (2 if quick else 5)] if horizon <= 2 else []):
+            rng = np.random.default_rng(1000 + k)
+            cand = random_admissible_controls(rng, (20_000, horizon), R_MAX, PHI_MAX)
+            best = float(np.min(expected_entropy(cand, mean, np.linalg.cholesky(cov), model, r)))
+            gaps.append(plans[k].expected_entropy - best)
         mean, cov = priors[0]
         sqrt_cov = np.linalg.cholesky(cov)
         u = random_admissible_controls(np.random.default_rng(5), (horizon,), R_MAX, PHI_MAX)

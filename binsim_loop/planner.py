@@ -747,7 +747,7 @@ def plan_controls(
     n_screen: int | None = None,
     max_iterations: int = 40,
     ftol_nats: float = 1e-5,
-    n_stall: int = 3,
+    n_stall: int | None = None,
     initial_controls: np.ndarray | None = None,
     n_backtracks: int = 6,
     n_newton_trials: int = 2,
@@ -792,8 +792,9 @@ def plan_controls(
         Stopping rule: the runs stop when the best J_N over all starts improved by less than
         ``ftol_nats`` over the last ``n_stall`` iterations (a run also stops when its steps
         become negligible).
-    n_stall : int
-        Window of the stopping rule, iterations.
+    n_stall : int, optional
+        Window of the stopping rule, iterations; default 2 for N = 1 (three variables: the
+        quasi-Newton steps have converged by then, and it keeps N = 1 under 5 ms), else 3.
     initial_controls : ndarray, shape (N, 3), optional
         A warm start (e.g. the previous plan shifted by one step), m, m, rad; projected onto
         the admissible set.
@@ -837,6 +838,8 @@ def plan_controls(
     def objective_and_gradient(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return expected_entropy_and_gradient(u, mean, sqrt_cov, itd_model, r, params)
 
+    if n_stall is None:
+        n_stall = 2 if horizon == 1 else 3
     if n_screen is None:
         # N = 2 is cheap to evaluate in bulk and, on lateral beliefs, creased enough that a
         # small screen misses the best basin (by up to 0.07 nats); see `_polish`
