@@ -16,9 +16,12 @@ positive when the head is turned to the right.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 __all__ = [
+    "Rectangle",
     "azimuth",
     "head_to_world",
     "motion",
@@ -189,3 +192,54 @@ def theta_to_sofa_azimuth(theta):
     float or ndarray, deg
     """
     return np.mod(-np.rad2deg(theta), 360.0)
+
+
+@dataclass(frozen=True)
+class Rectangle:
+    """A rectangle of the plane: the points ``corner + a·axes[0] + b·axes[1]``, ``0 ≤ a, b ≤ extent``.
+
+    Parameters
+    ----------
+    corner : ndarray, shape (2,), m
+        ``(y, z)`` in the world frame.
+    axes : ndarray, shape (2, 2)
+        The two edge directions (rows), orthonormal, in the world frame.
+    extent : ndarray, shape (2,), m
+        The edges' lengths.
+    """
+
+    corner: np.ndarray
+    axes: np.ndarray
+    extent: np.ndarray
+
+    def _local(self, points) -> np.ndarray:
+        return (np.asarray(points, dtype=float) - self.corner) @ np.asarray(self.axes).T
+
+    def contains(self, points, tol: float = 1e-9):
+        """Whether points ``(..., 2)`` (m, world frame) lie in the rectangle (``tol`` m)."""
+        a = self._local(points)
+        return np.all((a >= -tol) & (a <= np.asarray(self.extent) + tol), axis=-1)
+
+    def reach(self, start, end) -> float:
+        """The largest ``t`` in [0, 1] with ``start + t·(end - start)`` in the rectangle.
+
+        Parameters
+        ----------
+        start : array_like, shape (2,), m
+            In the rectangle.
+        end : array_like, shape (2,), m
+
+        Returns
+        -------
+        float
+            1 when the whole segment lies inside.
+        """
+        a = self._local(start)
+        d = self._local(end) - a
+        t = 1.0
+        for i in range(2):
+            if d[i] > 0:
+                t = min(t, (self.extent[i] - a[i]) / d[i])
+            elif d[i] < 0:
+                t = min(t, -a[i] / d[i])
+        return float(np.clip(t, 0.0, 1.0))

@@ -28,7 +28,14 @@ import numpy as np
 
 from binsim_loop import gmukf, ukf
 from binsim_loop.cues import AzimuthMixture
-from binsim_loop.geometry import azimuth, head_to_world, pose_after_control, rotation, world_to_head
+from binsim_loop.geometry import (
+    Rectangle,
+    azimuth,
+    head_to_world,
+    pose_after_control,
+    rotation,
+    world_to_head,
+)
 from binsim_loop.gmukf import Mixture, MixtureSettings
 from binsim_loop.itd_model import ItdModel
 from binsim_loop.planner import plan_controls, random_admissible_controls
@@ -39,6 +46,7 @@ __all__ = [
     "RunResult",
     "StepRecord",
     "choose_controls",
+    "kept_on_floor",
     "run_audio_loop",
     "run_model_loop",
 ]
@@ -73,6 +81,10 @@ class LoopSettings:
     source_world : ndarray, shape (2,), m
     initial_pose : ndarray, shape (3,)
         ``(y, z, heading rad)``.
+    floor : Rectangle, optional
+        Where the head's centre may go (in a room: the floor plan short of the walls). A
+        step that would leave it is shortened to end on its edge, the rotation kept; the
+        filter is told the motion that happened. None: the plane is unbounded.
     """
 
     steps: int
@@ -91,6 +103,7 @@ class LoopSettings:
     mixture: MixtureSettings
     source_world: np.ndarray
     initial_pose: np.ndarray
+    floor: Rectangle | None = None
 
     @property
     def sqrt_q(self) -> np.ndarray | None:
@@ -267,6 +280,32 @@ class _Decider:
 _FIRST_PLANS: dict = {}
 
 
+def kept_on_floor(floor: Rectangle | None, pose: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Control ``u`` with its translation shortened so that the head stays on ``floor``.
+
+    Parameters
+    ----------
+    floor : Rectangle or None
+        None: ``u`` unchanged.
+    pose : ndarray, shape (3,)
+        ``(y, z, heading)`` in F_0, on the floor.
+    u : ndarray, shape (3,)
+        ``(T_y, T_z, φ)`` in the head frame of ``pose``.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        ``(t·T_y, t·T_z, φ)`` with the largest ``t ≤ 1`` that keeps the head on the floor
+        (the world displacement is linear in ``T``, see `pose_after_control`).
+    """
+    if floor is None:
+        return u
+    t = floor.reach(pose[:2], pose_after_control(pose, u)[:2])
+    if t >= 1.0:
+        return u
+    return np.array([t * u[0], t * u[1], u[2]])
+
+
 def _progress_noop(k: int, n: int) -> None:
     pass
 
@@ -325,6 +364,7 @@ def run_model_loop(
             )
             break
         u, expected, ms = decide(mean, cov)
+        u = kept_on_floor(settings.floor, pose, u)
         records.append(
             _record(k, k * settings.dt, pose, mean, cov, settings.source_world, u, expected, ms, 1)
         )
@@ -433,6 +473,7 @@ def run_audio_loop(
             )
             break
         u, expected, ms = decide(mean, cov)
+        u = kept_on_floor(settings.floor, pose, u)
         records.append(
             _record(k, t, pose, mean, cov, settings.source_world, u, expected, ms, len(mixture))
         )

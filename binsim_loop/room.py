@@ -58,6 +58,7 @@ import scipy.fft as sfft
 import scipy.signal as ssig
 
 from binsim_loop.errors import ScenarioError
+from binsim_loop.geometry import Rectangle
 from binsim_loop.hrir import HrirRings, HrirSet
 from binsim_loop.render import PoseTrack, Renderer, VirtualSource
 from binsim_loop.scenario import RoomConfig
@@ -71,6 +72,7 @@ __all__ = [
     "image_sources",
     "late_tail",
     "render_room",
+    "room_floor",
     "room_model",
     "room_to_world",
     "room_virtual_sources",
@@ -135,6 +137,25 @@ def room_to_world(points, room_cfg: RoomConfig) -> np.ndarray:
     d = np.asarray(points, dtype=float) - np.asarray(room_cfg.origin_m)
     front, left = _axes(room_cfg)
     return np.stack([d @ left, d @ front], axis=-1)
+
+
+def room_floor(room_cfg: RoomConfig) -> Rectangle:
+    """Where the head's centre may go: the floor plan, `WALL_CLEARANCE_M` from the walls, in F_0.
+
+    Parameters
+    ----------
+    room_cfg : RoomConfig
+
+    Returns
+    -------
+    Rectangle
+        In F_0 ``(y, z)`` coordinates, edges along the room's x and y axes.
+    """
+    length, width, _ = room_cfg.dimensions_m
+    lo = WALL_CLEARANCE_M
+    corner = room_to_world(np.array([lo, lo]), room_cfg)
+    axes = room_to_world(np.array([[lo + 1, lo], [lo, lo + 1]]), room_cfg) - corner
+    return Rectangle(corner, axes, np.array([length - 2 * lo, width - 2 * lo]))
 
 
 # --------------------------------------------------------------------------- checks

@@ -29,7 +29,7 @@ from binsim_loop.hrir import HrirSet
 from binsim_loop.itd_model import ItdModel
 from binsim_loop.loop import LoopSettings, RunResult, run_audio_loop, run_model_loop
 from binsim_loop.render import PoseTrack, Renderer, VirtualSource, add_sensor_noise
-from binsim_loop.room import check_room, render_room, room_model
+from binsim_loop.room import check_room, render_room, room_floor, room_model
 from binsim_loop.scenario import Scenario
 from binsim_loop.signals import bandpass_noise, fit_length
 from binsim_loop.sofa_io import load_hrir_rings, load_hrir_set
@@ -323,6 +323,7 @@ def loop_settings(scenario: Scenario) -> LoopSettings:
         mixture=MixtureSettings(f.prune_below, f.merge_distance, f.max_components, params),
         source_world=np.array(scenario.source.position, dtype=float),
         initial_pose=initial_pose(scenario),
+        floor=None if scenario.room is None else room_floor(scenario.room),
     )
 
 

@@ -1,12 +1,14 @@
 """The closed loop in model mode: determinism, strategies, open loop, and the entropy story."""
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from binsim_loop import ukf
-from binsim_loop.geometry import motion, pose_after_control, world_to_head
+from binsim_loop.geometry import Rectangle, motion, pose_after_control, world_to_head
+from binsim_loop.loop import run_model_loop
 from binsim_loop.scenario import load_scenario
 from binsim_loop.scene import itd_model_for, loop_settings, run_scenario
 
@@ -83,3 +85,28 @@ def test_model_mode_filter_matches_a_hand_run_srukf():
             mean, sqrt_cov, z, model.of_position, s.itd_noise_s**2, s.params
         )
     assert result.final.entropy == pytest.approx(float(ukf.entropy(sqrt_cov)), abs=1e-12)
+
+
+def test_the_head_stays_on_the_floor():
+    """A floor 0.25 m around the start: steps towards the source are cut at its edge."""
+    scenario = load_scenario(FIG3, ["planner.horizon=3", "run.steps=15", "seed=2"])
+    square = Rectangle(np.array([-0.25, -0.25]), np.eye(2), np.array([0.5, 0.5]))
+    free = loop_settings(scenario)
+    prior = (np.array(scenario.prior.mean), np.array(scenario.prior.cov))
+    model = itd_model_for(scenario)
+
+    def poses(settings):
+        result = run_model_loop(settings, model, *prior, seed=2)
+        return result, np.array([r.pose for r in result.records])
+
+    _, wandering = poses(free)
+    assert not square.contains(wandering[:, :2]).all()  # without a floor the head leaves it
+    result, kept = poses(replace(free, floor=square))
+    assert square.contains(kept[:, :2], tol=1e-12).all()
+    local = kept[:, :2] - square.corner
+    assert np.any(np.isclose(local, 0.0, atol=1e-12) | np.isclose(local, 0.5, atol=1e-12))
+    # the recorded controls are the motions that happened (the filter was told those)
+    for prev, rec in zip(result.records, result.records[1:], strict=False):
+        np.testing.assert_allclose(
+            rec.pose, pose_after_control(prev.pose, prev.control), atol=1e-12
+        )

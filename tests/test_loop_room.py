@@ -3,9 +3,10 @@
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from binsim_loop.scenario import load_scenario
-from binsim_loop.scene import run_scenario
+from binsim_loop.scene import loop_settings, run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 OFFICE = ROOT / "scenarios" / "room_office.toml"
@@ -41,3 +42,11 @@ def test_cues_are_calibrated_for_the_room():
     inside = cue_model(room, load_scenario_hrirs(room))
     assert inside.gcc_sharpness < 0.2 * free.gcc_sharpness
     assert inside.hrtf_sharpness < 0.2 * free.hrtf_sharpness
+
+
+def test_in_a_room_the_head_is_kept_on_the_floor():
+    floor = loop_settings(load_scenario(OFFICE)).floor
+    assert floor is not None and floor.contains(np.zeros(2))
+    # the office is 5 m long with the head at x = 2 m, facing +x: 2.9 m ahead is 0.1 m from the wall
+    assert floor.reach(np.zeros(2), np.array([0.0, 4.0])) == pytest.approx(2.9 / 4.0)
+    assert loop_settings(load_scenario(OFFICE, ["room=false"])).floor is None

@@ -5,9 +5,11 @@ import pytest
 
 from binsim_loop.errors import ScenarioError
 from binsim_loop.room import (
+    WALL_CLEARANCE_M,
     band_fir,
     check_room,
     image_sources,
+    room_floor,
     room_to_world,
     room_virtual_sources,
     world_to_room,
@@ -141,3 +143,28 @@ def test_bad_rooms_name_the_key(changes, source, key):
 def test_head_waypoints_outside_the_room_are_named():
     with pytest.raises(ScenarioError, match=r"head\.waypoints"):
         check_room(OFFICE, [1.0, 1.0], head_world=[[0.0, 0.0], [0.0, 3.5]])
+
+
+def test_room_floor_is_the_floor_plan_short_of_the_walls():
+    """Points of a rotated room: on the floor exactly when `WALL_CLEARANCE_M` from every wall."""
+    floor = room_floor(OFFICE)  # heading 30 deg: F_0 is rotated against the room
+    length, width, _ = OFFICE.dimensions_m
+    xy = np.random.default_rng(0).uniform([-0.5, -0.5], [length + 0.5, width + 0.5], (4000, 2))
+    lo = WALL_CLEARANCE_M
+    inside = (
+        (xy[:, 0] >= lo) & (xy[:, 0] <= length - lo) & (xy[:, 1] >= lo) & (xy[:, 1] <= width - lo)
+    )
+    np.testing.assert_array_equal(floor.contains(room_to_world(xy, OFFICE)), inside)
+
+
+def test_floor_reach_is_where_the_segment_leaves():
+    """`Rectangle.reach` against a fine walk along the segment."""
+    floor = room_floor(OFFICE)
+    rng = np.random.default_rng(1)
+    t = np.linspace(0.0, 1.0, 20001)
+    for _ in range(200):
+        start = room_to_world(rng.uniform([0.2, 0.2], [4.8, 3.8]), OFFICE)
+        end = start + rng.normal(0.0, 1.5, 2)
+        on = floor.contains(start + t[:, None] * (end - start))
+        walked = t[np.argmin(on)] if not on.all() else 1.0  # the first t off the floor
+        assert floor.reach(start, end) == pytest.approx(walked, abs=1e-4)
