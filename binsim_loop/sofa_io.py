@@ -55,6 +55,8 @@ def _read_checked(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
 
     if not path.is_file():
         raise HrirFileError(f"{path}: no such SOFA file")
+    if path.suffix.lower() != ".sofa":  # sofar would look for the name with .sofa instead
+        raise HrirFileError(f"{path}: a SOFA file's name must end in .sofa")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

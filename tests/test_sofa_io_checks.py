@@ -1,5 +1,7 @@
 """SOFA loading: the horizontal ring, ear order, resampling, and one-line errors."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import sofar
@@ -54,6 +56,14 @@ def test_unreadable_files(tmp_path, make, message):
     path = make(tmp_path / "bad.sofa")
     with pytest.raises(HrirFileError, match=message):
         load_hrir_set(path)
+
+
+def test_a_sofa_file_under_another_name_is_named(tmp_path, kemar_sofa):
+    """sofar reads only ``*.sofa`` (it swaps the suffix): say so rather than "does not exist"."""
+    renamed = tmp_path / "kemar.h5"
+    renamed.write_bytes(Path(kemar_sofa).read_bytes())
+    with pytest.raises(HrirFileError, match=r"kemar.h5: a SOFA file's name must end in .sofa"):
+        load_hrir_set(renamed)
 
 
 def test_wrong_convention(tmp_path):
