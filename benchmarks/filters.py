@@ -7,15 +7,19 @@ merge, cap) at the component counts a `listen` prior starts with and settles to;
 
 from __future__ import annotations
 
+import os
 import time
 
-import numpy as np
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core, like the other benchmarks
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from binsim_loop import gmukf
-from binsim_loop.cues import AzimuthMixture
-from binsim_loop.gmukf import MixtureSettings
-from binsim_loop.itd_model import ItdModel
-from binsim_loop.ukf import DEFAULT_PARAMS, predict, update
+import numpy as np  # noqa: E402
+
+from binsim_loop import gmukf  # noqa: E402
+from binsim_loop.cues import AzimuthMixture  # noqa: E402
+from binsim_loop.gmukf import MixtureSettings  # noqa: E402
+from binsim_loop.itd_model import ItdModel  # noqa: E402
+from binsim_loop.ukf import DEFAULT_PARAMS, predict, update  # noqa: E402
 
 
 def median_us(fn, repeat=2000):
