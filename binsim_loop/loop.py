@@ -115,8 +115,11 @@ class LoopSettings:
 class StepRecord:
     """One row of ``steps.csv``: the state at step k and the decision taken there.
 
-    The estimate is the hand-off Gaussian's mean in the world frame; ``control`` and
-    ``expected_entropy`` are the decision made at k (NaN at the last step).
+    The estimate is the hand-off Gaussian's mean in the world frame and ``entropy`` that
+    Gaussian's (what the planner works from); ``mixture_entropy`` is the entropy of the Gaussian
+    moment-matched to the whole belief (the same for a single Gaussian; higher while a mixture
+    still spreads over ranges or front/back). ``control`` and ``expected_entropy`` are the
+    decision made at k (NaN at the last step).
     """
 
     k: int
@@ -131,6 +134,7 @@ class StepRecord:
     error_m: float
     planner_ms: float
     components: int
+    mixture_entropy: float
 
 
 @dataclass
@@ -217,7 +221,13 @@ def choose_controls(
     return u, float("nan"), (time.perf_counter() - t0) * 1e3
 
 
-def _record(k, t_s, pose, mean, cov, source_world, control, expected, ms, components) -> StepRecord:
+def _record(
+    k, t_s, pose, mean, cov, source_world, control, expected, ms, mixture=None
+) -> StepRecord:
+    """The step's record; ``mixture`` (a `Mixture`) for the audio loop's GMsrUKF."""
+    components, mixture_cov = 1, cov
+    if mixture is not None and len(mixture) > 1:
+        components, mixture_cov = len(mixture), gmukf.moment_match(mixture)[1]
     estimate = head_to_world(mean, pose)
     rot = rotation(pose[2])
     true_rel = world_to_head(source_world, pose)
@@ -234,6 +244,7 @@ def _record(k, t_s, pose, mean, cov, source_world, control, expected, ms, compon
         error_m=float(np.hypot(*(estimate - source_world))),
         planner_ms=float(ms),
         components=components,
+        mixture_entropy=float(ukf.gaussian_entropy(mixture_cov)),
     )
 
 
@@ -359,14 +370,13 @@ def run_model_loop(
                     np.full(3, np.nan),
                     np.nan,
                     np.nan,
-                    1,
                 )
             )
             break
         u, expected, ms = decide(mean, cov)
         u = kept_on_floor(settings.floor, pose, u)
         records.append(
-            _record(k, k * settings.dt, pose, mean, cov, settings.source_world, u, expected, ms, 1)
+            _record(k, k * settings.dt, pose, mean, cov, settings.source_world, u, expected, ms)
         )
         pose = pose_after_control(pose, u)
         mean, sqrt_cov = ukf.predict(mean, sqrt_cov, u, settings.sqrt_q, settings.params)
@@ -468,14 +478,14 @@ def run_audio_loop(
                     np.full(3, np.nan),
                     np.nan,
                     np.nan,
-                    len(mixture),
+                    mixture,
                 )
             )
             break
         u, expected, ms = decide(mean, cov)
         u = kept_on_floor(settings.floor, pose, u)
         records.append(
-            _record(k, t, pose, mean, cov, settings.source_world, u, expected, ms, len(mixture))
+            _record(k, t, pose, mean, cov, settings.source_world, u, expected, ms, mixture)
         )
         new_pose = pose_after_control(pose, u)
         move_end = t + max(dt - listen_s, 0.0)

@@ -57,7 +57,8 @@ def pose_track_json(track: PoseTrack) -> dict:
     }
 
 
-#: Columns of ``steps.csv`` (DESIGN.md), then the number of mixture components.
+#: Columns of ``steps.csv`` (DESIGN.md), then the number of mixture components and the entropy
+#: of the Gaussian moment-matched to the whole mixture.
 STEP_COLUMNS = [
     "k",
     "t_s",
@@ -74,6 +75,7 @@ STEP_COLUMNS = [
     "true_azimuth_deg",
     "error_m",
     "components",
+    "mixture_entropy_nats",
 ]
 
 
@@ -98,6 +100,7 @@ def step_rows(records) -> list[list]:
                 float(np.rad2deg(r.true_azimuth)),
                 r.error_m,
                 r.components,
+                r.mixture_entropy,
             ]
         )
     return rows

@@ -8,7 +8,8 @@ import pytest
 
 from binsim_loop import ukf
 from binsim_loop.geometry import Rectangle, motion, pose_after_control, world_to_head
-from binsim_loop.loop import run_model_loop
+from binsim_loop.gmukf import Mixture
+from binsim_loop.loop import _record, run_model_loop
 from binsim_loop.scenario import load_scenario
 from binsim_loop.scene import itd_model_for, loop_settings, run_scenario
 
@@ -110,3 +111,23 @@ def test_the_head_stays_on_the_floor():
         np.testing.assert_allclose(
             rec.pose, pose_after_control(prev.pose, prev.control), atol=1e-12
         )
+
+
+def test_mixture_entropy_is_the_moment_matched_gaussians():
+    """Two equal Gaussians at ±d along z: the whole belief's covariance is σ²I + diag(0, d²)."""
+    sigma, d = 0.05, 0.8
+    mixture = Mixture(
+        np.array([0.5, 0.5]),
+        np.array([[0.0, 1.0 + d], [0.0, 1.0 - d]]),
+        np.tile(sigma * np.eye(2), (2, 1, 1)),
+    )
+    cov = sigma**2 * np.eye(2)
+    rec = _record(
+        0, 0.0, np.zeros(3), mixture.means[0], cov, np.zeros(2), np.zeros(3), 0, 0, mixture
+    )
+    expected = 1 + np.log(2 * np.pi) + 0.5 * np.log(sigma**2 * (sigma**2 + d**2))  # eq. (4)
+    assert rec.mixture_entropy == pytest.approx(expected, abs=1e-12)
+    assert rec.entropy == pytest.approx(float(ukf.gaussian_entropy(cov)), abs=1e-12)
+    assert rec.components == 2
+    single = _record(0, 0.0, np.zeros(3), np.zeros(2), cov, np.zeros(2), np.zeros(3), 0, 0)
+    assert single.mixture_entropy == single.entropy and single.components == 1

@@ -46,6 +46,8 @@ def summary_of(result, scenario) -> dict:
         "final_error_m": final.error_m,
         "final_entropy_nats": final.entropy,
         "initial_entropy_nats": result.records[0].entropy,
+        "final_mixture_entropy_nats": final.mixture_entropy,
+        "initial_mixture_entropy_nats": result.records[0].mixture_entropy,
         "front_back_correct": result.front_back_correct,
         "final_estimate_world": final.estimate_world.tolist(),
         "planner_ms_median": float(np.median(planner_ms)) if planner_ms else None,
@@ -62,10 +64,14 @@ def _paragraph(summary: dict, scenario, steps: int, out) -> str:
     side = (
         "on the correct side" if summary["front_back_correct"] else "on the WRONG side (front/back)"
     )
+    whole = ""
+    first, last = summary["initial_mixture_entropy_nats"], summary["final_mixture_entropy_nats"]
+    if abs(first - summary["initial_entropy_nats"]) > 1e-6:  # it started as a mixture
+        whole = f" (the whole mixture's, moment-matched: {first:.2f} to {last:.2f})"
     return (
         f"{scenario.name}: {steps} steps of {scenario.run.dt:g} s in {scenario.run.measurement} "
         f"mode with the {strategy} strategy. The belief's entropy went from "
-        f"{summary['initial_entropy_nats']:.2f} to {summary['final_entropy_nats']:.2f} nats; the "
+        f"{summary['initial_entropy_nats']:.2f} to {summary['final_entropy_nats']:.2f} nats{whole}; the "
         f"final estimate is {summary['final_error_m'] * 100:.1f} cm from the source, {side}. "
         f"Planning took {summary['planner_ms_median'] or 0:.0f} ms per step (median); the run "
         f"{summary['wall_s']:.1f} s. Outputs in {out}."
@@ -94,7 +100,9 @@ def run(args: argparse.Namespace) -> int:
     lead = (
         scenario.planner.horizon * scenario.run.dt if scenario.planner.strategy == "nstep" else None
     )
-    ax = plot_entropy(result.records, label="filtered belief", expected_lead_s=lead)
+    ax = plot_entropy(
+        result.records, label="filtered belief (the planner's Gaussian)", expected_lead_s=lead
+    )
     ax.legend(loc="best", fontsize=8)
     ax.set_title(f"{scenario.name}: entropy of the belief")
     save_figure(ax, out / "entropy.png")

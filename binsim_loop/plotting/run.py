@@ -88,6 +88,9 @@ def plot_trajectory(
 def plot_entropy(records, ax=None, label=None, color=None, expected_lead_s=None):
     """Entropy of the filtered belief (eq. (4), nats) against time.
 
+    The solid line is the planner's Gaussian (the hand-off); where the belief is a mixture of
+    several, a dashed line gives the entropy of the Gaussian moment-matched to all of it.
+
     Parameters
     ----------
     records : list of StepRecord
@@ -107,6 +110,16 @@ def plot_entropy(records, ax=None, label=None, color=None, expected_lead_s=None)
     t = np.array([r.t_s for r in records])
     h = np.array([r.entropy for r in records])
     line = ax.plot(t, h, "-", lw=1.5, color=color, label=label)[0]
+    whole = np.array([r.mixture_entropy for r in records])
+    if np.any(np.abs(whole - h) > 1e-6):  # a mixture of several Gaussians at some step
+        ax.plot(
+            t,
+            whole,
+            "--",
+            color=line.get_color(),
+            lw=1,
+            label="whole mixture (moment-matched)",
+        )
     if expected_lead_s is not None:
         j = np.array([r.expected_entropy for r in records])
         ax.plot(
