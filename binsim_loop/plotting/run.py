@@ -110,11 +110,10 @@ def plot_entropy(records, ax=None, label=None, color=None, expected_lead_s=None)
     t = np.array([r.t_s for r in records])
     h = np.array([r.entropy for r in records])
     line = ax.plot(t, h, "-", lw=1.5, color=color, label=label)[0]
-    whole = np.array([r.mixture_entropy for r in records])
-    if np.any(np.abs(whole - h) > 1e-6):  # a mixture of several Gaussians at some step
+    if any(r.components > 1 for r in records):
         ax.plot(
             t,
-            whole,
+            [r.mixture_entropy for r in records],
             "--",
             color=line.get_color(),
             lw=1,
