@@ -17,7 +17,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from binsim_loop import cues  # noqa: E402
-from binsim_loop.sofa_io import load_hrir_set  # noqa: E402
+from binsim_loop.audio.sofa_io import load_hrir_set  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DURATION_S = 60.0

@@ -17,9 +17,9 @@ import numpy as np  # noqa: E402
 
 from binsim_loop import gmukf  # noqa: E402
 from binsim_loop.cues import AzimuthMixture  # noqa: E402
-from binsim_loop.gmukf import MixtureSettings  # noqa: E402
-from binsim_loop.itd_model import ItdModel  # noqa: E402
-from binsim_loop.ukf import DEFAULT_PARAMS, predict, update  # noqa: E402
+from binsim_loop.cues.itd_model import ItdModel  # noqa: E402
+from binsim_loop.estimation.gmukf import MixtureSettings  # noqa: E402
+from binsim_loop.estimation.ukf import DEFAULT_PARAMS, predict, update  # noqa: E402
 
 
 def median_us(fn, repeat=2000):

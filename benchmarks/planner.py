@@ -18,8 +18,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from binsim_loop.itd_model import ItdModel  # noqa: E402
-from binsim_loop.planner import (  # noqa: E402
+from binsim_loop.cues.itd_model import ItdModel  # noqa: E402
+from binsim_loop.planning.planner import (  # noqa: E402
     expected_entropy,
     expected_entropy_and_gradient,
     plan_controls,

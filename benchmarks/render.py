@@ -25,10 +25,10 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 import scipy.signal as ssig  # noqa: E402
 
-from binsim_loop.render import PoseTrack, Renderer, VirtualSource  # noqa: E402
-from binsim_loop.room import render_room, room_model  # noqa: E402
+from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource  # noqa: E402
+from binsim_loop.audio.room import render_room, room_model  # noqa: E402
+from binsim_loop.audio.sofa_io import load_hrir_rings, load_hrir_set  # noqa: E402
 from binsim_loop.scenario import default_hrir_path, load_scenario, shipped_scenario  # noqa: E402
-from binsim_loop.sofa_io import load_hrir_rings, load_hrir_set  # noqa: E402
 
 #: The shipped office (5 x 4 x 3 m, RT60 0.4 s, order 3).
 OFFICE = load_scenario(shipped_scenario("room_office.toml")).room

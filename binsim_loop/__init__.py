@@ -10,6 +10,10 @@ The pipeline, one module each: `sofa_io`/`hrir` (HRIRs), `render` (moving-head r
 `stats` and `figures` (Monte Carlo and the paper's figures).
 """
 
+from binsim_loop.audio.hrir import HrirSet, interpolate_hrir, nearest_hrir
+from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource
+from binsim_loop.audio.signals import bandpass_noise
+from binsim_loop.audio.sofa_io import load_hrir_set
 from binsim_loop.cues import (
     AzimuthMixture,
     CueModel,
@@ -19,18 +23,19 @@ from binsim_loop.cues import (
     hrtf_likelihood,
     mixture_summary,
 )
+from binsim_loop.cues.itd_model import ItdModel, sine_series_itd, woodworth_itd
 from binsim_loop.errors import AudioFileError, HrirFileError, ScenarioError, UserError
+from binsim_loop.estimation.gmukf import Mixture, MixtureSettings
+from binsim_loop.estimation.ukf import SquareRootUKF, UnscentedParams
 from binsim_loop.geometry import azimuth, head_to_world, motion, pose_after_control, world_to_head
-from binsim_loop.gmukf import Mixture, MixtureSettings
-from binsim_loop.hrir import HrirSet, interpolate_hrir, nearest_hrir
-from binsim_loop.itd_model import ItdModel, sine_series_itd, woodworth_itd
-from binsim_loop.planner import Plan, expected_entropy, expected_entropy_and_gradient, plan_controls
-from binsim_loop.render import PoseTrack, Renderer, VirtualSource
+from binsim_loop.planning.planner import (
+    Plan,
+    expected_entropy,
+    expected_entropy_and_gradient,
+    plan_controls,
+)
 from binsim_loop.scenario import Scenario, load_scenario
-from binsim_loop.scene import render_scenario, run_scenario
-from binsim_loop.signals import bandpass_noise
-from binsim_loop.sofa_io import load_hrir_set
-from binsim_loop.ukf import SquareRootUKF, UnscentedParams
+from binsim_loop.simulation.scene import render_scenario, run_scenario
 
 __version__ = "0.1.0"
 

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from binsim_loop.audio.render import PoseTrack
 from binsim_loop.errors import UserError
-from binsim_loop.render import PoseTrack
 
 __all__ = ["output_dir", "pose_track_json", "write_json_atomic", "write_text_atomic"]
 
@@ -80,7 +80,7 @@ STEP_COLUMNS = [
 
 
 def step_rows(records) -> list[list]:
-    """The rows of ``steps.csv`` for a list of `binsim_loop.loop.StepRecord`."""
+    """The rows of ``steps.csv`` for a list of `binsim_loop.simulation.loop.StepRecord`."""
     rows = []
     for r in records:
         rows.append(

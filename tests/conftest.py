@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from binsim_loop.sofa_io import load_hrir_set
+from binsim_loop.audio.sofa_io import load_hrir_set
 
 ROOT = Path(__file__).resolve().parents[1]
 KEMAR_SOFA = ROOT / "hrir" / "mit_kemar_normal_pinna.sofa"

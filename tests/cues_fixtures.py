@@ -1,6 +1,6 @@
 """Fixtures of the cue tests (imported by ``tests/test_cues_*.py``; conftest.py is shared).
 
-The ear signals are made by the renderer (`binsim_loop.render.Renderer`), not by
+The ear signals are made by the renderer (`binsim_loop.audio.render.Renderer`), not by
 `binsim_loop.cues.simulate_window`, so the cue extractor is checked against an independent path.
 """
 
@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from binsim_loop import cues
-from binsim_loop.hrir import HrirSet
-from binsim_loop.render import PoseTrack, Renderer, VirtualSource, add_sensor_noise
-from binsim_loop.signals import bandpass_noise
+from binsim_loop.audio.hrir import HrirSet
+from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource, add_sensor_noise
+from binsim_loop.audio.signals import bandpass_noise
 
 #: The judged static condition: 0.5 s of band-passed noise per azimuth.
 STATIC_DURATION_S = 0.5

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from binsim_loop.batch import BatchJob, run_batch, run_one
 from binsim_loop.cli import main
-from binsim_loop.stats import entropy_quantiles, summary_statistics
+from binsim_loop.simulation.batch import BatchJob, run_batch, run_one
+from binsim_loop.simulation.stats import entropy_quantiles, summary_statistics
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG3 = str(ROOT / "scenarios" / "paper_fig3.toml")

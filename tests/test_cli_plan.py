@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from binsim_loop.cli import main
-from binsim_loop.itd_model import ItdModel
-from binsim_loop.planner import admissible, expected_entropy
+from binsim_loop.cues.itd_model import ItdModel
+from binsim_loop.planning.planner import admissible, expected_entropy
 
 # JSON round-trips doubles exactly (repr), so the CLI and the library agree to rounding only.
 J_ATOL = 1e-12

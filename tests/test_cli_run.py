@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from binsim_loop.cli import main
-from binsim_loop.figures import FIG3_CONFIGS, fig3_tables
+from binsim_loop.simulation.figures import FIG3_CONFIGS, fig3_tables
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG2 = str(ROOT / "scenarios" / "paper_fig2.toml")

@@ -9,8 +9,8 @@ import pytest
 from cues_fixtures import *  # noqa: F403  (session fixtures)
 
 from binsim_loop import cues
-from binsim_loop.hrir import interpolate_hrir, resample_hrir_set
-from binsim_loop.itd_model import woodworth_itd
+from binsim_loop.audio.hrir import interpolate_hrir, resample_hrir_set
+from binsim_loop.cues.itd_model import woodworth_itd
 
 #: The judged fit of the sine series to the KEMAR calibration, s.
 SINE_RMS_S = 20e-6

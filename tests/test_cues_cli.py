@@ -10,10 +10,10 @@ import pytest
 import soundfile
 from cues_fixtures import render_static
 
+from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource
+from binsim_loop.audio.signals import bandpass_noise
 from binsim_loop.cli import main
 from binsim_loop.geometry import wrap_angle
-from binsim_loop.render import PoseTrack, Renderer, VirtualSource
-from binsim_loop.signals import bandpass_noise
 
 #: A still head, source at θ = -45°: best azimuths of the 0.25 s windows within this, deg.
 BEST_TOL_DEG = 3.0

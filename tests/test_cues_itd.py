@@ -7,8 +7,8 @@ import pytest
 from cues_fixtures import *  # noqa: F403  (session fixtures)
 
 from binsim_loop import cues
-from binsim_loop.itd_model import woodworth_itd
-from binsim_loop.signals import bandpass_noise
+from binsim_loop.audio.signals import bandpass_noise
+from binsim_loop.cues.itd_model import woodworth_itd
 
 #: A pure (fractional) delay d on band-limited noise, per frame, s: the frame of the delayed ear
 #: is not exactly the delayed frame (d of its 882 samples differ), which acts as a little noise.

@@ -7,6 +7,7 @@ import pytest
 from cues_fixtures import *  # noqa: F403  (session fixtures)
 
 from binsim_loop import cues
+from binsim_loop.cues.mixture import MIXTURE_TOLERANCE
 from binsim_loop.geometry import wrap_angle
 
 #: Judged: total variation between the mixture and the normalised pseudo-likelihood.
@@ -68,7 +69,7 @@ def test_flat_topped_mode_is_split_until_it_fits():
     p /= p.sum()
     m = cues.mixture_summary(GRID, p)
     assert len(m) >= 2
-    assert max(total_variations(m, p)) <= cues.MIXTURE_TOLERANCE + 0.01
+    assert max(total_variations(m, p)) <= MIXTURE_TOLERANCE + 0.01
 
 
 def test_uniform_likelihood():

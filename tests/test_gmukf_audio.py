@@ -10,17 +10,17 @@ the HRTF likelihood's spectral cues already give 95 % after the first listen (it
 import numpy as np
 import pytest
 
-from binsim_loop import gmukf
+from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource, add_sensor_noise
+from binsim_loop.audio.signals import bandpass_noise
 from binsim_loop.cues import (
     calibrate,
     gcc_likelihood,
     hrtf_likelihood,
     mixture_summary,
 )
+from binsim_loop.estimation import gmukf
+from binsim_loop.estimation.gmukf import MixtureSettings
 from binsim_loop.geometry import azimuth, pose_after_control, world_to_head
-from binsim_loop.gmukf import MixtureSettings
-from binsim_loop.render import PoseTrack, Renderer, VirtualSource, add_sensor_noise
-from binsim_loop.signals import bandpass_noise
 
 SNR_DB = 20.0
 LISTEN_S = 0.3

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from binsim_loop import gmukf
 from binsim_loop.cues import AzimuthMixture
-from binsim_loop.gmukf import Mixture, MixtureSettings
-from binsim_loop.ukf import DEFAULT_PARAMS
+from binsim_loop.estimation import gmukf
+from binsim_loop.estimation.gmukf import Mixture, MixtureSettings
+from binsim_loop.estimation.ukf import DEFAULT_PARAMS
 
 #: A far, compact prior makes θ(x) nearly linear over it, so the UKF's Gaussian-sum posterior
 #: should match the grid posterior's moments to a few percent of the prior spread (0.3 m):

@@ -6,12 +6,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from binsim_loop import ukf
+from binsim_loop.estimation import ukf
+from binsim_loop.estimation.gmukf import Mixture
 from binsim_loop.geometry import Rectangle, motion, pose_after_control, world_to_head
-from binsim_loop.gmukf import Mixture
-from binsim_loop.loop import _record, run_model_loop
 from binsim_loop.scenario import load_scenario
-from binsim_loop.scene import itd_model_for, loop_settings, run_scenario
+from binsim_loop.simulation.loop import _record, run_model_loop
+from binsim_loop.simulation.scene import itd_model_for, loop_settings, run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG3 = ROOT / "scenarios" / "paper_fig3.toml"

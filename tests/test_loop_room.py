@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from binsim_loop.scenario import load_scenario
-from binsim_loop.scene import loop_settings, run_scenario
+from binsim_loop.simulation.scene import loop_settings, run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 OFFICE = ROOT / "scenarios" / "room_office.toml"
@@ -34,7 +34,7 @@ def test_room_false_is_free_field():
 
 def test_cues_are_calibrated_for_the_room():
     """Reflections make the azimuth errors larger: the room's pseudo-likelihood is broader."""
-    from binsim_loop.scene import cue_model, load_scenario_hrirs
+    from binsim_loop.simulation.scene import cue_model, load_scenario_hrirs
 
     anechoic = load_scenario(OFFICE, ["room=false"])
     room = load_scenario(OFFICE)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from binsim_loop.itd_model import ItdModel, fit_sine_series, woodworth_itd
-from binsim_loop.planner import (
+from binsim_loop.cues.itd_model import ItdModel, fit_sine_series, woodworth_itd
+from binsim_loop.planning.planner import (
     expected_entropy,
     expected_entropy_and_gradient,
     random_admissible_controls,

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from binsim_loop.itd_model import ItdModel
-from binsim_loop.planner import expected_entropy, plan_controls, random_admissible_controls
-from binsim_loop.ukf import entropy, predict, simulate_measurement, update
+from binsim_loop.cues.itd_model import ItdModel
+from binsim_loop.estimation.ukf import entropy, predict, simulate_measurement, update
+from binsim_loop.planning.planner import expected_entropy, plan_controls, random_admissible_controls
 
 N_RUNS = 2000
 # Requirement of the issue. The Monte Carlo standard error of the mean entropy is ≈ 0.005

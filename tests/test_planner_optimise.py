@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from binsim_loop.itd_model import ItdModel
-from binsim_loop.planner import (
+from binsim_loop.cues.itd_model import ItdModel
+from binsim_loop.planning.planner import (
     admissible,
     expected_entropy,
     plan_controls,

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from binsim_loop.itd_model import ItdModel
-from binsim_loop.planner import expected_entropy, random_admissible_controls
-from binsim_loop.ukf import UnscentedParams
+from binsim_loop.cues.itd_model import ItdModel
+from binsim_loop.estimation.ukf import UnscentedParams
+from binsim_loop.planning.planner import expected_entropy, random_admissible_controls
 
 # Both sides compute the same quantities in double precision, through different algorithms
 # (covariance-form UKF with LAPACK Cholesky here, square-root factors there): agreement to

@@ -3,7 +3,7 @@
 import numpy as np
 import scipy.signal as ssig
 
-from binsim_loop.render import PoseTrack, Renderer, VirtualSource
+from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource
 
 FS = 44100
 #: Level of a doubled distance: 1/r gives -6.02 dB; allow rounding of the fractional delay.

@@ -3,9 +3,9 @@
 import numpy as np
 import scipy.signal as ssig
 
+from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource
+from binsim_loop.audio.signals import bandpass_noise
 from binsim_loop.geometry import azimuth, world_to_head
-from binsim_loop.render import PoseTrack, Renderer, VirtualSource
-from binsim_loop.signals import bandpass_noise
 
 FS = 44100
 #: The issue's bound on the median ITD error while turning at 30 deg/s.

@@ -5,8 +5,8 @@ import pytest
 import scipy.signal as ssig
 import sofar
 
-from binsim_loop.render import PoseTrack, Renderer, VirtualSource
-from binsim_loop.sofa_io import load_hrir_set
+from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource
+from binsim_loop.audio.sofa_io import load_hrir_set
 
 #: float32 spectra in the block convolution give ~1.5e-7; the issue asks for 1e-6.
 REL_RMS_TOL = 1e-6

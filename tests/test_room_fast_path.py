@@ -1,13 +1,13 @@
 """The shared-FFT path for many static sources against the exact path and a direct convolution.
 
 `Renderer.render_many_sources` delays a shared transformed segment by a phase ramp instead of
-delaying each source's signal sample by sample (see `binsim_loop.render`).
+delaying each source's signal sample by sample (see `binsim_loop.audio.render`).
 """
 
 import numpy as np
 import scipy.signal as ssig
 
-from binsim_loop.render import PoseTrack, Renderer, VirtualSource
+from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource
 
 FS = 44100
 C = 343.0
@@ -41,7 +41,7 @@ def relative_error(a, b):
 
 
 def test_shared_fft_path_matches_the_exact_path(kemar, kemar_sofa):
-    from binsim_loop.sofa_io import load_hrir_rings
+    from binsim_loop.audio.sofa_io import load_hrir_rings
 
     srcs = sources(load_hrir_rings(kemar_sofa))
     x = np.random.default_rng(0).standard_normal(2 * FS)

@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from binsim_loop.errors import ScenarioError
-from binsim_loop.room import (
+from binsim_loop.audio.room import (
     WALL_CLEARANCE_M,
     band_fir,
     check_room,
@@ -14,6 +13,7 @@ from binsim_loop.room import (
     room_virtual_sources,
     world_to_room,
 )
+from binsim_loop.errors import ScenarioError
 from binsim_loop.scenario import RoomConfig
 
 FS = 44100

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import scipy.signal as ssig
 
-from binsim_loop.render import PoseTrack, Renderer
-from binsim_loop.room import render_room, room_model
+from binsim_loop.audio.render import PoseTrack, Renderer
+from binsim_loop.audio.room import render_room, room_model
+from binsim_loop.audio.sofa_io import load_hrir_rings
 from binsim_loop.scenario import load_scenario, shipped_scenario
-from binsim_loop.sofa_io import load_hrir_rings
 
 FS = 44100
 C = 343.0

@@ -14,10 +14,10 @@ import warnings
 import numpy as np
 import pytest
 
-from binsim_loop.render import PoseTrack, Renderer
-from binsim_loop.room import image_sources, render_room, room_model, shoebox
+from binsim_loop.audio.render import PoseTrack, Renderer
+from binsim_loop.audio.room import image_sources, render_room, room_model, shoebox
+from binsim_loop.audio.sofa_io import load_hrir_rings
 from binsim_loop.scenario import RoomConfig
-from binsim_loop.sofa_io import load_hrir_rings
 
 C = 343.0
 #: The issue's criterion for the first 20 ms after the direct sound, per ear. Measured: 0.987 to
@@ -127,7 +127,7 @@ def test_tail_level_continues_the_image_sources(kemar, kemar_sofa, rings):
     reference = pyroomacoustics_rirs(kemar_sofa, fs, ROOM, order)
     ours = our_response(kemar, rings, ROOM)
     # the order-9 model is complete until its first missing (order-10) image arrives
-    from binsim_loop.room import _lattice
+    from binsim_loop.audio.room import _lattice
 
     head = np.array([*ROOM.origin_m, ROOM.ear_height_m])
     positions, orders = _lattice(

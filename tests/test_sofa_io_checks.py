@@ -7,9 +7,9 @@ import pytest
 import sofar
 from conftest import SYNTH_DISTANCE_M, SYNTH_STEP_DEG, write_synthetic_sofa
 
+from binsim_loop.audio.hrir import interpolate_hrir, nearest_hrir, onset_delays
+from binsim_loop.audio.sofa_io import load_hrir_set
 from binsim_loop.errors import HrirFileError
-from binsim_loop.hrir import interpolate_hrir, nearest_hrir, onset_delays
-from binsim_loop.sofa_io import load_hrir_set
 
 
 def test_kemar_ring(kemar):

@@ -3,9 +3,9 @@
 import numpy as np
 from scipy import stats
 
-from binsim_loop.itd_model import ItdModel
-from binsim_loop.planner import random_admissible_controls
-from binsim_loop.ukf import nees, predict, simulate_measurement, update
+from binsim_loop.cues.itd_model import ItdModel
+from binsim_loop.estimation.ukf import nees, predict, simulate_measurement, update
+from binsim_loop.planning.planner import random_admissible_controls
 
 N_RUNS = 500
 N_STEPS = 25

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from binsim_loop.estimation.ukf import UnscentedParams, predict, update
 from binsim_loop.geometry import rotation
-from binsim_loop.ukf import UnscentedParams, predict, update
 
 # The unscented transform is exact for affine maps, so the only differences are rounding in
 # ~10 steps of 2×2 arithmetic on O(1) numbers: 1e-10 absolute leaves a wide margin.

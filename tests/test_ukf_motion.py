@@ -2,8 +2,14 @@
 
 import numpy as np
 
+from binsim_loop.estimation.ukf import (
+    UnscentedParams,
+    entropy,
+    gaussian_entropy,
+    predict,
+    predict_rigid,
+)
 from binsim_loop.geometry import motion, rotation
-from binsim_loop.ukf import UnscentedParams, entropy, gaussian_entropy, predict, predict_rigid
 
 # Exact maps up to rounding on O(1) numbers.
 ATOL = 1e-12

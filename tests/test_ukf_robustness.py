@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from binsim_loop.itd_model import ItdModel
-from binsim_loop.ukf import entropy, predict, simulate_measurement, update
+from binsim_loop.cues.itd_model import ItdModel
+from binsim_loop.estimation.ukf import entropy, predict, simulate_measurement, update
 
 N_UPDATES = 10_000
 R_TINY = (1e-10) ** 2  # s², far below any physical ITD noise (30 µs)

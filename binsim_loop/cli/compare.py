@@ -5,13 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from binsim_loop.batch import BatchJob, run_batch
 from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments, batch_executor
 from binsim_loop.errors import UserError
 from binsim_loop.outputs import output_dir, write_csv_atomic, write_json_atomic, write_text_atomic
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario
-from binsim_loop.stats import comparison_markdown, comparison_rows, strategy_overrides
+from binsim_loop.simulation.batch import BatchJob, run_batch
+from binsim_loop.simulation.stats import comparison_markdown, comparison_rows, strategy_overrides
 
 __all__ = ["add_parser", "run"]
 

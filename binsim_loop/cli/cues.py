@@ -111,7 +111,7 @@ def read_render_truth(path: Path):
     UserError
         The file is not valid JSON or lacks ``source_position`` / ``poses``.
     """
-    from binsim_loop.render import PoseTrack
+    from binsim_loop.audio.render import PoseTrack
 
     try:
         info = json.loads(path.read_text(encoding="utf-8"))
@@ -183,9 +183,9 @@ def _csv_text(times_s, itd_s, best, mirror) -> str:
 def run(args: argparse.Namespace) -> int:
     """Extract the cues and write the CSV and the plots."""
     from binsim_loop import cues
+    from binsim_loop.audio.sofa_io import load_hrir_set
     from binsim_loop.outputs import output_dir
     from binsim_loop.plotting.cues import plot_itd, plot_likelihood
-    from binsim_loop.sofa_io import load_hrir_set
 
     wav = Path(args.wav)
     ears, fs = read_binaural_wav(wav)

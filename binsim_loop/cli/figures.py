@@ -7,9 +7,12 @@ import time
 
 import numpy as np
 
-from binsim_loop.batch import run_batch
 from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments, batch_executor
-from binsim_loop.figures import (
+from binsim_loop.outputs import output_dir, write_csv_atomic, write_json_atomic
+from binsim_loop.progress import ProgressBar
+from binsim_loop.scenario import load_scenario, shipped_scenario
+from binsim_loop.simulation.batch import run_batch
+from binsim_loop.simulation.figures import (
     FIG2_HORIZONS,
     FIG3_CONFIGS,
     fig2_jobs,
@@ -17,9 +20,6 @@ from binsim_loop.figures import (
     fig3_jobs,
     fig3_tables,
 )
-from binsim_loop.outputs import output_dir, write_csv_atomic, write_json_atomic
-from binsim_loop.progress import ProgressBar
-from binsim_loop.scenario import load_scenario, shipped_scenario
 
 __all__ = ["add_parser", "run"]
 

@@ -6,13 +6,13 @@ import argparse
 import json
 from pathlib import Path
 
-from binsim_loop.batch import BatchJob, run_batch
 from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments, batch_executor
 from binsim_loop.errors import UserError
 from binsim_loop.outputs import output_dir, write_csv_atomic, write_json_atomic
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario
-from binsim_loop.stats import entropy_quantiles, run_rows, summary_statistics
+from binsim_loop.simulation.batch import BatchJob, run_batch
+from binsim_loop.simulation.stats import entropy_quantiles, run_rows, summary_statistics
 
 __all__ = ["add_parser", "run"]
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from binsim_loop.batch import dask_executor, local_executor
 from binsim_loop.errors import UserError
+from binsim_loop.simulation.batch import dask_executor, local_executor
 
 __all__ = ["add_batch_arguments", "add_scenario_arguments", "batch_executor"]
 

@@ -1,6 +1,6 @@
 """``binsim-loop plan --mean Y Z --cov PYY PYZ PZZ --horizon N``: the N-step planner alone.
 
-Either optimises the control sequence (eqs. (13)-(14), `binsim_loop.planner.plan_controls`) or,
+Either optimises the control sequence (eqs. (13)-(14), `binsim_loop.planning.planner.plan_controls`) or,
 with ``--controls``, evaluates the given one: J_N of eq. (9) and its gradient by forward-mode
 dual numbers. Controls in and out are lists of ``[T_y_m, T_z_m, phi_deg]`` (head frame of the
 prior, DESIGN.md conventions); the gradient is in nats per metre and nats per degree.
@@ -15,14 +15,14 @@ from typing import Any
 
 import numpy as np
 
+from binsim_loop.cues.itd_model import DEFAULT_HEAD_RADIUS_M, DEFAULT_SOUND_SPEED, ItdModel
 from binsim_loop.errors import UserError
-from binsim_loop.itd_model import DEFAULT_HEAD_RADIUS_M, DEFAULT_SOUND_SPEED, ItdModel
-from binsim_loop.planner import (
+from binsim_loop.estimation.ukf import UnscentedParams, entropy
+from binsim_loop.planning.planner import (
     admissible,
     expected_entropy_and_gradient,
     plan_controls,
 )
-from binsim_loop.ukf import UnscentedParams, entropy
 
 __all__ = ["add_parser", "run"]
 
@@ -156,9 +156,9 @@ def _itd_model(args: argparse.Namespace) -> ItdModel:
 def _kemar_sine_coefficients(sound_speed: float) -> np.ndarray:
     """b_1, b_3, b_5 (s) fitted to the default KEMAR set's calibrated ITDs (`cues.calibrate`)."""
     try:
+        from binsim_loop.audio.sofa_io import load_hrir_set
         from binsim_loop.cues import calibrate
         from binsim_loop.scenario import default_hrir_path
-        from binsim_loop.sofa_io import load_hrir_set
     except ImportError as error:  # pragma: no cover - depends on the installed modules
         raise UserError(
             "--itd-model sine: give --sine-coefficients B1 B3 B5 (s); the KEMAR "

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import argparse
 
-from binsim_loop.audio_io import write_binaural_wav
+from binsim_loop.audio.wav import write_binaural_wav
 from binsim_loop.cli.options import add_scenario_arguments
 from binsim_loop.outputs import output_dir, pose_track_json, write_json_atomic
 from binsim_loop.scenario import load_scenario
-from binsim_loop.scene import render_scenario
+from binsim_loop.simulation.scene import render_scenario
 
 __all__ = ["add_parser", "run"]
 

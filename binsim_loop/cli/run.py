@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from binsim_loop.audio_io import write_binaural_wav
+from binsim_loop.audio.wav import write_binaural_wav
 from binsim_loop.cli.options import add_scenario_arguments
 from binsim_loop.outputs import (
     STEP_COLUMNS,
@@ -19,7 +19,7 @@ from binsim_loop.outputs import (
 )
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario
-from binsim_loop.scene import run_scenario
+from binsim_loop.simulation.scene import run_scenario
 
 __all__ = ["add_parser", "run", "summary_of"]
 

@@ -19,7 +19,7 @@ def plot_entropy_band(records, ax=None, label=None, color=None):
     Parameters
     ----------
     records : list of dict
-        Batch records (`binsim_loop.batch.run_record`).
+        Batch records (`binsim_loop.simulation.batch.run_record`).
     ax : matplotlib Axes, optional
     label, color : optional
 

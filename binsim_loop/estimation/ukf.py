@@ -343,7 +343,7 @@ def predict_measurement(
     sqrt_cov : ndarray or Dual, shape (..., n, n)
     measurement_fn : callable
         ``h(x)`` mapping positions of shape (..., n) to measurements of shape (...), e.g.
-        `binsim_loop.itd_model.ItdModel.of_position` (s) or an azimuth (rad).
+        `binsim_loop.cues.itd_model.ItdModel.of_position` (s) or an azimuth (rad).
     r : float
         Measurement-noise variance R (unit of the measurement, squared).
     params : UnscentedParams
@@ -497,7 +497,7 @@ def simulate_measurement(
     x_true : ndarray, shape (..., 2), m
         True source position(s) in the head frame.
     itd_model : ItdModel or callable
-        An `binsim_loop.itd_model.ItdModel` (its ``of_position`` is used) or any ``h(x)``.
+        An `binsim_loop.cues.itd_model.ItdModel` (its ``of_position`` is used) or any ``h(x)``.
     r : float, s²
         Noise variance R.
     rng : numpy.random.Generator

@@ -15,7 +15,7 @@ Each control step k (``run.dt`` seconds, from the head frame F_k):
 
 Everything random comes from child generators of ``np.random.SeedSequence(scenario.seed)``, so
 the same scenario and seed give the same numbers. Models are injected: the loop gets the ITD
-model and the listener (ear signals → azimuth mixture) from `binsim_loop.scene`.
+model and the listener (ear signals → azimuth mixture) from `binsim_loop.simulation.scene`.
 """
 
 from __future__ import annotations
@@ -26,8 +26,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from binsim_loop import gmukf, ukf
+from binsim_loop.audio.render import PoseTrack, add_sensor_noise
 from binsim_loop.cues import AzimuthMixture
+from binsim_loop.cues.itd_model import ItdModel
+from binsim_loop.estimation import gmukf, ukf
+from binsim_loop.estimation.gmukf import Mixture, MixtureSettings
 from binsim_loop.geometry import (
     Rectangle,
     azimuth,
@@ -36,10 +39,7 @@ from binsim_loop.geometry import (
     rotation,
     world_to_head,
 )
-from binsim_loop.gmukf import Mixture, MixtureSettings
-from binsim_loop.itd_model import ItdModel
-from binsim_loop.planner import plan_controls, random_admissible_controls
-from binsim_loop.render import PoseTrack, add_sensor_noise
+from binsim_loop.planning.planner import plan_controls, random_admissible_controls
 
 __all__ = [
     "LoopSettings",
@@ -56,7 +56,7 @@ STRATEGIES = ("nstep", "static", "random", "rotate_toward")
 
 @dataclass(frozen=True)
 class LoopSettings:
-    """What the loop needs besides the models, in SI units (built by `binsim_loop.scene`).
+    """What the loop needs besides the models, in SI units (built by `binsim_loop.simulation.scene`).
 
     Attributes
     ----------
@@ -412,7 +412,7 @@ def run_audio_loop(
     render : callable
         ``render(track, start, stop)``: the clean ear signals, shape (2, stop - start), of
         samples ``[start, stop)`` for the head's poses so far (free field or a room; exact in
-        chunks, see `binsim_loop.render`).
+        chunks, see `binsim_loop.audio.render`).
     fs : float, Hz
     listen : callable
         Ear signals of one listening window, shape (2, m), → `AzimuthMixture`.

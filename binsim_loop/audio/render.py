@@ -12,7 +12,7 @@ What reaches the ears from a static point source while the head moves:
    so between two filter updates the output crossfades from one filter to the next over one
    block and the crossfade runs to completion before the next update. Each segment is filtered by
    the HRIR pair of the relative azimuth at the segment's centre (interpolated in θ, see
-   `binsim_loop.hrir`), by FFT, and the results are overlap-added.
+   `binsim_loop.audio.hrir`), by FFT, and the results are overlap-added.
 
 A room is a list of `VirtualSource` (the direct path and its image sources, each with its own gain
 and wall filter) rendered through the same machinery: their filtered spectra are summed before the
@@ -40,8 +40,7 @@ import numpy as np
 import scipy.fft as sfft
 from numpy.lib.stride_tricks import sliding_window_view
 
-from binsim_loop.geometry import azimuth, world_to_head
-from binsim_loop.hrir import (
+from binsim_loop.audio.hrir import (
     DELAY_STEPS,
     AlignedSpectra,
     HrirSet,
@@ -49,6 +48,7 @@ from binsim_loop.hrir import (
     interpolation_weights,
     spectra_at,
 )
+from binsim_loop.geometry import azimuth, world_to_head
 
 __all__ = [
     "PoseTrack",
@@ -134,7 +134,7 @@ class VirtualSource:
         ``r = sqrt(planar² + height²)``.
     hrirs : HrirSet, optional
         The responses to play this source through instead of the renderer's own, e.g. the ring
-        of the file nearest to an image source's elevation (`binsim_loop.hrir.HrirRings`); the
+        of the file nearest to an image source's elevation (`binsim_loop.audio.hrir.HrirRings`); the
         same sample rate, distance and at most as many taps. Interpolated in azimuth alike.
     """
 

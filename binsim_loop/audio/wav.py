@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from binsim_loop.audio.signals import resample_signal
 from binsim_loop.errors import AudioFileError
-from binsim_loop.signals import resample_signal
 
 __all__ = ["PEAK_LEVEL", "read_mono_wav", "write_binaural_wav"]
 

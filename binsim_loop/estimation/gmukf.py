@@ -1,7 +1,7 @@
 """Gaussian-mixture square-root UKF (GMsrUKF): the belief on the source, front/back kept apart.
 
 The belief is a weighted sum of Gaussian components in the head frame, each carried by a
-square-root UKF (`binsim_loop.ukf`, the same code as the planner's). What is heard is the
+square-root UKF (`binsim_loop.estimation.ukf`, the same code as the planner's). What is heard is the
 azimuth pseudo-likelihood summarised as a Gaussian mixture in θ, ``Σ_j π_j N(θ; μ_j, σ_j²)``
 (`binsim_loop.cues`). Bayes' rule with a mixture prior and a mixture likelihood is a mixture of
 every pair (Gaussian-sum filter, Alspach & Sorenson 1972): component i updated with mode j
@@ -22,9 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from binsim_loop import ukf
 from binsim_loop.cues import AzimuthMixture
-from binsim_loop.itd_model import position_azimuth
+from binsim_loop.cues.itd_model import position_azimuth
+from binsim_loop.estimation import ukf
 
 __all__ = [
     "Mixture",

@@ -2,7 +2,7 @@
 
 A `HrirSet` holds the measured directions of one elevation-0 ring, in the paper's azimuth
 convention (θ in radians, positive to the right, 0 in front), sorted by θ. Reading a SOFA file
-into one is `binsim_loop.sofa_io.load_hrir_set`.
+into one is `binsim_loop.audio.sofa_io.load_hrir_set`.
 
 Interpolation between measured directions keeps the ITD and the spectrum continuous in θ: each
 ear's onset delay is measured (fractional, on an oversampled response), the responses are

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
+from binsim_loop.audio.hrir import HrirRings, HrirSet, resample_hrir_set
 from binsim_loop.errors import HrirFileError
 from binsim_loop.geometry import sofa_azimuth_to_theta
-from binsim_loop.hrir import HrirRings, HrirSet, resample_hrir_set
 
 __all__ = ["load_hrir_rings", "load_hrir_set"]
 

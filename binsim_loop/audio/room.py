@@ -57,10 +57,10 @@ import numpy as np
 import scipy.fft as sfft
 import scipy.signal as ssig
 
+from binsim_loop.audio.hrir import HrirRings, HrirSet
+from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource
 from binsim_loop.errors import ScenarioError
 from binsim_loop.geometry import Rectangle
-from binsim_loop.hrir import HrirRings, HrirSet
-from binsim_loop.render import PoseTrack, Renderer, VirtualSource
 from binsim_loop.scenario import RoomConfig
 
 __all__ = [
@@ -630,7 +630,7 @@ def room_model(
     rng : numpy.random.Generator
         Draws the tail's noise (unused without a tail).
     rings : HrirRings, optional
-        The file's elevation rings (`binsim_loop.sofa_io.load_hrir_rings`), for the image
+        The file's elevation rings (`binsim_loop.audio.sofa_io.load_hrir_rings`), for the image
         sources above and below the ears; see `room_virtual_sources`.
 
     Returns

@@ -8,15 +8,15 @@
   one srUKF), 7 steps, R seeded runs for N = 1 and 2 (receding horizon) and N = 7 planned once
   at the start and applied open loop: box plots of the entropy at k = 1..7.
 
-The runs go through `binsim_loop.batch`, so they run in parallel and resume.
+The runs go through `binsim_loop.simulation.batch`, so they run in parallel and resume.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from binsim_loop.batch import BatchJob
 from binsim_loop.scenario import shipped_scenario
+from binsim_loop.simulation.batch import BatchJob
 
 __all__ = [
     "FIG2_HORIZONS",

@@ -67,7 +67,7 @@ def run_record(result, scenario) -> dict:
 
     Parameters
     ----------
-    result : binsim_loop.loop.RunResult
+    result : binsim_loop.simulation.loop.RunResult
     scenario : binsim_loop.scenario.Scenario
 
     Returns
@@ -95,7 +95,7 @@ def run_record(result, scenario) -> dict:
 def run_one(job: BatchJob) -> tuple[BatchJob, dict]:
     """Run one job (in a worker process): load the scenario, run the loop, keep the record."""
     from binsim_loop.scenario import load_scenario
-    from binsim_loop.scene import run_scenario
+    from binsim_loop.simulation.scene import run_scenario
 
     scenario = load_scenario(job.scenario, [*job.overrides, f"seed={job.seed}"])
     record = run_record(run_scenario(scenario), scenario)

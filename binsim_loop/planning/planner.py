@@ -11,10 +11,10 @@ h̄ (eq. (2), noise variance R) and a control sequence ``ū_N = (u_k, …, u_{k+
   ``z_{k+i}``, after the motions ``u_k … u_{k+i-1}`` and the UKF updates with
   ``z_{k+1} … z_{k+i-1}``, with Q = 0 (the paper's assumption of a lossless rigid motion,
   which is also what makes ``H(x_{k+1}|z_{1:k}) = H(x_k|z_{1:k})``). These are the equations
-  of `binsim_loop.ukf` (sigma points from the lower Cholesky factor, the same weights), written
+  of `binsim_loop.estimation.ukf` (sigma points from the lower Cholesky factor, the same weights), written
   here as a kernel specialised to the 2-D state for speed: the covariance is carried by its
   three entries, the time update is the exact ``P' = R(φ)ᵀ P R(φ)`` (the unscented transform
-  is exact for the affine motion of eq. (3), cf. `binsim_loop.ukf.predict_rigid`), the
+  is exact for the affine motion of eq. (3), cf. `binsim_loop.estimation.ukf.predict_rigid`), the
   update is ``P' = P - P_xz P_xzᵀ / S`` and the 2 × 2 Cholesky factor of the sigma points is
   written out. Tests check it against a loop-by-loop covariance-form reference (1e-9 nats).
 - Eq. (8): the expectation over ``z_{k+1:k+i-1}`` uses the 2(i-1)+1 sigma points ``Z_j`` of
@@ -39,7 +39,7 @@ sequences (several starts, or a random search) evaluated in the same pass.
 **Gradient.** ``expected_entropy_and_gradient`` seeds the 3N controls as dual numbers
 (`binsim_loop.dual.seed`): one forward pass gives J_N and its gradient (eqs. (10)-(12)).
 At the Woodworth kink (a sigma point exactly at θ = ±90°, i.e. ``cos θ = 0``) the derivative
-used is that of `binsim_loop.itd_model.lateral_angle` — the mean of the one-sided
+used is that of `binsim_loop.cues.itd_model.lateral_angle` — the mean of the one-sided
 derivatives — so the gradient is finite (never NaN) but is only a subgradient there; since
 sigma points land exactly on the kink with probability zero, in practice it is the one-sided
 derivative of the side the point is on.
@@ -72,9 +72,9 @@ from typing import Any
 import numpy as np
 
 from binsim_loop import dual
+from binsim_loop.cues.itd_model import ItdModel
 from binsim_loop.dual import array_namespace
-from binsim_loop.itd_model import ItdModel
-from binsim_loop.ukf import (
+from binsim_loop.estimation.ukf import (
     DEFAULT_PARAMS,
     UnscentedParams,
     entropy,
@@ -208,7 +208,7 @@ def _rotate_cov(p: tuple, k: tuple) -> tuple:
 def _predict_measurement(m: Any, p: tuple, h: Any, r: float, w: Any, xp: Any) -> tuple:
     """Eq. (5)-(6): unscented ẑ, ``S = var(z)`` (with R) and ``P_xz`` of a 2-D belief.
 
-    The sigma points are those of `binsim_loop.ukf.sigma_points` (columns of the lower
+    The sigma points are those of `binsim_loop.estimation.ukf.sigma_points` (columns of the lower
     Cholesky factor of ``p``, here in closed form for 2 × 2).
 
     Parameters

@@ -13,7 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from binsim_loop.audio_io import read_mono_wav
+from binsim_loop.audio.hrir import HrirSet
+from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource, add_sensor_noise
+from binsim_loop.audio.room import check_room, render_room, room_floor, room_model
+from binsim_loop.audio.signals import bandpass_noise, fit_length
+from binsim_loop.audio.sofa_io import load_hrir_rings, load_hrir_set
+from binsim_loop.audio.wav import read_mono_wav
 from binsim_loop.cues import (
     AzimuthMixture,
     calibrate,
@@ -22,18 +27,13 @@ from binsim_loop.cues import (
     hrtf_likelihood,
     mixture_summary,
 )
+from binsim_loop.cues.itd_model import ItdModel
 from binsim_loop.errors import ScenarioError
+from binsim_loop.estimation.gmukf import MixtureSettings, mixture_from_gaussian
+from binsim_loop.estimation.ukf import UnscentedParams
 from binsim_loop.geometry import head_to_world
-from binsim_loop.gmukf import MixtureSettings, mixture_from_gaussian
-from binsim_loop.hrir import HrirSet
-from binsim_loop.itd_model import ItdModel
-from binsim_loop.loop import LoopSettings, RunResult, run_audio_loop, run_model_loop
-from binsim_loop.render import PoseTrack, Renderer, VirtualSource, add_sensor_noise
-from binsim_loop.room import check_room, render_room, room_floor, room_model
 from binsim_loop.scenario import Scenario
-from binsim_loop.signals import bandpass_noise, fit_length
-from binsim_loop.sofa_io import load_hrir_rings, load_hrir_set
-from binsim_loop.ukf import UnscentedParams
+from binsim_loop.simulation.loop import LoopSettings, RunResult, run_audio_loop, run_model_loop
 
 __all__ = [
     "RenderResult",

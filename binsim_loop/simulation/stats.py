@@ -1,4 +1,4 @@
-"""Statistics of a batch of runs (pure numerics over the records of `binsim_loop.batch`)."""
+"""Statistics of a batch of runs (pure numerics over the records of `binsim_loop.simulation.batch`)."""
 
 from __future__ import annotations
 

@@ -1,0 +1,65 @@
+"""Binaural cues: the stage from ear signals to an azimuth belief for the filter.
+
+- `itd`: GCC-PHAT ITD of frames, restricted to the source band;
+- `likelihood`: the azimuth pseudo-likelihoods (``gcc`` and Portello et al.'s ``hrtf``);
+- `mixture`: their Gaussian-mixture summary on the circle, the `AzimuthMixture`;
+- `calibration`: the `CueModel` of an HRIR set and a band (calibrated ITD(θ), sharpness);
+- `itd_model`: the measurement functions h̄(θ) of eq. (2) (Woodworth, sine series).
+"""
+
+from binsim_loop.cues.calibration import (
+    CueModel,
+    calibrate,
+    calibrate_sharpness,
+    hrtf_at_frequencies,
+    simulate_window,
+)
+from binsim_loop.cues.itd import (
+    frame_itd,
+    frame_spectra,
+    frame_times,
+    itd_from_cross_spectra,
+    phat_cross_spectra,
+    window_itd,
+)
+from binsim_loop.cues.likelihood import (
+    gcc_likelihood,
+    gcc_likelihood_track,
+    gcc_scores,
+    hrtf_likelihood,
+    hrtf_likelihood_track,
+    hrtf_scores,
+    hrtf_statistics,
+    likelihood_from_log,
+    temper_to_resolution,
+    window_frames,
+)
+from binsim_loop.cues.mixture import AzimuthMixture, azimuth_grid, front_back_peaks, mixture_summary
+
+__all__ = [
+    "AzimuthMixture",
+    "CueModel",
+    "azimuth_grid",
+    "calibrate",
+    "calibrate_sharpness",
+    "frame_itd",
+    "frame_spectra",
+    "frame_times",
+    "front_back_peaks",
+    "gcc_likelihood",
+    "gcc_likelihood_track",
+    "gcc_scores",
+    "hrtf_at_frequencies",
+    "hrtf_likelihood",
+    "hrtf_likelihood_track",
+    "hrtf_scores",
+    "hrtf_statistics",
+    "itd_from_cross_spectra",
+    "likelihood_from_log",
+    "mixture_summary",
+    "phat_cross_spectra",
+    "simulate_window",
+    "temper_to_resolution",
+    "window_frames",
+    "window_itd",
+]

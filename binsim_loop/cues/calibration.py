@@ -1,0 +1,483 @@
+"""Calibration of the cue extractors on an HRIR set and a source band: the `CueModel`.
+
+The ITD of each measured direction of the HRIR set is measured with the estimator of
+`binsim_loop.cues.itd` on the expected cross-spectrum of the band-limited HRIRs,
+``H_L conj(H_R)`` on the analysis bins, and interpolated by a periodic cubic spline into a
+continuous ``ITD(θ)``. The paper's measurement model h̄ of eq. (2) is fitted to those ITDs:
+Woodworth-Schlosberg with a fitted head radius and the odd-harmonic sine series
+``Σ b_m sin(mθ)``, m = 1, 3, 5 (`binsim_loop.cues.itd_model`).
+
+The sharpness κ of each pseudo-likelihood is calibrated by Monte Carlo
+(`calibrate_sharpness`): simulated windows at random azimuths, κ chosen so that the local
+(Laplace) spread of the likelihood at the mode nearest the truth matches the actual errors
+(median normalised squared error = median of χ²₁).
+
+Typical use, once per run and then once per window::
+
+    model = calibrate(hrir_set, center_hz=1000, bandwidth_hz=1000, frame_s=0.02)
+    p = hrtf_likelihood(ears[:, -n_window:], model)     # (360,), sums to 1
+    mixture = mixture_summary(model.grid, p)            # for the Gaussian-mixture filter
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import scipy.fft as sfft
+import scipy.signal as ssig
+from scipy.interpolate import CubicSpline
+
+from binsim_loop.audio.hrir import HrirSet, interpolate_hrir, interpolation_weights, onset_delays
+from binsim_loop.audio.signals import bandpass_noise
+from binsim_loop.cues.itd import (
+    _TINY,
+    COARSE_LAG_FRACTION,
+    MAX_LAG_S,
+    frame_spectra,
+    itd_from_cross_spectra,
+)
+from binsim_loop.cues.itd_model import (
+    DEFAULT_SOUND_SPEED,
+    fit_sine_series,
+    fit_woodworth_radius,
+    sine_series_itd,
+)
+from binsim_loop.cues.likelihood import ITD_ONLY_WEIGHT, gcc_scores, hrtf_scores
+from binsim_loop.cues.mixture import azimuth_grid
+from binsim_loop.geometry import wrap_angle
+
+__all__ = [
+    "CueModel",
+    "calibrate",
+    "calibrate_sharpness",
+    "hrtf_at_frequencies",
+    "simulate_window",
+]
+
+#: Median of a χ² variable with one degree of freedom: the target of the sharpness calibration.
+CHI2_1_MEDIAN = 0.454936423119572
+#: Default SNR of the Monte Carlo sharpness calibration, dB (the judged static condition).
+SHARPNESS_SNR_DB = 20.0
+#: Default window of the Monte Carlo sharpness calibration, s.
+SHARPNESS_WINDOW_S = 0.25
+#: Simulated windows of the Monte Carlo sharpness calibration.
+SHARPNESS_TRIALS = 64
+
+
+@dataclass(frozen=True)
+class CueModel:
+    """Everything the cue extractors need, computed once from an HRIR set and the source band.
+
+    Build it with `calibrate`. All arrays are read-only in spirit (the dataclass is frozen).
+
+    Attributes
+    ----------
+    fs : float, Hz
+        Sample rate of the ear signals (and of the HRIR set it was calibrated on).
+    frame_len : int, samples
+        Frame length (frames do not overlap).
+    n_fft : int
+        FFT length of a frame (zero-padded).
+    window : ndarray, shape (frame_len,)
+        Analysis window (Hann).
+    bins : ndarray of int, shape (n_bins,)
+        rfft bins of the source band.
+    freqs_hz : ndarray, shape (n_bins,), Hz
+    center_hz, bandwidth_hz : float, Hz
+        The source band.
+    max_lag_s : float, s
+        Largest |ITD| searched.
+    coarse_lags_s : ndarray, shape (n_lags,), s
+        Coarse lag grid of the ITD search.
+    coarse_kernel : ndarray, shape (n_bins, n_lags), complex
+        ``exp(j 2π f_k τ_l) / n_bins``.
+    measured_azimuths : ndarray, shape (n_directions,), rad
+        Measured directions of the HRIR set.
+    measured_itd_s : ndarray, shape (n_directions,), s
+        The estimator's ITD on each measured HRIR pair (the calibration).
+    grid : ndarray, shape (n_grid,), rad
+        Likelihood grid (`azimuth_grid`).
+    grid_itd_s : ndarray, shape (n_grid,), s
+        Calibrated ``ITD(θ)`` on the grid.
+    gcc_kernel : ndarray, shape (n_bins, n_grid), complex
+        ``exp(j 2π f_k ITD(θ_i)) / n_bins``: reads the correlation at the calibrated lags.
+    hrtf_left_share, hrtf_right_share : ndarray, shape (n_grid, n_bins)
+        ``|H_L|² / D`` and ``|H_R|² / D``, ``D = |H_L|² + |H_R|²``.
+    hrtf_cross : ndarray, shape (n_grid, n_bins), complex
+        ``conj(H_L) H_R / D``. With the two shares, the normalised interaural transfer vector.
+    sine_coefficients : ndarray, shape (3,), s
+        ``b_1, b_3, b_5`` of the sine series fitted to ``measured_itd_s``.
+    sine_rms_s : float, s
+        RMS residual of that fit.
+    woodworth_radius_m : float, m
+        Head radius of the Woodworth-Schlosberg model fitted to ``measured_itd_s``.
+    woodworth_rms_s : float, s
+        RMS residual of that fit.
+    sound_speed : float, m/s
+    gcc_sharpness, hrtf_sharpness : float
+        κ of each pseudo-likelihood, per frame (``log p = κ Σ_frames score``).
+    min_sigma_rad : float, rad
+        Narrowest mode a likelihood may have (`temper_to_resolution`); one grid step.
+    itd_only_weight : float
+        ε of `hrtf_likelihood`: weight of the ITD-only likelihood mixed into the HRTF one.
+    """
+
+    fs: float
+    frame_len: int
+    n_fft: int
+    window: np.ndarray = field(repr=False)
+    bins: np.ndarray = field(repr=False)
+    freqs_hz: np.ndarray = field(repr=False)
+    center_hz: float
+    bandwidth_hz: float
+    max_lag_s: float
+    coarse_lags_s: np.ndarray = field(repr=False)
+    coarse_kernel: np.ndarray = field(repr=False)
+    measured_azimuths: np.ndarray = field(repr=False)
+    measured_itd_s: np.ndarray = field(repr=False)
+    grid: np.ndarray = field(repr=False)
+    grid_itd_s: np.ndarray = field(repr=False)
+    gcc_kernel: np.ndarray = field(repr=False)
+    hrtf_left_share: np.ndarray = field(repr=False)
+    hrtf_right_share: np.ndarray = field(repr=False)
+    hrtf_cross: np.ndarray = field(repr=False)
+    sine_coefficients: np.ndarray
+    sine_rms_s: float
+    woodworth_radius_m: float
+    woodworth_rms_s: float
+    sound_speed: float = DEFAULT_SOUND_SPEED
+    gcc_sharpness: float = 1.0
+    hrtf_sharpness: float = 1.0
+    min_sigma_rad: float = np.deg2rad(1.0)
+    itd_only_weight: float = ITD_ONLY_WEIGHT
+
+    @property
+    def frame_s(self) -> float:
+        """Frame length, s."""
+        return self.frame_len / self.fs
+
+    def itd(self, theta) -> np.ndarray:
+        """The calibrated, continuous ``ITD(θ)`` (periodic cubic spline through the measurements).
+
+        Parameters
+        ----------
+        theta : float or ndarray, shape (n,), rad
+
+        Returns
+        -------
+        ndarray, shape (n,), s
+        """
+        return _itd_spline(self.measured_azimuths, self.measured_itd_s)(
+            np.mod(np.atleast_1d(theta) - self.measured_azimuths[0], 2 * np.pi)
+            + self.measured_azimuths[0]
+        )
+
+    def sine_itd(self, theta) -> np.ndarray:
+        """The fitted sine series ``Σ b_m sin(mθ)`` (s) at ``theta`` (rad)."""
+        return sine_series_itd(np.asarray(theta, dtype=float), self.sine_coefficients)
+
+
+def _itd_spline(azimuths: np.ndarray, itd_s: np.ndarray) -> CubicSpline:
+    """Periodic cubic spline through the measured ITDs, on ``[azimuths[0], azimuths[0] + 2π]``."""
+    x = np.concatenate([azimuths, [azimuths[0] + 2 * np.pi]])
+    y = np.concatenate([itd_s, [itd_s[0]]])
+    return CubicSpline(x, y, bc_type="periodic")
+
+
+def hrtf_at_frequencies(hrir_set: HrirSet, theta, freqs_hz: np.ndarray) -> np.ndarray:
+    """HRTFs at any azimuths and frequencies, interpolated as `binsim_loop.audio.hrir` does.
+
+    Each measured response's DTFT is evaluated at ``freqs_hz``, its onset delay removed, the
+    aligned spectra and the onsets interpolated linearly in θ between the neighbouring
+    measurements, and the delay put back (the renderer's interpolation, at any frequency).
+
+    Parameters
+    ----------
+    hrir_set : HrirSet
+    theta : ndarray, shape (m,), rad
+    freqs_hz : ndarray, shape (n_f,), Hz
+
+    Returns
+    -------
+    ndarray, shape (m, 2, n_f), complex
+    """
+    n = np.arange(hrir_set.n_taps)
+    omega = 2 * np.pi * np.asarray(freqs_hz, dtype=float) / hrir_set.fs  # rad / sample
+    spectra = hrir_set.hrirs @ np.exp(-1j * np.outer(n, omega))  # (n_dir, 2, n_f)
+    onsets = onset_delays(hrir_set.hrirs)  # (n_dir, 2), samples
+    aligned = spectra * np.exp(1j * onsets[..., None] * omega)
+    lower, upper, w = interpolation_weights(hrir_set.azimuths, theta)
+    w = w[:, None]
+    onset = (1 - w) * onsets[lower] + w * onsets[upper]
+    mixed = (1 - w[..., None]) * aligned[lower] + w[..., None] * aligned[upper]
+    return mixed * np.exp(-1j * onset[..., None] * omega)
+
+
+def _analysis_layout(fs: float, frame_s: float, center_hz: float, bandwidth_hz: float, max_lag_s):
+    """Frame length, FFT length, band bins and their frequencies."""
+    frame_len = int(round(frame_s * fs))
+    max_lag = int(np.ceil(max_lag_s * fs))
+    if frame_len < 4 * max_lag:
+        raise ValueError(
+            f"frames of {frame_s * 1e3:g} ms are too short for lags up to {max_lag_s * 1e3:g} ms"
+        )
+    low, high = center_hz - bandwidth_hz / 2, center_hz + bandwidth_hz / 2
+    if not (0 < low < high < fs / 2):
+        raise ValueError(f"band {low:g}-{high:g} Hz does not fit in 0-{fs / 2:g} Hz")
+    n_fft = sfft.next_fast_len(frame_len + max_lag)
+    freqs = np.fft.rfftfreq(n_fft, 1 / fs)
+    bins = np.flatnonzero((freqs >= low) & (freqs <= high))
+    if len(bins) < 3:
+        raise ValueError(f"the band {low:g}-{high:g} Hz holds fewer than 3 bins of {n_fft}")
+    return frame_len, n_fft, bins, freqs[bins]
+
+
+def calibrate(
+    hrir_set: HrirSet,
+    center_hz: float = 1000.0,
+    bandwidth_hz: float = 1000.0,
+    frame_s: float = 0.02,
+    max_lag_s: float = MAX_LAG_S,
+    grid_step_deg: float = 1.0,
+    sound_speed: float = DEFAULT_SOUND_SPEED,
+    sharpness_snr_db: float | None = SHARPNESS_SNR_DB,
+    sharpness_window_s: float = SHARPNESS_WINDOW_S,
+    sharpness_trials: int = SHARPNESS_TRIALS,
+    seed: int = 0,
+    itd_only_weight: float = ITD_ONLY_WEIGHT,
+) -> CueModel:
+    """Build the cue model of an HRIR set and a source band: calibrated ITD(θ), h̄ fits, sharpness.
+
+    Parameters
+    ----------
+    hrir_set : HrirSet
+        At the sample rate of the ear signals to analyse.
+    center_hz, bandwidth_hz : float, Hz
+        The source band (the paper: 1 kHz and 1 kHz).
+    frame_s : float, s
+        Frame length.
+    max_lag_s : float, s
+        Largest |ITD| searched.
+    grid_step_deg : float, deg
+        Step of the likelihood grid.
+    sound_speed : float, m/s
+        For the Woodworth fit.
+    sharpness_snr_db : float or None, dB
+        SNR of the Monte Carlo sharpness calibration (`calibrate_sharpness`); ``None`` leaves
+        both sharpnesses at 1.
+    sharpness_window_s : float, s
+        Window length of the Monte Carlo calibration.
+    sharpness_trials : int
+        Simulated windows of the Monte Carlo calibration.
+    seed : int
+        Seed of the Monte Carlo calibration.
+    itd_only_weight : float
+        ε of `hrtf_likelihood`, in [0, 1].
+
+    Returns
+    -------
+    CueModel
+        Its narrowest likelihood mode (``min_sigma_rad``) is one grid step.
+    """
+    if not 0.0 <= itd_only_weight <= 1.0:
+        raise ValueError(f"itd_only_weight = {itd_only_weight:g} is not in [0, 1]")
+    fs = float(hrir_set.fs)
+    frame_len, n_fft, bins, freqs = _analysis_layout(
+        fs, frame_s, center_hz, bandwidth_hz, max_lag_s
+    )
+    n_bins = len(bins)
+    step = COARSE_LAG_FRACTION / freqs[-1]
+    n_half = int(np.ceil(max_lag_s / step))
+    coarse_lags = np.linspace(-n_half * step, n_half * step, 2 * n_half + 1)
+    coarse_kernel = np.exp(2j * np.pi * np.outer(freqs, coarse_lags)) / n_bins
+
+    grid = azimuth_grid(grid_step_deg)
+    base = CueModel(
+        fs=fs,
+        frame_len=frame_len,
+        n_fft=n_fft,
+        window=ssig.get_window("hann", frame_len),
+        bins=bins,
+        freqs_hz=freqs,
+        center_hz=float(center_hz),
+        bandwidth_hz=float(bandwidth_hz),
+        max_lag_s=float(max_lag_s),
+        coarse_lags_s=coarse_lags,
+        coarse_kernel=coarse_kernel,
+        measured_azimuths=hrir_set.azimuths,
+        measured_itd_s=np.zeros(len(hrir_set.azimuths)),
+        grid=grid,
+        grid_itd_s=np.zeros(len(grid)),
+        gcc_kernel=np.zeros((n_bins, len(grid)), dtype=complex),
+        hrtf_left_share=np.zeros((len(grid), n_bins)),
+        hrtf_right_share=np.zeros((len(grid), n_bins)),
+        hrtf_cross=np.zeros((len(grid), n_bins), dtype=complex),
+        sine_coefficients=np.zeros(3),
+        sine_rms_s=np.nan,
+        woodworth_radius_m=np.nan,
+        woodworth_rms_s=np.nan,
+        sound_speed=float(sound_speed),
+        min_sigma_rad=float(np.deg2rad(grid_step_deg)),
+        itd_only_weight=float(itd_only_weight),
+    )
+    # the same estimator on the expected cross-spectrum of each measured pair
+    measured = hrtf_at_frequencies(hrir_set, hrir_set.azimuths, freqs)
+    cross = measured[:, 0] * np.conj(measured[:, 1])
+    measured_itd, _ = itd_from_cross_spectra(cross / np.maximum(np.abs(cross), _TINY), base)
+    grid_itd = _itd_spline(hrir_set.azimuths, measured_itd)(
+        np.mod(grid - hrir_set.azimuths[0], 2 * np.pi) + hrir_set.azimuths[0]
+    )
+    sine = fit_sine_series(hrir_set.azimuths, measured_itd)
+    sine_residual = sine_series_itd(hrir_set.azimuths, sine) - measured_itd
+    sine_rms = float(np.sqrt(np.mean(sine_residual**2)))
+    radius, woodworth_rms = fit_woodworth_radius(hrir_set.azimuths, measured_itd, sound_speed)
+
+    h = hrtf_at_frequencies(hrir_set, grid, freqs)
+    power = np.maximum(np.abs(h[:, 0]) ** 2 + np.abs(h[:, 1]) ** 2, _TINY)
+    model = replace(
+        base,
+        measured_itd_s=measured_itd,
+        grid_itd_s=grid_itd,
+        gcc_kernel=np.exp(2j * np.pi * np.outer(freqs, grid_itd)) / n_bins,
+        hrtf_left_share=np.abs(h[:, 0]) ** 2 / power,
+        hrtf_right_share=np.abs(h[:, 1]) ** 2 / power,
+        hrtf_cross=np.conj(h[:, 0]) * h[:, 1] / power,
+        sine_coefficients=np.asarray(sine, dtype=float),
+        sine_rms_s=sine_rms,
+        woodworth_radius_m=float(radius),
+        woodworth_rms_s=float(woodworth_rms),
+    )
+    if sharpness_snr_db is None:
+        return model
+    gcc_k, hrtf_k = calibrate_sharpness(
+        model,
+        hrir_set,
+        snr_db=sharpness_snr_db,
+        window_s=sharpness_window_s,
+        n_trials=sharpness_trials,
+        rng=np.random.default_rng(seed),
+    )
+    return replace(model, gcc_sharpness=gcc_k, hrtf_sharpness=hrtf_k)
+
+
+def simulate_window(
+    hrir_set: HrirSet,
+    theta: float,
+    n_samples: int,
+    snr_db: float | None,
+    rng: np.random.Generator,
+    center_hz: float = 1000.0,
+    bandwidth_hz: float = 1000.0,
+) -> np.ndarray:
+    """Ear signals of band-passed noise from a static direction, with sensor noise.
+
+    The source signal is convolved with the HRIR pair interpolated at θ (`interpolate_hrir`);
+    the noise power per ear is the mean clean power of the two ears over ``10^(snr/10)``.
+
+    Parameters
+    ----------
+    hrir_set : HrirSet
+    theta : float, rad
+    n_samples : int
+    snr_db : float or None, dB
+        ``None`` for no sensor noise.
+    rng : numpy.random.Generator
+    center_hz, bandwidth_hz : float, Hz
+
+    Returns
+    -------
+    ndarray, shape (2, n_samples)
+    """
+    pair = interpolate_hrir(hrir_set, theta)
+    n_ir = pair.shape[-1]
+    source = bandpass_noise(n_samples + n_ir, hrir_set.fs, rng, center_hz, bandwidth_hz)
+    ears = ssig.fftconvolve(source[None, :], pair, axes=-1)[:, n_ir : n_ir + n_samples]
+    if snr_db is None:
+        return ears
+    noise_rms = np.sqrt(np.mean(ears**2)) * 10 ** (-snr_db / 20)
+    return ears + noise_rms * rng.standard_normal(ears.shape)
+
+
+def _peak_error_and_curvature(score: np.ndarray, theta: float, grid: np.ndarray):
+    """Error and curvature of the local maximum of a smooth score nearest to θ.
+
+    The peak is refined by a parabola through the grid point and its neighbours.
+
+    Returns
+    -------
+    error : float, rad
+        Refined peak position minus θ (wrapped).
+    curvature : float, 1/rad²
+        ``-score''`` at the peak (≥ 0).
+    """
+    step = 2 * np.pi / len(grid)
+    up, down = np.roll(score, -1), np.roll(score, 1)
+    peaks = np.flatnonzero((score > down) & (score >= up))
+    i = peaks[int(np.argmin(np.abs(wrap_angle(grid[peaks] - theta))))]
+    second = up[i] - 2 * score[i] + down[i]
+    offset = 0.5 * (down[i] - up[i]) / second if second < 0 else 0.0
+    return float(wrap_angle(grid[i] + offset * step - theta)), float(max(-second, 0.0) / step**2)
+
+
+def calibrate_sharpness(
+    model: CueModel,
+    hrir_set: HrirSet,
+    snr_db: float = SHARPNESS_SNR_DB,
+    window_s: float = SHARPNESS_WINDOW_S,
+    n_trials: int = SHARPNESS_TRIALS,
+    rng: np.random.Generator | None = None,
+    simulate=None,
+) -> tuple[float, float]:
+    """Monte Carlo sharpness κ of both pseudo-likelihoods.
+
+    ``n_trials`` windows of band-passed noise at azimuths drawn uniformly on the circle are
+    simulated (`simulate_window`, or ``simulate``: a room, say). In each, the mode of the score ``S`` nearest the truth gives
+    the actual error ``e`` (its peak, refined by a parabola) and the curvature ``c = -S''`` there;
+    the likelihood ``exp(κ S)`` has the local (Laplace) variance ``1 / (κ c)``. κ is set so that
+    the median of the normalised squared error ``e² κ c`` is the median of χ²₁ (0.455): the
+    likelihood's spread then matches the spread of the actual errors, robustly to the occasional
+    wrong mode, and independently of the grid step. Since scores are sums over frames, κ is per
+    frame and carries over to other window lengths.
+
+    Parameters
+    ----------
+    model : CueModel
+        Calibrated apart from the sharpness.
+    hrir_set : HrirSet
+        The set ``model`` was calibrated on.
+    snr_db : float, dB
+        Sensor noise of the simulated windows (`simulate_window`).
+    window_s : float, s
+    n_trials : int
+    rng : numpy.random.Generator, optional
+        Default: seed 0.
+    simulate : callable, optional
+        ``simulate(theta, n_samples, snr_db, rng) -> ears (2, n_samples)``: the listening
+        conditions to calibrate for; default the anechoic `simulate_window` of ``hrir_set``.
+
+    Returns
+    -------
+    gcc_sharpness, hrtf_sharpness : float
+        Per frame.
+    """
+    rng = np.random.default_rng(0) if rng is None else rng
+    if simulate is None:
+
+        def simulate(theta, n, snr, gen):
+            return simulate_window(
+                hrir_set, theta, n, snr, gen, model.center_hz, model.bandwidth_hz
+            )
+
+    n_samples = max(int(round(window_s * model.fs)), model.frame_len)
+    truth = rng.uniform(-np.pi, np.pi, n_trials)
+    products = np.empty((2, n_trials))
+    for i, theta in enumerate(truth):
+        ears = simulate(theta, n_samples, snr_db, rng)
+        spectra = frame_spectra(ears, model)
+        for e, score in enumerate((gcc_scores(spectra, model), hrtf_scores(spectra, model))):
+            error, curvature = _peak_error_and_curvature(score, theta, model.grid)
+            products[e, i] = error**2 * curvature
+    median = np.maximum(np.median(products, axis=1), _TINY)
+    gcc_k, hrtf_k = CHI2_1_MEDIAN / median
+    return float(gcc_k), float(hrtf_k)

@@ -1,0 +1,1 @@
+"""The N-step-ahead planner: the expected-entropy rewards and their projected-gradient optimum."""
