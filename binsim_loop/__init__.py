@@ -28,11 +28,15 @@ from binsim_loop.errors import AudioFileError, HrirFileError, ScenarioError, Use
 from binsim_loop.estimation.gmukf import Mixture, MixtureSettings
 from binsim_loop.estimation.ukf import SquareRootUKF, UnscentedParams
 from binsim_loop.geometry import azimuth, head_to_world, motion, pose_after_control, world_to_head
+from binsim_loop.planning.measurement import MeasurementModel
 from binsim_loop.planning.planner import (
+    ControlLimits,
+    OptimiserSettings,
     Plan,
     expected_entropy,
     expected_entropy_and_gradient,
     plan_controls,
+    plan_controls_mixture,
 )
 from binsim_loop.scenario import Scenario, load_scenario
 from binsim_loop.simulation.scene import render_scenario, run_scenario
@@ -42,12 +46,15 @@ __version__ = "0.1.0"
 __all__ = [
     "AudioFileError",
     "AzimuthMixture",
+    "ControlLimits",
     "CueModel",
     "HrirFileError",
     "HrirSet",
     "ItdModel",
+    "MeasurementModel",
     "Mixture",
     "MixtureSettings",
+    "OptimiserSettings",
     "Plan",
     "PoseTrack",
     "Renderer",
@@ -73,6 +80,7 @@ __all__ = [
     "motion",
     "nearest_hrir",
     "plan_controls",
+    "plan_controls_mixture",
     "pose_after_control",
     "render_scenario",
     "run_scenario",

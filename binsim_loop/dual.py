@@ -40,6 +40,7 @@ __all__ = [
     "array_namespace",
     "assemble",
     "cholesky",
+    "chained",
     "cholupdate",
     "concatenate",
     "cos",
@@ -695,6 +696,48 @@ def cholupdate(lower: Any, x: Any, sign: float = 1.0, floor: float = 0.0) -> Any
             ent[j][k] = ljk
             xs[j] = c * xs[j] - s * ljk
     return assemble(ent)
+
+
+def chained(fn: Any, *args: Any) -> Any:
+    """``fn(*args)`` with its derivatives by the chain rule through its local Jacobian.
+
+    Forward mode pushes all n directions through every operation of ``fn``. When ``fn`` maps
+    k ≪ n local inputs per batch element to a few outputs, it is cheaper to differentiate
+    ``fn`` with respect to its own k inputs (a dual seeded with k directions, through the same
+    code) and then apply the chain rule once: ``d out = (∂out/∂in) · d in``, a batched
+    (o × k) · (k × n) product. The result is the same dual number, up to rounding.
+
+    Parameters
+    ----------
+    fn : callable
+        ``fn(*args) -> y`` with each ``args[i]`` of shape ``B_i + (k_i,)`` and ``y`` of shape
+        ``B + (o,)``, B the broadcast of the ``B_i``: the last axis holds the local inputs and
+        outputs of each batch element, which are computed independently of one another.
+    *args : Dual or array_like
+
+    Returns
+    -------
+    Dual or ndarray, shape B + (o,)
+        A plain array when no argument is a `Dual`.
+    """
+    if not any(type(a) is Dual for a in args):
+        return fn(*args)
+    n = _n_directions(args)
+    values = [np.asarray(value(a), dtype=float) for a in args]
+    batch = np.broadcast_shapes(*(v.shape[:-1] for v in values))
+    sizes = [v.shape[-1] for v in values]
+    k = int(np.sum(sizes))
+    eye = np.eye(k)
+    local, global_d, start = [], [], 0
+    for a, v, size in zip(args, values, sizes, strict=True):
+        v = np.broadcast_to(v, batch + (size,))
+        local.append(Dual(v, np.broadcast_to(eye[start : start + size], batch + (size, k))))
+        d = derivative(a, n) if type(a) is Dual else np.zeros(v.shape + (n,))
+        global_d.append(np.broadcast_to(d, batch + (size, n)))
+        start += size
+    y = fn(*local)
+    d_in = global_d[0] if len(global_d) == 1 else np.concatenate(global_d, axis=-2)
+    return Dual(y.value, y.deriv @ d_in)
 
 
 _this = sys.modules[__name__]

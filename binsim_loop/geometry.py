@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from binsim_loop.dual import Dual, array_namespace
+
 __all__ = [
     "Rectangle",
     "azimuth",
@@ -85,24 +87,35 @@ def azimuth(e_y, e_z):
 def motion(x, u):
     """Source position after the head's control, eq. (3): ``R(φ)^T (x - T)``.
 
+    The one implementation of eq. (3): the filter (`binsim_loop.estimation.ukf.rigid_motion`
+    is this function) and the planner (its rotations are this map applied to the basis
+    vectors) use it. Generic over dual numbers (`binsim_loop.dual.array_namespace`), so the
+    planner can differentiate through it, and broadcasting over batches of points and controls.
+
     Parameters
     ----------
-    x : ndarray, shape (..., 2), m
-        Source in the current head frame.
-    u : ndarray, shape (3,)
-        Control ``(T_y, T_z, φ)`` in metres, metres, radians.
+    x : array_like or Dual, shape (..., 2), m
+        Source in the current head frame, ``(e_y, e_z)``.
+    u : array_like or Dual, shape (..., 3)
+        Control ``(T_y, T_z, φ)`` in metres, metres, radians (φ > 0 turns the head to the
+        right); its leading axes broadcast against those of ``x``.
 
     Returns
     -------
-    ndarray, shape (..., 2), m
+    ndarray or Dual, shape (..., 2), m
         Source in the next head frame.
     """
-    x = np.asarray(x, dtype=float)
-    t_y, t_z, phi = u
-    d = x - np.array([t_y, t_z])
-    c, s = np.cos(phi), np.sin(phi)
+    if type(x) is not Dual:
+        x = np.asarray(x, dtype=float)
+    if type(u) is not Dual:
+        u = np.asarray(u, dtype=float)
+    xp = array_namespace(x, u)
+    phi = u[..., 2]
+    c, s = xp.cos(phi), xp.sin(phi)
+    d_y = x[..., 0] - u[..., 0]
+    d_z = x[..., 1] - u[..., 1]
     # R^T d = [[c, s], [-s, c]] d
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+    return xp.stack([c * d_y + s * d_z, c * d_z - s * d_y], axis=-1)
 
 
 def pose_after_control(pose, u):

@@ -317,6 +317,17 @@ class PlannerConfig:
         _boolean,
     )
     random_starts: int = _key("seeded random starts of the optimiser", 2, _integer(0, 100))
+    reward: str = _key(
+        '"paper": J_N of eqs. (8)-(9); "filter": the entropy the UKF will have (issue 13)',
+        "paper",
+        _choice("paper", "filter"),
+    )
+    belief: str = _key(
+        '"handoff": plan on the filter\'s hand-off Gaussian; "mixture": on the whole mixture '
+        "(the components' rewards weight-averaged)",
+        "handoff",
+        _choice("handoff", "mixture"),
+    )
 
 
 @dataclass(frozen=True)

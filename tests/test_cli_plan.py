@@ -7,6 +7,7 @@ import pytest
 
 from binsim_loop.cli import main
 from binsim_loop.cues.itd_model import ItdModel
+from binsim_loop.planning.measurement import MeasurementModel
 from binsim_loop.planning.planner import admissible, expected_entropy
 
 # JSON round-trips doubles exactly (repr), so the CLI and the library agree to rounding only.
@@ -59,7 +60,10 @@ def test_given_controls_give_the_library_expected_entropy(capsys):
     cov = np.array([[0.126, 0.124], [0.124, 0.126]])
     j = float(
         expected_entropy(
-            u, np.array([1.06, 1.06]), np.linalg.cholesky(cov), ItdModel.woodworth(), R
+            u,
+            np.array([1.06, 1.06]),
+            np.linalg.cholesky(cov),
+            MeasurementModel(ItdModel.woodworth(), R),
         )
     )
     assert abs(result["expected_entropy"] - j) <= J_ATOL

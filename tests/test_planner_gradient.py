@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from binsim_loop.cues.itd_model import ItdModel, fit_sine_series, woodworth_itd
+from binsim_loop.planning.measurement import MeasurementModel
 from binsim_loop.planning.planner import (
     expected_entropy,
     expected_entropy_and_gradient,
@@ -38,9 +39,12 @@ def test_gradient_matches_finite_differences(horizon, model):
         mean, cov = random_prior(rng)
         sqrt_cov = np.linalg.cholesky(cov)
         u = random_admissible_controls(rng, (horizon,), 0.1, np.deg2rad(15.0))
-        _, grad = expected_entropy_and_gradient(u, mean, sqrt_cov, model, R)
+        measurement = MeasurementModel(model, R)
+        _, grad = expected_entropy_and_gradient(u, mean, sqrt_cov, measurement)
         eye = np.eye(3 * horizon).reshape(3 * horizon, horizon, 3)
-        j = expected_entropy(np.concatenate([u + H * eye, u - H * eye]), mean, sqrt_cov, model, R)
+        j = expected_entropy(
+            np.concatenate([u + H * eye, u - H * eye]), mean, sqrt_cov, measurement
+        )
         fd = ((j[: 3 * horizon] - j[3 * horizon :]) / (2 * H)).reshape(horizon, 3)
         assert np.all(np.isfinite(grad))
         worst = max(worst, np.linalg.norm(grad - fd) / np.linalg.norm(fd))
@@ -52,6 +56,6 @@ def test_gradient_is_finite_at_the_woodworth_kink():
     mean = np.array([0.0, 0.0]) + np.array([-2.0, 0.0])
     sqrt_cov = np.diag([0.1, 0.2])
     j, grad = expected_entropy_and_gradient(
-        np.zeros((3, 3)), mean, sqrt_cov, ItdModel.woodworth(), R
+        np.zeros((3, 3)), mean, sqrt_cov, MeasurementModel(ItdModel.woodworth(), R)
     )
     assert np.isfinite(j) and np.all(np.isfinite(grad))

@@ -5,6 +5,7 @@ import pytest
 
 from binsim_loop.cues.itd_model import ItdModel
 from binsim_loop.estimation.ukf import entropy, predict, simulate_measurement, update
+from binsim_loop.planning.measurement import MeasurementModel
 from binsim_loop.planning.planner import expected_entropy, plan_controls, random_admissible_controls
 
 N_RUNS = 2000
@@ -13,6 +14,7 @@ N_RUNS = 2000
 TOL_NATS = 0.06
 ITD_NOISE_S = 30e-6
 PHI_MAX = np.deg2rad(15.0)
+MEASUREMENT = MeasurementModel.from_noise_std(ItdModel.woodworth(), ITD_NOISE_S)
 
 # priors whose spread (largest standard deviation) is at most 15 % of the range
 PRIORS = {
@@ -47,9 +49,9 @@ def test_expected_entropy_matches_monte_carlo(prior, horizon):
     sequences = [
         np.zeros((horizon, 3)),
         random_admissible_controls(rng, (horizon,), 0.1, PHI_MAX),
-        plan_controls(mean, cov, horizon, model, ITD_NOISE_S).controls,
+        plan_controls(mean, cov, horizon, MEASUREMENT).controls,
     ]
     for controls in sequences:
-        j = float(expected_entropy(controls, mean, np.linalg.cholesky(cov), model, ITD_NOISE_S**2))
+        j = float(expected_entropy(controls, mean, np.linalg.cholesky(cov), MEASUREMENT))
         mc = monte_carlo_entropy(controls, mean, cov, model, rng)
         assert abs(j - mc) <= TOL_NATS, (j, mc)

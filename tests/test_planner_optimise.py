@@ -4,7 +4,10 @@ import numpy as np
 import pytest
 
 from binsim_loop.cues.itd_model import ItdModel
+from binsim_loop.planning.measurement import MeasurementModel
 from binsim_loop.planning.planner import (
+    ControlLimits,
+    OptimiserSettings,
     admissible,
     expected_entropy,
     plan_controls,
@@ -16,6 +19,8 @@ ADMISSIBLE_TOL = 1e-9
 SEARCH_TOL_NATS = 0.005
 N_SEARCH = 20_000
 R_MAX, PHI_MAX, ITD_NOISE_S = 0.1, np.deg2rad(15.0), 30e-6
+MODEL = MeasurementModel.from_noise_std(ItdModel.woodworth(), ITD_NOISE_S)
+LIMITS = ControlLimits(R_MAX, PHI_MAX)
 
 PRIORS = [
     (np.array([1.06, 1.06]), np.array([[0.126, 0.124], [0.124, 0.126]])),  # the paper's
@@ -28,14 +33,12 @@ PRIORS = [
 @pytest.mark.parametrize("horizon", [1, 2, 3, 5])
 def test_plan_is_admissible_and_never_worse_than_zero(horizon, prior):
     mean, cov = PRIORS[prior]
-    plan = plan_controls(mean, cov, horizon, ItdModel.woodworth(), ITD_NOISE_S, R_MAX, PHI_MAX)
+    plan = plan_controls(mean, cov, horizon, MODEL, LIMITS)
     assert plan.controls.shape == (horizon, 3)
     assert admissible(plan.controls, R_MAX, PHI_MAX, ADMISSIBLE_TOL)
     sqrt_cov = np.linalg.cholesky(cov)
-    j = expected_entropy(plan.controls, mean, sqrt_cov, ItdModel.woodworth(), ITD_NOISE_S**2)
-    j0 = expected_entropy(
-        np.zeros((horizon, 3)), mean, sqrt_cov, ItdModel.woodworth(), ITD_NOISE_S**2
-    )
+    j = expected_entropy(plan.controls, mean, sqrt_cov, MODEL)
+    j0 = expected_entropy(np.zeros((horizon, 3)), mean, sqrt_cov, MODEL)
     assert abs(j - plan.expected_entropy) < 1e-9
     assert j <= j0
     assert plan.entropy == pytest.approx(0.5 * np.log((2 * np.pi * np.e) ** 2 * np.linalg.det(cov)))
@@ -45,13 +48,10 @@ def test_plan_is_admissible_and_never_worse_than_zero(horizon, prior):
 @pytest.mark.parametrize("horizon", [1, 2])
 def test_plan_is_close_to_dense_random_search(horizon, prior):
     mean, cov = PRIORS[prior]
-    model = ItdModel.woodworth()
     rng = np.random.default_rng(555 + 10 * horizon + prior)
     candidates = random_admissible_controls(rng, (N_SEARCH, horizon), R_MAX, PHI_MAX)
-    best = float(
-        np.min(expected_entropy(candidates, mean, np.linalg.cholesky(cov), model, ITD_NOISE_S**2))
-    )
-    plan = plan_controls(mean, cov, horizon, model, ITD_NOISE_S, R_MAX, PHI_MAX)
+    best = float(np.min(expected_entropy(candidates, mean, np.linalg.cholesky(cov), MODEL)))
+    plan = plan_controls(mean, cov, horizon, MODEL, LIMITS)
     assert plan.expected_entropy <= best + SEARCH_TOL_NATS, (plan.expected_entropy, best)
 
 
@@ -60,19 +60,16 @@ def test_warm_start_is_never_lost(horizon):
     # the closed loop passes the previous plan shifted by one step: the result is at least as
     # good as that sequence (it is always one of the starts and J only decreases along a run)
     mean, cov = PRIORS[0]
-    model = ItdModel.woodworth()
     warm = random_admissible_controls(np.random.default_rng(3), (horizon,), R_MAX, PHI_MAX)
-    j_warm = float(expected_entropy(warm, mean, np.linalg.cholesky(cov), model, ITD_NOISE_S**2))
+    j_warm = float(expected_entropy(warm, mean, np.linalg.cholesky(cov), MODEL))
     plan = plan_controls(
         mean,
         cov,
         horizon,
-        model,
-        ITD_NOISE_S,
-        R_MAX,
-        PHI_MAX,
+        MODEL,
+        LIMITS,
         initial_controls=warm,
-        n_random_starts=0,
+        settings=OptimiserSettings(n_random_starts=0),
     )
     assert plan.expected_entropy <= j_warm
     assert admissible(plan.controls, R_MAX, PHI_MAX, ADMISSIBLE_TOL)
@@ -90,13 +87,10 @@ def test_n2_near_random_search_on_lateral_beliefs_for_any_seed(prior):
     """Regression: with a 512-sequence screen, 9 of 48 (prior, seed) pairs missed the 20 000-
     sample search by up to 0.07 nats (sigma points crossing the Woodworth kink crease J_N)."""
     mean, cov = LATERAL_PRIORS[prior]
-    model = ItdModel.woodworth()
     rng = np.random.default_rng(7)
     candidates = random_admissible_controls(rng, (N_SEARCH, 2), R_MAX, PHI_MAX)
-    best = float(
-        np.min(expected_entropy(candidates, mean, np.linalg.cholesky(cov), model, ITD_NOISE_S**2))
-    )
+    best = float(np.min(expected_entropy(candidates, mean, np.linalg.cholesky(cov), MODEL)))
     for seed in range(4):
-        plan = plan_controls(mean, cov, 2, model, ITD_NOISE_S, R_MAX, PHI_MAX, seed=seed)
+        plan = plan_controls(mean, cov, 2, MODEL, LIMITS, seed=seed)
         assert plan.expected_entropy <= best + SEARCH_TOL_NATS, (seed, plan.expected_entropy, best)
         assert admissible(plan.controls, R_MAX, PHI_MAX, ADMISSIBLE_TOL)

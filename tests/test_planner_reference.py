@@ -5,6 +5,7 @@ import pytest
 
 from binsim_loop.cues.itd_model import ItdModel
 from binsim_loop.estimation.ukf import UnscentedParams
+from binsim_loop.planning.measurement import MeasurementModel
 from binsim_loop.planning.planner import expected_entropy, random_admissible_controls
 
 # Both sides compute the same quantities in double precision, through different algorithms
@@ -103,7 +104,7 @@ def j_reference(controls, mean, cov, ut):
 @pytest.mark.parametrize("horizon", [1, 2, 3, 4])
 def test_expected_entropy_matches_loop_reference(horizon, ut):
     rng = np.random.default_rng(100 + horizon)
-    model = ItdModel.woodworth(A, C_SOUND)
+    model = MeasurementModel(ItdModel.woodworth(A, C_SOUND), R)
     priors = [
         (np.array([1.06, 1.06]), np.array([[0.126, 0.124], [0.124, 0.126]])),
         (np.array([-0.8, 1.7]), np.array([[0.02, -0.005], [-0.005, 0.04]])),
@@ -112,6 +113,6 @@ def test_expected_entropy_matches_loop_reference(horizon, ut):
         for _ in range(3):
             controls = random_admissible_controls(rng, (horizon,), 0.1, np.deg2rad(15))
             got = expected_entropy(
-                controls, mean, np.linalg.cholesky(cov), model, R, UnscentedParams(*ut)
+                controls, mean, np.linalg.cholesky(cov), model, UnscentedParams(*ut)
             )
             assert abs(got - j_reference(controls, mean, cov, ut)) <= ATOL

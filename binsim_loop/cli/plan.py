@@ -1,8 +1,9 @@
 """``binsim-loop plan --mean Y Z --cov PYY PYZ PZZ --horizon N``: the N-step planner alone.
 
-Either optimises the control sequence (eqs. (13)-(14), `binsim_loop.planning.planner.plan_controls`) or,
-with ``--controls``, evaluates the given one: J_N of eq. (9) and its gradient by forward-mode
-dual numbers. Controls in and out are lists of ``[T_y_m, T_z_m, phi_deg]`` (head frame of the
+Either optimises the control sequence (eqs. (13)-(14), `binsim_loop.planning.planner.plan_controls`)
+or, with ``--controls``, evaluates the given one: the reward (``--reward paper``: J_N of
+eqs. (8)-(9); ``--reward filter``: the entropy the UKF will have) and its gradient by
+forward-mode dual numbers. Controls in and out are lists of ``[T_y_m, T_z_m, phi_deg]`` (head frame of the
 prior, DESIGN.md conventions); the gradient is in nats per metre and nats per degree.
 """
 
@@ -18,11 +19,9 @@ import numpy as np
 from binsim_loop.cues.itd_model import DEFAULT_HEAD_RADIUS_M, DEFAULT_SOUND_SPEED, ItdModel
 from binsim_loop.errors import UserError
 from binsim_loop.estimation.ukf import UnscentedParams, entropy
-from binsim_loop.planning.planner import (
-    admissible,
-    expected_entropy_and_gradient,
-    plan_controls,
-)
+from binsim_loop.planning.measurement import MeasurementModel
+from binsim_loop.planning.planner import ControlLimits, admissible, plan_controls
+from binsim_loop.planning.rewards import REWARDS, value_and_gradient
 
 __all__ = ["add_parser", "run"]
 
@@ -63,6 +62,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         '"[[0.1, 0, 15]]" ([T_y_m, T_z_m, phi_deg] per step)',
     )
     parser.add_argument("--json", action="store_true", help="print JSON on stdout")
+    parser.add_argument(
+        "--reward",
+        choices=sorted(REWARDS),
+        default="paper",
+        help="paper: J_N of eqs. (8)-(9); filter: the entropy the UKF will have "
+        "(default %(default)s)",
+    )
     parser.add_argument(
         "--itd-model",
         choices=["woodworth", "sine"],
@@ -239,18 +245,18 @@ def run(args: argparse.Namespace) -> int:
     params = _unscented_params(args, args.horizon)
     model = _itd_model(args)
 
+    measurement = MeasurementModel.from_noise_std(model, itd_noise_s)
     result: dict[str, Any] = {
         "horizon": args.horizon,
         "mean": mean.tolist(),
         "cov": cov.tolist(),
         "itd_model": model.name,
+        "reward": args.reward,
     }
     sqrt_cov = np.linalg.cholesky(cov)
     if args.controls is not None:
         controls = _parse_controls(args.controls, args.horizon, r_max, phi_max_deg)
-        j, gradient = expected_entropy_and_gradient(
-            controls, mean, sqrt_cov, model, itd_noise_s**2, params
-        )
+        j, gradient = value_and_gradient(controls, mean, sqrt_cov, measurement, params, args.reward)
         result.update(
             controls=_to_user_units(controls),
             expected_entropy=float(j),
@@ -264,11 +270,10 @@ def run(args: argparse.Namespace) -> int:
             mean,
             cov,
             args.horizon,
-            model,
-            itd_noise_s,
-            r_max,
-            float(np.deg2rad(phi_max_deg)),
+            measurement,
+            ControlLimits(r_max, float(np.deg2rad(phi_max_deg))),
             params,
+            reward=args.reward,
             seed=args.seed,
         )
         result.update(
@@ -293,7 +298,7 @@ def _table(result: dict[str, Any]) -> str:
     lines.append(f"prior entropy      {result['entropy']:.4f} nats")
     lines.append(
         f"expected entropy   {result['expected_entropy']:.4f} nats "
-        f"(N = {result['horizon']}, {result['itd_model']})"
+        f"(N = {result['horizon']}, {result['itd_model']}, reward {result['reward']})"
     )
     lines.append(f"iterations {result['iterations']}, {result['ms']:.1f} ms")
     return "\n".join(lines)

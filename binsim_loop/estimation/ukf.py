@@ -31,6 +31,7 @@ import numpy as np
 
 from binsim_loop import dual
 from binsim_loop.dual import array_namespace
+from binsim_loop.geometry import motion as rigid_motion  # eq. (3): its one implementation
 
 __all__ = [
     "Innovation",
@@ -184,28 +185,6 @@ def wrap_innovation(angle: Any) -> Any:
     """
     turns = np.ceil((dual.value(angle) - np.pi) / (2.0 * np.pi))
     return angle - (2.0 * np.pi) * turns
-
-
-def rigid_motion(x: Any, u: Any) -> Any:
-    """Eq. (3), ``x' = R(φ)ᵀ (x - T)``, generic over duals and broadcasting over batches.
-
-    Parameters
-    ----------
-    x : ndarray or Dual, shape (..., 2), m
-        Source in the current head frame.
-    u : ndarray or Dual, shape (..., 3)
-        Control ``(T_y, T_z, φ)``, m, m, rad; broadcast against ``x``'s leading axes.
-
-    Returns
-    -------
-    ndarray or Dual, shape (..., 2), m
-    """
-    xp = array_namespace(x, u)
-    phi = u[..., 2]
-    c, s = xp.cos(phi), xp.sin(phi)
-    dy = x[..., 0] - u[..., 0]
-    dz = x[..., 1] - u[..., 1]
-    return xp.stack([c * dy + s * dz, c * dz - s * dy], axis=-1)
 
 
 def sigma_points(mean: Any, sqrt_cov: Any, params: UnscentedParams = DEFAULT_PARAMS) -> Any:

@@ -39,7 +39,14 @@ from binsim_loop.geometry import (
     rotation,
     world_to_head,
 )
-from binsim_loop.planning.planner import plan_controls, random_admissible_controls
+from binsim_loop.planning.measurement import MeasurementModel
+from binsim_loop.planning.planner import (
+    ControlLimits,
+    OptimiserSettings,
+    plan_controls,
+    plan_controls_mixture,
+    random_admissible_controls,
+)
 
 __all__ = [
     "LoopSettings",
@@ -73,7 +80,6 @@ class LoopSettings:
     itd_noise_s : float, s
         sqrt(R) of eq. (2).
     params : ukf.UnscentedParams
-    random_starts : int
     q_std_m : float, m
     handoff : str
         ``"max_weight"`` or ``"moment_matched"``.
@@ -85,6 +91,15 @@ class LoopSettings:
         Where the head's centre may go (in a room: the floor plan short of the walls). A
         step that would leave it is shortened to end on its edge, the rotation kept; the
         filter is told the motion that happened. None: the plane is unbounded.
+    reward : str
+        The planner's reward: ``"paper"`` (J_N of eqs. (8)-(9)) or ``"filter"`` (the entropy
+        the UKF will have), `binsim_loop.planning.rewards`.
+    belief : str
+        What ``nstep`` plans on: ``"handoff"`` (the hand-off Gaussian) or ``"mixture"`` (the
+        whole GMsrUKF mixture, its components' rewards weight-averaged; model mode has one
+        Gaussian, so both are the same there).
+    optimiser : OptimiserSettings
+        How the planner searches (``planner.random_starts`` is its ``n_random_starts``).
     """
 
     steps: int
@@ -97,13 +112,24 @@ class LoopSettings:
     phi_max: float
     itd_noise_s: float
     params: ukf.UnscentedParams
-    random_starts: int
     q_std_m: float
     handoff: str
     mixture: MixtureSettings
     source_world: np.ndarray
     initial_pose: np.ndarray
     floor: Rectangle | None = None
+    reward: str = "paper"
+    belief: str = "handoff"
+    optimiser: OptimiserSettings = OptimiserSettings()
+
+    @property
+    def limits(self) -> ControlLimits:
+        """The planner's admissible set (eq. (14))."""
+        return ControlLimits(self.r_max, self.phi_max)
+
+    def measurement(self, itd_model: ItdModel) -> MeasurementModel:
+        """The planner's h and R of eq. (2): ``itd_model`` with ``R = itd_noise_s²``."""
+        return MeasurementModel.from_noise_std(itd_model, self.itd_noise_s)
 
     @property
     def sqrt_q(self) -> np.ndarray | None:
@@ -170,6 +196,7 @@ def choose_controls(
     cov: np.ndarray,
     rng: np.random.Generator,
     previous: np.ndarray | None = None,
+    mixture: Mixture | None = None,
 ) -> tuple[np.ndarray, float, float]:
     """The strategy's controls from the hand-off Gaussian ``N(mean, cov)`` (head frame).
 
@@ -183,31 +210,33 @@ def choose_controls(
         For ``random``, and the seed of the planner's random starts.
     previous : ndarray, shape (N, 3), optional
         The previous plan, shifted by one step, as a warm start of ``nstep``.
+    mixture : Mixture, optional
+        The whole belief; ``nstep`` plans on it when ``settings.belief == "mixture"``.
 
     Returns
     -------
     controls : ndarray, shape (n, 3)
         ``(T_y, T_z, φ)`` rows (m, m, rad): N rows for ``nstep``, one otherwise.
     expected_entropy : float, nats
-        ``J_N`` of ``nstep``'s plan; NaN for the other strategies.
+        The reward of ``nstep``'s plan; NaN for the other strategies.
     ms : float
         Time taken to decide.
     """
     t0 = time.perf_counter()
     if settings.strategy == "nstep":
-        plan = plan_controls(
-            mean,
-            cov,
-            settings.horizon,
-            itd_model=itd_model,
-            itd_noise_s=settings.itd_noise_s,
-            r_max=settings.r_max,
-            phi_max=settings.phi_max,
+        common = dict(
+            measurement=settings.measurement(itd_model),
+            limits=settings.limits,
             params=settings.params,
+            reward=settings.reward,
+            settings=settings.optimiser,
             seed=int(rng.integers(2**31)),
-            n_random_starts=settings.random_starts,
             initial_controls=previous,
         )
+        if settings.belief == "mixture" and mixture is not None and len(mixture) > 1:
+            plan = plan_controls_mixture(mixture, settings.horizon, **common)
+        else:
+            plan = plan_controls(mean, cov, settings.horizon, **common)
         return plan.controls, float(plan.expected_entropy), (time.perf_counter() - t0) * 1e3
     if settings.strategy == "static":
         u = np.zeros((1, 3))
@@ -253,6 +282,9 @@ class _Decider:
 
     The planner's random starts at step k are seeded by k alone, so runs that differ only in
     their measurements plan the same first control (the paper's Fig. 3: no spread at k = 1).
+    Receding horizon: each plan starts from the previous one shifted by one step, with a zero
+    last control (the model-predictive-control warm start). Nothing is kept between runs: a
+    run's plans depend on its own inputs only.
     """
 
     def __init__(self, settings: LoopSettings, itd_model: ItdModel, rng: np.random.Generator):
@@ -261,7 +293,10 @@ class _Decider:
         self.expected = float("nan")
         self.k = 0
 
-    def __call__(self, mean, cov) -> tuple[np.ndarray, float, float]:
+    def __call__(
+        self, mean: np.ndarray, cov: np.ndarray, mixture: Mixture | None = None
+    ) -> tuple[np.ndarray, float, float]:
+        """The control of this step, its plan's expected entropy and the planning time (ms)."""
         s = self.settings
         self.k += 1
         rng = np.random.default_rng(self.k) if s.strategy == "nstep" else self.rng
@@ -271,24 +306,11 @@ class _Decider:
         warm = None
         if s.strategy == "nstep" and s.receding and self.queue is not None and s.horizon > 1:
             warm = np.vstack([self.queue, np.zeros((1, 3))])
-        key = None
-        if s.strategy == "nstep" and self.k == 1:
-            # the first plan depends on the prior only: runs of a batch share it (a cache)
-            key = (mean.tobytes(), np.asarray(cov).tobytes(), repr(s), repr(self.itd_model))
-        if key is not None and key in _FIRST_PLANS:
-            controls, expected, ms = _FIRST_PLANS[key]
-        else:
-            controls, expected, ms = choose_controls(s, self.itd_model, mean, cov, rng, warm)
-            if key is not None:
-                if len(_FIRST_PLANS) > 64:
-                    _FIRST_PLANS.clear()
-                _FIRST_PLANS[key] = (controls, expected, ms)
+        controls, expected, ms = choose_controls(
+            s, self.itd_model, mean, cov, rng, warm, mixture
+        )
         self.queue, self.expected = controls[1:], expected
         return controls[0], expected, ms
-
-
-#: First plans of this process, by prior and settings (a cache: results never depend on it).
-_FIRST_PLANS: dict = {}
 
 
 def kept_on_floor(floor: Rectangle | None, pose: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -482,7 +504,7 @@ def run_audio_loop(
                 )
             )
             break
-        u, expected, ms = decide(mean, cov)
+        u, expected, ms = decide(mean, cov, mixture)
         u = kept_on_floor(settings.floor, pose, u)
         records.append(
             _record(k, t, pose, mean, cov, settings.source_world, u, expected, ms, mixture)

@@ -32,6 +32,7 @@ from binsim_loop.errors import ScenarioError
 from binsim_loop.estimation.gmukf import MixtureSettings, mixture_from_gaussian
 from binsim_loop.estimation.ukf import UnscentedParams
 from binsim_loop.geometry import head_to_world
+from binsim_loop.planning.planner import OptimiserSettings
 from binsim_loop.scenario import Scenario
 from binsim_loop.simulation.loop import LoopSettings, RunResult, run_audio_loop, run_model_loop
 
@@ -317,13 +318,15 @@ def loop_settings(scenario: Scenario) -> LoopSettings:
         phi_max=float(np.deg2rad(p.phi_max_deg)),
         itd_noise_s=p.itd_noise_us * 1e-6,
         params=params,
-        random_starts=p.random_starts,
         q_std_m=f.q_std_m,
         handoff=f.handoff,
         mixture=MixtureSettings(f.prune_below, f.merge_distance, f.max_components, params),
         source_world=np.array(scenario.source.position, dtype=float),
         initial_pose=initial_pose(scenario),
         floor=None if scenario.room is None else room_floor(scenario.room),
+        reward=p.reward,
+        belief=p.belief,
+        optimiser=OptimiserSettings(n_random_starts=p.random_starts),
     )
 
 

@@ -1,0 +1,43 @@
+"""The loop's planning keeps no state between runs, and its receding-horizon warm start is used."""
+
+import numpy as np
+
+from binsim_loop.scenario import load_scenario, shipped_scenario
+from binsim_loop.simulation import loop
+from binsim_loop.simulation.scene import itd_model_for, loop_settings, run_scenario
+
+
+def test_no_module_level_plan_cache():
+    assert not hasattr(loop, "_FIRST_PLANS")
+
+
+def test_the_same_run_twice_plans_afresh_and_identically():
+    """Regression: a process-wide cache of first plans replayed the first run's planner_ms at
+    k = 0 in every later run (issue 10). Now each run plans its own first step."""
+    scenario = load_scenario(shipped_scenario("paper_fig3.toml"), ["planner.horizon=2", "seed=3"])
+    first, second = run_scenario(scenario), run_scenario(scenario)
+    for a, b in zip(first.records, second.records, strict=True):
+        np.testing.assert_array_equal(a.control, b.control)
+        assert a.entropy == b.entropy
+    assert first.records[0].planner_ms > 0 and second.records[0].planner_ms > 0
+
+
+def test_receding_horizon_warm_start_is_the_shifted_previous_plan(monkeypatch):
+    scenario = load_scenario(shipped_scenario("paper_fig3.toml"), ["planner.horizon=3"])
+    settings, model = loop_settings(scenario), itd_model_for(scenario)
+    seen = []
+    real = loop.choose_controls
+
+    def spy(settings, itd_model, mean, cov, rng, previous=None, mixture=None):
+        out = real(settings, itd_model, mean, cov, rng, previous, mixture)
+        seen.append((None if previous is None else previous.copy(), out[0].copy()))
+        return out
+
+    monkeypatch.setattr(loop, "choose_controls", spy)
+    loop.run_model_loop(
+        settings, model, np.array(scenario.prior.mean), np.array(scenario.prior.cov), seed=1
+    )
+    assert seen[0][0] is None
+    for (_, plan), (warm, _) in zip(seen[:-1], seen[1:], strict=True):
+        np.testing.assert_array_equal(warm[:-1], plan[1:])
+        np.testing.assert_array_equal(warm[-1], np.zeros(3))
