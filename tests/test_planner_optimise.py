@@ -69,7 +69,7 @@ def test_warm_start_is_never_lost(horizon):
         MODEL,
         LIMITS,
         initial_controls=warm,
-        settings=OptimiserSettings(n_random_starts=0),
+        settings=OptimiserSettings(n_starts=0),
     )
     assert plan.expected_entropy <= j_warm
     assert admissible(plan.controls, R_MAX, PHI_MAX, ADMISSIBLE_TOL)

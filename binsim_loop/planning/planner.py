@@ -96,13 +96,13 @@ class OptimiserSettings:
 
     Attributes
     ----------
-    n_random_starts : int
-        Starts added to the fixed ones (``initial_controls`` if given, towards the belief,
-        ± full rotation): the lowest of the zero sequence and ``n_screen`` seeded random
-        admissible sequences, screened in one batched float pass.
+    n_starts : int
+        Starts of the local descent besides ``initial_controls`` (always one if given): the
+        lowest of a screen of the zero sequence, towards the belief, ± full rotation and
+        ``n_screen`` seeded random admissible sequences, in one batched float pass.
     n_screen : int or None
         Random sequences screened; None: `SCREEN_N2` for N = 2, else
-        ``min(1024, max(32, 4096 // N³))`` (the reward is rugged where sigma points cross the
+        ``min(64, max(32, 4096 // N³))`` (the reward is rugged where sigma points cross the
         Woodworth kink, so a cheap global screen matters most for short horizons).
     max_iterations : int
         Projected-gradient iterations at most.
@@ -114,34 +114,30 @@ class OptimiserSettings:
         Window of the stopping rule, iterations; None: 2 for N = 1 (three variables: the
         quasi-Newton steps have converged by then), else 3.
     n_backtracks : int
-        Step sizes tried per iteration on the projected-gradient arc (halving).
-    n_newton_trials : int
-        Step sizes tried per iteration on the quasi-Newton arc (0 disables it); all trials of
-        an iteration are evaluated in one batched pass.
+        Shorter steps (halving) tried on each arc when neither full step is acceptable.
     armijo : float
         Sufficient-decrease constant σ of the Armijo rule.
     n_memory : int
         Length of the non-monotone Armijo reference (max of the last values); 1 makes the line
         search monotone.
-    prune_every : int
-        Every ``prune_every`` iterations the start with the highest value stops, until one is
-        left (the cost of an iteration grows with the number of starts).
+    keep_after : int
+        After this many iterations only the best start goes on (the cost of an iteration
+        grows with the number of starts).
     n_polish : int or None
         Samples per round of a derivative-free polish of the answer (`_polish`); None:
         `POLISH_SAMPLES` for N = 2 (it closes gaps of up to 0.07 nats on lateral beliefs) and
         none otherwise.
     """
 
-    n_random_starts: int = 2
+    n_starts: int = 3
     n_screen: int | None = None
     max_iterations: int = 40
-    ftol_nats: float = 1e-5
+    ftol_nats: float = 1e-4
     n_stall: int | None = None
     n_backtracks: int = 6
-    n_newton_trials: int = 2
     armijo: float = 1e-4
     n_memory: int = 5
-    prune_every: int = 3
+    keep_after: int = 3
     n_polish: int | None = None
 
 
@@ -253,43 +249,40 @@ def _starts(
     horizon: int,
     r_max: float,
     phi_max: float,
-    n_random: int,
+    n_starts: int,
     n_screen: int,
     rng: np.random.Generator,
     objective: Any,
     extra: np.ndarray | None = None,
 ) -> tuple[np.ndarray, float]:
-    """Starting sequences: fixed ones, then the best of a screen (one batched float pass).
+    """Starting sequences: the warm start, then the best of a screen (one batched float pass).
 
-    The fixed starts are ``extra`` (e.g. the previous plan shifted), towards the belief and
-    ± full rotation at every step; then come the ``n_random`` lowest-J_N of the zero sequence
-    and ``n_screen`` seeded random admissible sequences.
+    The screen holds the zero sequence, towards the belief, ± full rotation at every step and
+    ``n_screen`` seeded random admissible sequences; the ``n_starts`` lowest of them are
+    started from, after ``extra`` (e.g. the previous plan shifted), which always is.
 
     Returns
     -------
-    starts : ndarray, shape (n_fixed + n_random, N, 3)
+    starts : ndarray, shape (n_starts (+ 1), N, 3)
         m, m, rad.
     j_zero : float, nats
-        J_N of the zero sequence (the "do nothing" reference).
+        The value of the zero sequence (the "do nothing" reference).
     """
-    fixed = [
-        _towards_belief(mean, horizon, r_max, phi_max)[None],
-        np.tile([0.0, 0.0, phi_max], (1, horizon, 1)),
-        np.tile([0.0, 0.0, -phi_max], (1, horizon, 1)),
-    ]
-    if extra is not None:
-        fixed.insert(0, extra.reshape(1, horizon, 3))
     pool = np.concatenate(
         [
             np.zeros((1, horizon, 3)),
+            _towards_belief(mean, horizon, r_max, phi_max)[None],
+            np.tile([0.0, 0.0, phi_max], (1, horizon, 1)),
+            np.tile([0.0, 0.0, -phi_max], (1, horizon, 1)),
             random_admissible_controls(rng, (n_screen, horizon), r_max, phi_max),
         ]
     )
     j_pool = np.asarray(objective(pool))
-    # the fixed starts lie in different basins (J_N is multimodal), the screen adds the best
-    # of the zero and the random sequences
-    order = np.argsort(j_pool, kind="stable")[:n_random]
-    return np.concatenate(fixed + [pool[order]]), float(j_pool[0])
+    order = np.argsort(j_pool, kind="stable")[: max(1, n_starts)]
+    starts = pool[order]
+    if extra is not None:
+        starts = np.concatenate([extra.reshape(1, horizon, 3), starts])
+    return starts, float(j_pool[0])
 
 
 def _bfgs_inverse_update(h_inv: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -355,37 +348,37 @@ def _reduced_gradient(v: np.ndarray, g: np.ndarray, tol: float = 1e-9) -> np.nda
     return np.concatenate([gt, gp], axis=-1)
 
 
-def _projected_gradient(
+def _minimise(
     v: np.ndarray,
     scale: np.ndarray,
     objective: Any,
     objective_and_gradient: Any,
-    max_iterations: int,
-    ftol_nats: float,
+    settings: OptimiserSettings,
     n_stall: int,
-    n_backtracks: int,
-    armijo: float,
-    n_memory: int,
-    n_newton_trials: int,
-    prune_every: int,
     trace: list | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Projected gradient with a quasi-Newton arc, in scaled variables, starts in lockstep.
+    """Projected quasi-Newton descent in scaled variables, several starts in lockstep.
 
-    Every iteration of every start evaluates, in one batched float pass, two projected arcs
-    of eq. (14) from the current point ``v`` with gradient ``g``:
+    Every iteration of every active start evaluates, **with their gradients in one batched
+    pass**, two points of eq. (14)'s projection from the current point ``v`` with gradient
+    ``g``:
 
-    - the spectral projected-gradient arc ``P(v - t·β·g)``, ``β`` the Barzilai-Borwein step,
-      ``t = 1, ½, ¼, …`` (Birgin, Martínez & Raydan 2000);
-    - the scaled arc ``P(v - t·H g)``, ``H`` a BFGS approximation of the inverse Hessian of
-      J_N built from the accepted steps (a variable-metric gradient step, then the same
-      projection).
+    - the quasi-Newton point ``P(v - H g_f)``, ``H`` a BFGS approximation of the inverse
+      Hessian built from the accepted steps on the free variables (``g_f``: the gradient
+      without the components the projection cancels, `_reduced_gradient`);
+    - the spectral projected-gradient point ``P(v - β g)``, ``β`` the Barzilai-Borwein step
+      (Birgin, Martínez & Raydan 2000).
 
-    The accepted point is the lowest of the trials that satisfy the Armijo condition along the
+    The lower of those satisfying the (non-monotone, Grippo et al.) Armijo condition along the
     projection arc (Bertsekas 1976), ``J(trial) ≤ J_ref - σ gᵀ(v - trial)`` with
-    ``gᵀ(v - trial) > 0`` and ``J_ref`` the largest of the last ``n_memory`` values (the
-    non-monotone rule of Grippo et al.). The gradient arc alone is a convergent projected
-    gradient method; the scaled arc only ever replaces it by a lower acceptable point.
+    ``gᵀ(v - trial) > 0``, is taken. Only when neither is acceptable are shorter steps
+    ``t = ½, ¼, …`` of both arcs tried, in one batched float pass, followed by the gradient at
+    the accepted point. The gradient arc alone is a convergent projected-gradient method; the
+    quasi-Newton point only ever replaces it by a lower acceptable point. Near a minimum the
+    quasi-Newton point is accepted at once, so an iteration costs one batched value-and-gradient
+    pass.
+
+    After ``settings.keep_after`` iterations only the best start goes on.
 
     Parameters
     ----------
@@ -394,19 +387,14 @@ def _projected_gradient(
     scale : ndarray, shape (3,)
         ``(r_max, r_max, φ_max)``: controls are ``v * scale``.
     objective : callable
-        J_N on controls of shape (..., N, 3) (floats, batched).
+        The reward on controls of shape (..., N, 3) (floats, batched).
     objective_and_gradient : callable
-        (J_N, ∂J_N/∂u) on controls of shape (B', N, 3).
-    max_iterations, ftol_nats, n_stall, n_backtracks, armijo, n_memory
-        See `plan_controls`.
-    n_newton_trials : int
-        Trial steps ``t = 1, ½, …`` on the quasi-Newton arc (0: plain spectral projected
-        gradient).
-    prune_every : int
-        Every ``prune_every`` iterations the active start with the highest J stops, until one
-        is left.
+        (value, gradient) on controls of shape (..., N, 3).
+    settings : OptimiserSettings
+    n_stall : int
+        Window of the stopping rule, iterations.
     trace : list, optional
-        If given, the best J of every start is appended after each iteration.
+        If given, the best value of every start is appended after each iteration.
 
     Returns
     -------
@@ -417,6 +405,7 @@ def _projected_gradient(
         Gradient with respect to the scaled variables.
     iterations : ndarray, shape (B,)
     """
+    s = settings
     v = project_controls(v, 1.0, 1.0)
     n_starts, horizon = v.shape[:2]
     n = 3 * horizon
@@ -425,61 +414,82 @@ def _projected_gradient(
     j_val, grad = objective_and_gradient(v * scale)
     grad = grad * scale
     best_v, best_j, best_g, best_it = v.copy(), j_val.copy(), grad.copy(), iterations.copy()
-    history = np.tile(j_val[:, None], (1, n_memory))  # last J values (non-monotone rule)
-    overall = [float(best_j.min())]  # best J over all starts, after each iteration
+    history = np.tile(j_val[:, None], (1, s.n_memory))  # last values (non-monotone rule)
+    overall = [float(best_j.min())]  # best value over all starts, after each iteration
     # first trial step: a move of 0.5 (in units of the limits) along the steepest descent
     step = 0.5 / np.maximum(np.sqrt(np.sum(grad * grad, axis=(1, 2))), 1e-12)
     h_inv = step[:, None, None] * np.eye(n)
     fresh = np.ones(n_starts, dtype=bool)  # H not yet updated: scale it at the first pair
-    shrink = 0.5 ** np.arange(n_backtracks)
-    for iteration in range(max_iterations):
-        if iteration > 0 and iteration % prune_every == 0 and np.count_nonzero(active) > 1:
-            # keep the most promising starts only: the cost of a pass scales with the batch
-            active[np.argmax(np.where(active, best_j, -np.inf))] = False
+    shrink = 0.5 ** np.arange(1, s.n_backtracks + 1)
+    for iteration in range(s.max_iterations):
+        if iteration == s.keep_after and np.count_nonzero(active) > 1:
+            # the cost of a pass grows with the batch: only the most promising start goes on
+            keep = np.argmin(np.where(active, best_j, np.inf))
+            active[:] = False
+            active[keep] = True
         idx = np.flatnonzero(active)
         if idx.size == 0:
             break
         g = grad[idx]
-        steps = step[idx, None] * shrink[None, :]  # (b, K)
         g_free = _reduced_gradient(v[idx], g)
         newton = -np.einsum("bij,bj->bi", h_inv[idx], g_free.reshape(-1, n)).reshape(g.shape)
-        directions = np.concatenate(
-            [
-                -steps[..., None, None] * g[:, None],
-                shrink[None, :n_newton_trials, None, None] * newton[:, None],
-            ],
-            axis=1,
-        )
-        trial = project_controls(v[idx, None] + directions, 1.0, 1.0)  # (b, 2K, N, 3)
-        j_trial = np.asarray(objective(trial * scale))  # (b, 2K)
-        decrease = np.sum(g[:, None] * (v[idx, None] - trial), axis=(-2, -1))
+        gradient_step = -step[idx, None, None] * g
+        trial = project_controls(v[idx, None] + np.stack([newton, gradient_step], axis=1), 1, 1)
+        j_trial, g_trial = objective_and_gradient(trial * scale)  # (b, 2), (b, 2, N, 3)
+        g_trial = g_trial * scale
         reference = history[idx].max(axis=1)
-        ok = (j_trial <= reference[:, None] - armijo * decrease) & (decrease > 0)
+        decrease = np.sum(g[:, None] * (v[idx, None] - trial), axis=(-2, -1))
+        ok = (j_trial <= reference[:, None] - s.armijo * decrease) & (decrease > 0)
         has = ok.any(axis=1)
         pick = np.argmin(np.where(ok, j_trial, np.inf), axis=1)
-        # no acceptable step: shrink further next time, stop once the steps are negligible
-        failed = idx[~has]
-        step[failed] = steps[~has, -1] * 0.5
-        h_inv[failed] *= shrink[-1] * 0.5
-        active[failed[step[failed] < 1e-8]] = False
+        rows = np.arange(idx.size)
+        v_new, j_new, g_new = trial[rows, pick], j_trial[rows, pick], g_trial[rows, pick]
+        taken = np.where(pick == 1, step[idx], 0.0)  # the step length of a gradient move
+        if not has.all():
+            # neither point acceptable: shorter steps on both arcs, values only, one pass
+            bad = np.flatnonzero(~has)
+            arcs = np.concatenate(
+                [
+                    shrink[None, :, None, None] * newton[bad, None],
+                    shrink[None, :, None, None] * gradient_step[bad, None],
+                ],
+                axis=1,
+            )
+            shorter = project_controls(v[idx[bad], None] + arcs, 1.0, 1.0)  # (b', 2K, N, 3)
+            j_short = np.asarray(objective(shorter * scale))
+            dec = np.sum(g[bad, None] * (v[idx[bad], None] - shorter), axis=(-2, -1))
+            ok2 = (j_short <= reference[bad, None] - s.armijo * dec) & (dec > 0)
+            found = ok2.any(axis=1)
+            pick2 = np.argmin(np.where(ok2, j_short, np.inf), axis=1)
+            fixed = bad[found]
+            if fixed.size:
+                points = shorter[found, pick2[found]]
+                jf, gf = objective_and_gradient(points * scale)
+                v_new[fixed], j_new[fixed], g_new[fixed] = points, jf, gf * scale
+                k = pick2[found]
+                taken[fixed] = np.where(
+                    k >= s.n_backtracks, step[idx[fixed]] * shrink[k % s.n_backtracks], 0.0
+                )
+                has[fixed] = True
+            failed = idx[bad[~found]]
+            # no acceptable step: shrink further next time, stop once the steps are negligible
+            step[failed] *= shrink[-1] * 0.5
+            h_inv[failed] *= shrink[-1] * 0.5
+            active[failed[step[failed] < 1e-8]] = False
         moved = idx[has]
         if moved.size > 0:
             sel = np.flatnonzero(has)
-            v_new = trial[sel, pick[sel]]
+            v_new, j_new, g_new = v_new[sel], j_new[sel], g_new[sel]
             s_vec = v_new - v[moved]
             v[moved] = v_new
             iterations[moved] += 1
-            jv, g_new = objective_and_gradient(v_new * scale)
-            g_new = g_new * scale
             y_vec = g_new - grad[moved]
             y_free = _reduced_gradient(v_new, g_new) - _reduced_gradient(v_new - s_vec, grad[moved])
             sy = np.sum(s_vec * y_vec, axis=(1, 2))
             ss = np.sum(s_vec * s_vec, axis=(1, 2))
-            # Barzilai-Borwein trial step for the next iteration (spectral projected gradient)
-            taken = np.where(
-                pick[sel] < n_backtracks, steps[sel, pick[sel] % n_backtracks], step[moved]
-            )
-            bb = np.where(sy > 0, ss / np.where(sy > 0, sy, 1.0), 4.0 * taken)
+            # Barzilai-Borwein step for the next iteration (spectral projected gradient)
+            fallback = 4.0 * np.where(taken[sel] > 0, taken[sel], step[moved])
+            bb = np.where(sy > 0, ss / np.where(sy > 0, sy, 1.0), fallback)
             step[moved] = np.clip(bb, 1e-6, 1e3)
             # inverse-Hessian approximation: scaled by sᵀy/yᵀy before its first update
             sy_free = np.sum(s_vec * y_free, axis=(1, 2))
@@ -491,30 +501,30 @@ def _projected_gradient(
             h_inv[moved] = _bfgs_inverse_update(
                 h_inv[moved], s_vec.reshape(-1, n), y_free.reshape(-1, n)
             )
-            history[moved] = np.concatenate([history[moved, 1:], jv[:, None]], axis=1)
-            better = jv < best_j[moved]
+            history[moved] = np.concatenate([history[moved, 1:], j_new[:, None]], axis=1)
+            better = j_new < best_j[moved]
             bm = moved[better]
-            best_v[bm], best_j[bm], best_g[bm] = v_new[better], jv[better], g_new[better]
+            best_v[bm], best_j[bm], best_g[bm] = v_new[better], j_new[better], g_new[better]
             best_it[bm] = iterations[bm]
-            j_val[moved] = jv
+            j_val[moved] = j_new
             grad[moved] = g_new
             active[moved[ss < 1e-16]] = False  # a negligible move: converged
-        # stopping rule: the best J over all starts improved by less than ftol_nats over the
-        # last n_stall iterations
-        overall.append(float(best_j.min()))
-        if len(overall) > n_stall and overall[-1 - n_stall] - overall[-1] < ftol_nats:
-            break
         if trace is not None:
             trace.append(best_j.copy())
+        # stopping rule: the best value over all starts improved by less than ftol_nats over
+        # the last n_stall iterations
+        overall.append(float(best_j.min()))
+        if len(overall) > n_stall and overall[-1 - n_stall] - overall[-1] < s.ftol_nats:
+            break
 
     return best_v, best_j, best_g, best_it
 
 
 #: Random sequences screened for N = 2 (about 15 ms; 48 of 48 lateral cases within 0.005 nats
 #: of a 20 000-sample search, against 9 of 48 with the general rule).
-SCREEN_N2 = 8192
+SCREEN_N2 = 1024
 #: Samples per round of the derivative-free polish (`_polish`), used by default for N = 2.
-POLISH_SAMPLES = 512
+POLISH_SAMPLES = 64
 #: Radii of its rounds, in units of (r_max, r_max, φ_max); two rounds each.
 POLISH_RADII = (0.3, 0.1, 0.03, 0.01)
 
@@ -708,7 +718,7 @@ def _plan(
     if n_screen is None:
         # N = 2 is cheap to evaluate in bulk and, on lateral beliefs, creased enough that a
         # small screen misses the best basin (by up to 0.07 nats); see `_polish`
-        n_screen = SCREEN_N2 if horizon == 2 else min(1024, max(32, 4096 // horizon**3))
+        n_screen = SCREEN_N2 if horizon == 2 else min(64, max(32, 4096 // horizon**3))
     extra = None
     if initial_controls is not None:
         extra = project_controls(
@@ -716,22 +726,11 @@ def _plan(
         )
     aim = np.einsum("c,ci->i", weights, means)
     starts, j_zero = _starts(
-        aim, horizon, r_max, phi_max, max(0, s.n_random_starts), n_screen, rng, objective, extra
+        aim, horizon, r_max, phi_max, s.n_starts, n_screen, rng, objective, extra
     )
 
-    v, j_val, grad, iterations = _projected_gradient(
-        starts / scale,
-        scale,
-        objective,
-        objective.with_gradient,
-        s.max_iterations,
-        s.ftol_nats,
-        n_stall,
-        s.n_backtracks,
-        s.armijo,
-        s.n_memory,
-        s.n_newton_trials,
-        s.prune_every,
+    v, j_val, grad, iterations = _minimise(
+        starts / scale, scale, objective, objective.with_gradient, s, n_stall
     )
     best = int(np.argmin(j_val))
     controls = project_controls(v[best] * scale, r_max, phi_max)

@@ -106,18 +106,37 @@ def _motion_maps(controls: Any, xp: Any) -> tuple[Any, Any]:
     c, s = first_column[..., 0], -first_column[..., 1]
     cc, ss, cs = c * c, s * s, c * s
     cs2, c2s2 = 2.0 * cs, cc - ss
-    maps = dual.assemble(
+    maps = _sparse_matrix(
         [
-            [c, s, 0.0, 0.0, 0.0],
-            [-s, c, 0.0, 0.0, 0.0],
-            [0.0, 0.0, cc, cs2, ss],
-            [0.0, 0.0, -cs, c2s2, cs],
-            [0.0, 0.0, ss, -cs2, cc],
-        ]
-    )
+            ((0, 0), c), ((0, 1), s), ((1, 0), -s), ((1, 1), c),
+            ((2, 2), cc), ((2, 3), cs2), ((2, 4), ss),
+            ((3, 2), -cs), ((3, 3), c2s2), ((3, 4), cs),
+            ((4, 2), ss), ((4, 3), -cs2), ((4, 4), cc),
+        ],
+        5,
+    )  # fmt: skip
     shape = tuple(np.shape(dual.value(controls))[:-1]) + (3,)
     shifts = xp.concatenate([controls[..., :2], np.zeros(shape)], axis=-1)
     return maps, shifts
+
+
+def _sparse_matrix(entries: list, size: int) -> Any:
+    """A stack of ``size × size`` matrices, zero but for ``entries`` ``((i, j), x)``.
+
+    ``x`` are arrays or duals of one shape S; the result has shape S + (size, size).
+    """
+    first = entries[0][1]
+    shape = np.shape(dual.value(first))
+    out = np.zeros(shape + (size, size))
+    if type(first) is not dual.Dual:
+        for (i, j), x in entries:
+            out[..., i, j] = x
+        return out
+    deriv = np.zeros(shape + (size, size, first.n_directions))
+    for (i, j), x in entries:
+        out[..., i, j] = x.value
+        deriv[..., i, j, :] = x.deriv
+    return dual.Dual(out, deriv)
 
 
 def time_update(state: Any, maps: Any, shifts: Any) -> Any:

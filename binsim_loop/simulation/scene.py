@@ -326,7 +326,7 @@ def loop_settings(scenario: Scenario) -> LoopSettings:
         floor=None if scenario.room is None else room_floor(scenario.room),
         reward=p.reward,
         belief=p.belief,
-        optimiser=OptimiserSettings(n_random_starts=p.random_starts),
+        optimiser=OptimiserSettings(n_starts=p.random_starts),
     )
 
 
