@@ -1,9 +1,17 @@
-"""Writing results: atomic files, so an interrupted run never leaves one that looks whole."""
+"""Writing results: atomic files, so an interrupted run never leaves one that looks whole.
+
+Every output file is written under a unique temporary name in its own folder
+(`replacing`), then renamed into place; if the writing fails, the temporary file is removed
+and the old file, if any, is left as it was.
+"""
 
 from __future__ import annotations
 
 import json
 import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +19,14 @@ import numpy as np
 from binsim_loop.audio.render import PoseTrack
 from binsim_loop.errors import UserError
 
-__all__ = ["output_dir", "pose_track_json", "write_json_atomic", "write_text_atomic"]
+__all__ = [
+    "output_dir",
+    "pose_track_json",
+    "replacing",
+    "write_csv_atomic",
+    "write_json_atomic",
+    "write_text_atomic",
+]
 
 
 def output_dir(path: str | Path) -> Path:
@@ -24,12 +39,40 @@ def output_dir(path: str | Path) -> Path:
     return path
 
 
+@contextmanager
+def replacing(path: str | Path) -> Iterator[Path]:
+    """A unique temporary path beside ``path``, renamed to ``path`` when the block succeeds.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to (re)place.
+
+    Yields
+    ------
+    Path
+        ``.NAME.XXXXXXXX.tmp`` in the same folder (unique, so two processes writing the same
+        file never share a temporary file); the caller writes it. If the block raises, the
+        temporary file is removed and ``path`` is untouched.
+    """
+    path = Path(path)
+    fd, name = tempfile.mkstemp(
+        prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent
+    )
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
 def write_text_atomic(path: str | Path, text: str) -> None:
     """Write text under a temporary name, then rename it into place."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    with replacing(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
 
 
 def _default(value):

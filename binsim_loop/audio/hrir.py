@@ -14,9 +14,9 @@ the measured HRIR exactly.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import hashlib
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
-from functools import cached_property
 
 import numpy as np
 import scipy.fft as sfft
@@ -42,6 +42,10 @@ __all__ = [
 class HrirSet:
     """Head-related impulse responses of the horizontal plane.
 
+    Frozen: its arrays are made read-only, and its onsets and content digest are computed
+    once, at construction. Tables derived from a set (a renderer's aligned spectra) are keyed
+    by its `digest`, so they follow its content, whatever object holds it.
+
     Attributes
     ----------
     fs : float, Hz
@@ -54,6 +58,10 @@ class HrirSet:
         Measurement distance r₀: at r₀ a response plays exactly as measured.
     name : str
         Where the set came from (a file path), for logs.
+    onsets : ndarray, shape (n_directions, 2), samples
+        Each response's onset delay (`onset_delays`), derived from ``hrirs``.
+    digest : str
+        SHA-256 of the rate, distance, directions and responses (hex).
     """
 
     fs: float
@@ -61,23 +69,28 @@ class HrirSet:
     hrirs: np.ndarray
     distance_m: float
     name: str = ""
+    onsets: np.ndarray = field(init=False, repr=False)
+    digest: str = field(init=False, repr=False)
+
+    def __post_init__(self):
+        azimuths = np.array(self.azimuths, dtype=float)
+        hrirs = np.array(self.hrirs, dtype=float)
+        onsets = onset_delays(hrirs)
+        for array in (azimuths, hrirs, onsets):
+            array.flags.writeable = False
+        # set once while the object is being built (the usual idiom of a frozen dataclass)
+        object.__setattr__(self, "azimuths", azimuths)
+        object.__setattr__(self, "hrirs", hrirs)
+        object.__setattr__(self, "onsets", onsets)
+        content = hashlib.sha256(np.array([self.fs, self.distance_m]).tobytes())
+        content.update(azimuths.tobytes())
+        content.update(hrirs.tobytes())
+        object.__setattr__(self, "digest", content.hexdigest())
 
     @property
     def n_taps(self) -> int:
         """Length of each response, samples."""
         return self.hrirs.shape[-1]
-
-    @cached_property
-    def onsets(self) -> np.ndarray:
-        """Each response's onset delay (`onset_delays`), shape (n_directions, 2), samples."""
-        return onset_delays(self.hrirs)
-
-    def aligned(self, n_fft: int) -> AlignedSpectra:
-        """`aligned_spectra` of this set at ``n_fft`` (complex128), computed once per length."""
-        cache = self.__dict__.setdefault("_aligned", {})
-        if n_fft not in cache:
-            cache[n_fft] = aligned_spectra(self, n_fft)
-        return cache[n_fft]
 
 
 def resample_hrir_set(hrir_set: HrirSet, fs: float) -> HrirSet:
@@ -272,7 +285,7 @@ def interpolate_hrir(hrir_set: HrirSet, theta: float, margin: int = 32) -> np.nd
     ndarray, shape (2, n_taps + margin)
     """
     n_fft = sfft.next_fast_len(2 * (hrir_set.n_taps + margin))
-    spectra = spectra_at(hrir_set.aligned(n_fft), theta)[0]
+    spectra = spectra_at(aligned_spectra(hrir_set, n_fft), theta)[0]
     return sfft.irfft(spectra, n_fft, axis=-1)[:, : hrir_set.n_taps + margin]
 
 

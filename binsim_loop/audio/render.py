@@ -33,8 +33,8 @@ Rendering is exact in chunks: the block grid is tied to absolute sample indices,
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 import scipy.fft as sfft
@@ -157,7 +157,6 @@ def _sinc_table(half_width: int, n_fractions: int) -> np.ndarray:
 FD_HALF_WIDTH = 8
 #: Fractional delays are rounded to 1/FRACTIONS of a sample (0.02 µs at 44.1 kHz).
 FRACTIONS = 1024
-_SINC = {}
 
 
 def fractional_delay(
@@ -210,11 +209,12 @@ def _interpolate(padded: np.ndarray, at: np.ndarray, half_width: int) -> np.ndar
     return np.einsum("ij,ij->i", neighbours, _sinc(half_width)[index])
 
 
-def _sinc(half_width: int) -> np.ndarray:
-    """The interpolator's table (`_sinc_table` at ``FRACTIONS``), built once per width."""
-    if half_width not in _SINC:
-        _SINC[half_width] = _sinc_table(half_width, FRACTIONS)
-    return _SINC[half_width]
+@functools.lru_cache(maxsize=4)
+def _sinc(half_width: int, n_fractions: int = FRACTIONS) -> np.ndarray:
+    """The interpolator's table (`_sinc_table`), read-only: a pure function of its arguments."""
+    table = _sinc_table(half_width, n_fractions)
+    table.flags.writeable = False
+    return table
 
 
 def constant_delay(
@@ -322,12 +322,20 @@ class Renderer:
     block : int, samples
         Filter-update interval (and crossfade length); ≤ 256 at 44.1 kHz.
     sound_speed : float, m/s
+
+    Notes
+    -----
+    The renderer owns its tables: the aligned spectra of its own set, built at construction,
+    and those of other sets its sources bring (`VirtualSource.hrirs`) and of the shared-FFT
+    path, built on first use and keyed by the set's content (`HrirSet.digest`) and FFT size.
+    They are derived data: nothing rendered depends on what was rendered before.
     """
 
     hrir_set: HrirSet
     block: int = 256
     sound_speed: float = 343.0
     aligned: AlignedSpectra = field(init=False, repr=False)
+    _tables: dict = field(init=False, repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self):
         if self.block < 1:
@@ -435,11 +443,6 @@ class Renderer:
         planar = np.hypot(*(np.asarray(source.position)[:, None] - poses[:, :2].T))
         return np.maximum(np.hypot(planar, source.height), MIN_DISTANCE_M)
 
-    @cached_property
-    def _tables(self) -> dict:
-        """Aligned spectra of other HRIR sets (`VirtualSource.hrirs`), by ``id`` and FFT size."""
-        return {}
-
     def _check_hrirs(self, hrirs: HrirSet) -> None:
         own = self.hrir_set
         if hrirs.fs != own.fs or hrirs.distance_m != own.distance_m or hrirs.n_taps > own.n_taps:
@@ -452,33 +455,37 @@ class Renderer:
         """The exact path's aligned spectra of a source's HRIRs."""
         if source.hrirs is None or source.hrirs is self.hrir_set:
             return self.aligned
-        key = (id(source.hrirs), self.aligned.n_fft)
+        key = (source.hrirs.digest, self.aligned.n_fft)
         if key not in self._tables:
             self._check_hrirs(source.hrirs)
-            aligned = aligned_spectra(source.hrirs, self.aligned.n_fft, dtype=np.complex64)
-            self._tables[key] = (source.hrirs, aligned)  # the set is kept so its id stays unique
-        return self._tables[key][1]
+            self._tables[key] = aligned_spectra(
+                source.hrirs, self.aligned.n_fft, dtype=np.complex64
+            )
+        return self._tables[key]
 
     def _shared_for(self, hrirs: HrirSet | None) -> AlignedSpectra:
         """`render_many_sources`' aligned spectra (on its longer FFT grid) of a set of HRIRs."""
         hrirs = self.hrir_set if hrirs is None else hrirs
         n_fft = self.aligned.n_fft + self.block
-        key = (id(hrirs), n_fft)
+        key = (hrirs.digest, n_fft)
         if key not in self._tables:
             self._check_hrirs(hrirs)
-            self._tables[key] = (hrirs, aligned_spectra(hrirs, n_fft, dtype=np.complex64))
-        return self._tables[key][1]
+            self._tables[key] = aligned_spectra(hrirs, n_fft, dtype=np.complex64)
+        return self._tables[key]
 
-    @cached_property
+    @property
     def _shared(self) -> _SharedTables:
         """Tables of `render_many_sources`, built on first use."""
+        if "shared" in self._tables:
+            return self._tables["shared"]
         aligned = self._shared_for(None)
         n_fft = aligned.n_fft
         # room for the largest onset of any set with at most n_taps taps, plus a block
         n_whole = self.hrir_set.n_taps + self.block + 2
         k = np.arange(n_fft // 2 + 1)
         whole = np.exp(-2j * np.pi * np.arange(n_whole)[:, None] * k / n_fft).astype(np.complex64)
-        return _SharedTables(aligned, whole)
+        self._tables["shared"] = _SharedTables(aligned, whole)
+        return self._tables["shared"]
 
     def render_many_sources(
         self,

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
 from binsim_loop.audio.signals import resample_signal
 from binsim_loop.errors import AudioFileError
+from binsim_loop.outputs import replacing
 
 __all__ = ["PEAK_LEVEL", "read_mono_wav", "write_binaural_wav"]
 
@@ -76,7 +76,6 @@ def write_binaural_wav(path: str | Path, ears: np.ndarray, fs: float) -> float:
     path = Path(path)
     peak = float(np.max(np.abs(ears))) if ears.size else 0.0
     gain = PEAK_LEVEL / peak if peak > 0 else 1.0
-    tmp = path.with_name(f".{path.name}.tmp")
-    soundfile.write(str(tmp), (gain * ears).T, int(round(fs)), subtype="PCM_24", format="WAV")
-    os.replace(tmp, path)
+    with replacing(path) as tmp:
+        soundfile.write(str(tmp), (gain * ears).T, int(round(fs)), subtype="PCM_24", format="WAV")
     return gain

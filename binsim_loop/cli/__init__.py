@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 
 from binsim_loop.errors import UserError
+from binsim_loop.notices import LOGGER
 
 __all__ = ["main"]
 
@@ -37,10 +39,36 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _OnceEach(logging.Filter):
+    """Lets each distinct message through once."""
+
+    def __init__(self):
+        super().__init__()
+        self.said: set[str] = set()
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        message = record.getMessage()
+        if message in self.said:
+            return False
+        self.said.add(message)
+        return True
+
+
+def _show_notes(command: str) -> logging.Handler:
+    """Print the package's notes as ``binsim-loop COMMAND: note: …``, each once."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter(f"binsim-loop {command}: note: %(message)s"))
+    handler.addFilter(_OnceEach())
+    LOGGER.addHandler(handler)
+    LOGGER.propagate = False
+    return handler
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    handler = _show_notes(args.command)
     try:
         return int(args.func(args) or 0)
     except UserError as error:
@@ -49,6 +77,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"binsim-loop {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        LOGGER.removeHandler(handler)
+        LOGGER.propagate = True
 
 
 if __name__ == "__main__":

@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import io
 import json
-import os
 from pathlib import Path
 
 import numpy as np
@@ -159,13 +158,10 @@ def _check_options(args: argparse.Namespace, fs: float) -> None:
 
 def _replace_atomically(path: Path, write) -> None:
     """Call ``write(tmp_path)``, then rename the temporary file to ``path``."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
+    from binsim_loop.outputs import replacing
+
+    with replacing(path) as tmp:
         write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def _csv_text(times_s, itd_s, best, mirror) -> str:

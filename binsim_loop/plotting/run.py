@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -137,13 +139,12 @@ def plot_entropy(records, ax=None, label=None, color=None, expected_lead_s=None)
 
 def save_figure(ax, path) -> None:
     """Save the figure of ``ax`` atomically (temporary name, then rename) and close it."""
-    import os
-    from pathlib import Path
+    from binsim_loop.outputs import replacing
 
-    path = Path(path)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
     fig = ax.figure
     fig.tight_layout()
-    fig.savefig(tmp, dpi=130)
-    plt.close(fig)
-    os.replace(tmp, path)
+    try:
+        with replacing(path) as tmp:
+            fig.savefig(tmp, dpi=130, format=Path(path).suffix.lstrip(".") or "png")
+    finally:
+        plt.close(fig)
