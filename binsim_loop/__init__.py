@@ -4,12 +4,19 @@ The public names, importable from ``binsim_loop`` directly::
 
     from binsim_loop import load_scenario, run_scenario, plan_controls
 
-The pipeline, one module each: `sofa_io`/`hrir` (HRIRs), `render` (moving-head renderer),
-`room` (reverberant rooms), `cues` (ITD, pseudo-likelihoods, mixtures), `ukf`/`gmukf`
-(filters), `dual`/`planner` (the N-step planner), `loop`/`scene` (the closed loop), `batch`,
-`stats` and `figures` (Monte Carlo and the paper's figures).
+The pipeline, a folder per stage:
+
+- `binsim_loop.audio`: SOFA files and HRIRs, source signals, the moving-head renderer, rooms, WAV;
+- `binsim_loop.cues`: ITD, azimuth pseudo-likelihoods, their mixture, calibration, ITD models;
+- `binsim_loop.estimation`: the square-root UKF and its Gaussian mixture;
+- `binsim_loop.planning`: the N-step planner (rewards, optimiser);
+- `binsim_loop.simulation`: scene, closed loop, run records, batches, statistics, figures;
+
+with `binsim_loop.geometry` (frames, eq. (3)) and `binsim_loop.dual` (forward-mode AD) on the
+ground floor, and the edges (`scenario`, `outputs`, `cli`, `plotting`) around them.
 """
 
+from binsim_loop._version import __version__
 from binsim_loop.audio.hrir import HrirSet, interpolate_hrir, nearest_hrir
 from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource
 from binsim_loop.audio.signals import bandpass_noise
@@ -35,22 +42,26 @@ from binsim_loop.planning.planner import (
     plan_controls,
 )
 from binsim_loop.scenario import Scenario, load_scenario
-from binsim_loop.simulation.scene import render_scenario, run_scenario
-
-__version__ = "0.1.0"
+from binsim_loop.simulation.memo import Memo
+from binsim_loop.simulation.records import RunIdentity, RunRecord
+from binsim_loop.simulation.scene import render_scenario, run_identity, run_scenario
 
 __all__ = [
+    "__version__",
     "AudioFileError",
     "AzimuthMixture",
     "CueModel",
     "HrirFileError",
     "HrirSet",
     "ItdModel",
+    "Memo",
     "Mixture",
     "MixtureSettings",
     "Plan",
     "PoseTrack",
     "Renderer",
+    "RunIdentity",
+    "RunRecord",
     "Scenario",
     "ScenarioError",
     "SquareRootUKF",
@@ -75,6 +86,7 @@ __all__ = [
     "plan_controls",
     "pose_after_control",
     "render_scenario",
+    "run_identity",
     "run_scenario",
     "sine_series_itd",
     "woodworth_itd",

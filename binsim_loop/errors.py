@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["AudioFileError", "HrirFileError", "ScenarioError", "UserError"]
+__all__ = ["AudioFileError", "HrirFileError", "Interrupted", "ScenarioError", "UserError"]
 
 
 class UserError(Exception):
@@ -22,3 +22,7 @@ class HrirFileError(UserError):
 
 class AudioFileError(UserError):
     """A WAV file is missing, malformed or unusable."""
+
+
+class Interrupted(Exception):
+    """The user stopped a command (Ctrl-C); the message says what was kept and how to resume."""

@@ -20,8 +20,12 @@ from binsim_loop.audio.render import PoseTrack
 from binsim_loop.errors import UserError
 
 __all__ = [
+    "KNOWN_OUTPUTS",
+    "clear_outputs",
+    "folder_lock",
     "output_dir",
     "pose_track_json",
+    "render_truth",
     "replacing",
     "write_csv_atomic",
     "write_json_atomic",
@@ -30,13 +34,87 @@ __all__ = [
 
 
 def output_dir(path: str | Path) -> Path:
-    """Create the output folder (and its parents) or fail with one line."""
+    """Create the output folder (and its parents) and check that it can be written.
+
+    Raises
+    ------
+    UserError
+        One line, before any work: the folder cannot be created or written (read-only, full).
+    """
     path = Path(path)
     try:
         path.mkdir(parents=True, exist_ok=True)
+        with replacing(path / ".write-test") as probe:
+            probe.write_bytes(b"binsim-loop\n")
+        (path / ".write-test").unlink()
     except OSError as error:
-        raise UserError(f"--out {path}: cannot create the folder ({error.strerror})") from None
+        raise UserError(
+            f"--out {path}: cannot write into the folder ({error.strerror or error})"
+        ) from None
     return path
+
+
+#: Every file a command of binsim-loop writes into its --out folder.
+KNOWN_OUTPUTS = (
+    "summary.json",
+    "render.json",
+    "binaural.wav",
+    "steps.csv",
+    "trajectory.png",
+    "entropy.png",
+    "run.mp4",
+)
+
+
+def clear_outputs(folder: Path, rewritten: set[str]) -> None:
+    """Remove the outputs of an earlier command that this one will not rewrite.
+
+    ``summary.json`` and ``render.json`` mark a whole run: they go first (and are written
+    last), so a folder never shows an old summary beside new results. Only binsim-loop's own
+    file names (`KNOWN_OUTPUTS`) are touched.
+
+    Parameters
+    ----------
+    folder : Path
+    rewritten : set of str
+        The names this command writes (they are replaced atomically when written).
+    """
+    for name in KNOWN_OUTPUTS:
+        if name in ("summary.json", "render.json") or name not in rewritten:
+            (folder / name).unlink(missing_ok=True)
+
+
+@contextmanager
+def folder_lock(folder: Path) -> Iterator[None]:
+    """Hold ``folder/.lock`` for the block: a second command into the folder stops at once.
+
+    The lock is an advisory ``flock``; the system releases it when the process ends, however
+    it ends, so a killed command never leaves the folder locked.
+
+    Raises
+    ------
+    UserError
+        Another process holds the folder.
+    """
+    import fcntl
+
+    handle = open(folder / ".lock", "a+")  # noqa: SIM115 - held for the block
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            raise UserError(
+                f"--out {folder}: another binsim-loop command ({holder}) is writing into this "
+                "folder; wait for it to finish or choose another folder"
+            ) from None
+        handle.truncate(0)
+        handle.write(f"pid {os.getpid()}")
+        handle.flush()
+        yield
+    finally:
+        handle.close()
 
 
 @contextmanager
@@ -100,53 +178,36 @@ def pose_track_json(track: PoseTrack) -> dict:
     }
 
 
-#: Columns of ``steps.csv`` (DESIGN.md), then the number of mixture components and the entropy
-#: of the Gaussian moment-matched to the whole mixture.
-STEP_COLUMNS = [
-    "k",
-    "t_s",
-    "head_y",
-    "head_z",
-    "head_heading_deg",
-    "u_ty",
-    "u_tz",
-    "u_phi_deg",
-    "est_y",
-    "est_z",
-    "entropy_nats",
-    "expected_entropy_nats",
-    "true_azimuth_deg",
-    "error_m",
-    "components",
-    "mixture_entropy_nats",
-]
+def render_truth(scenario, fs: float, gain: float, n_samples: int, noise_rms: float, track):
+    """``render.json``: what was rendered, for the ``cues`` command's truth overlay.
 
+    Parameters
+    ----------
+    scenario : binsim_loop.scenario.Scenario
+    fs : float, Hz
+    gain : float
+        The WAV's scale factor (file = gain × ears).
+    n_samples : int
+    noise_rms : float
+        Sensor noise RMS before scaling (0: none).
+    track : PoseTrack
+        The head's keyframes.
 
-def step_rows(records) -> list[list]:
-    """The rows of ``steps.csv`` for a list of `binsim_loop.simulation.loop.StepRecord`."""
-    rows = []
-    for r in records:
-        rows.append(
-            [
-                r.k,
-                r.t_s,
-                r.pose[0],
-                r.pose[1],
-                float(np.rad2deg(r.pose[2])),
-                r.control[0],
-                r.control[1],
-                float(np.rad2deg(r.control[2])),
-                r.estimate_world[0],
-                r.estimate_world[1],
-                r.entropy,
-                r.expected_entropy,
-                float(np.rad2deg(r.true_azimuth)),
-                r.error_m,
-                r.components,
-                r.mixture_entropy,
-            ]
-        )
-    return rows
+    Returns
+    -------
+    dict
+    """
+    return {
+        "fs": fs,
+        "hrir": str(scenario.hrir_path),
+        "gain": gain,
+        "seed": scenario.seed,
+        "source_position": list(scenario.source.position),
+        "duration_s": n_samples / fs,
+        "noise_rms": noise_rms,
+        "poses": pose_track_json(track),
+        "scenario": scenario.to_dict(),
+    }
 
 
 def write_csv_atomic(path: str | Path, columns: list[str], rows: list[list]) -> None:

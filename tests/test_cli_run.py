@@ -3,6 +3,7 @@
 import csv
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -71,12 +72,12 @@ def test_run_bad_input_exit_2(tmp_path, capsys, args, message):
 def test_fig3_tables_against_numpy():
     rng = np.random.default_rng(0)
     by_label = {
-        f"fig3_{k}": [{"seed": s, "entropy_nats": list(rng.normal(size=8))} for s in range(9)]
+        f"fig3_{k}": [SimpleNamespace(seed=s, entropy=rng.normal(size=8)) for s in range(9)]
         for k in FIG3_CONFIGS
     }
     (_, run_rows), (_, stat_rows) = fig3_tables(by_label)
     assert len(run_rows) == 27
-    h = np.array([r["entropy_nats"] for r in by_label["fig3_N2"]])
+    h = np.array([r.entropy for r in by_label["fig3_N2"]])
     row = next(r for r in stat_rows if r[0] == "fig3_N2" and r[1] == 5)
     assert row[2] == pytest.approx(h[:, 5].mean()) and row[5] == pytest.approx(np.median(h[:, 5]))
 

@@ -16,10 +16,10 @@ def test_office_loop_closes_in_on_the_source():
     scenario = load_scenario(OFFICE, ["run.steps=8", "planner.horizon=2"])
     result = run_scenario(scenario)
     assert result.ears is not None and result.ears.shape[0] == 2
-    entropies = [r.entropy for r in result.records]
-    assert entropies[-1] < entropies[0] - 1.0
-    assert result.final.error_m < result.records[0].error_m
-    assert result.front_back_correct
+    record = result.record
+    assert record.entropy[-1] < record.entropy[0] - 1.0
+    assert record.final_error_m < record.error_m[0]
+    assert record.front_back_correct
 
 
 def test_room_false_is_free_field():

@@ -12,7 +12,7 @@ import importlib
 import logging
 import sys
 
-from binsim_loop.errors import UserError
+from binsim_loop.errors import Interrupted, UserError
 from binsim_loop.notices import LOGGER
 
 __all__ = ["main"]
@@ -74,6 +74,9 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as error:
         print(f"binsim-loop {args.command}: error: {error}", file=sys.stderr)
         return 2
+    except Interrupted as stop:
+        print(f"binsim-loop {args.command}: {stop}", file=sys.stderr)
+        return 130
     except KeyboardInterrupt:
         print(f"binsim-loop {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -7,7 +7,13 @@ from pathlib import Path
 
 from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments, batch_executor
 from binsim_loop.errors import UserError
-from binsim_loop.outputs import output_dir, write_csv_atomic, write_json_atomic, write_text_atomic
+from binsim_loop.outputs import (
+    folder_lock,
+    output_dir,
+    write_csv_atomic,
+    write_json_atomic,
+    write_text_atomic,
+)
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario
 from binsim_loop.simulation.batch import BatchJob, run_batch
@@ -24,7 +30,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description="Run SCENARIO for every strategy and --runs seeds, in the scenario's room "
         "and anechoic (the same scenario with room=false), and write comparison.csv, "
         "comparison.md and comparison.png to DIR. Runs are saved as they finish; running the "
-        "same command again resumes.",
+        "same command again resumes; a folder of runs computed from other inputs is refused "
+        "(or replaced with --recompute).",
     )
     add_scenario_arguments(parser)
     add_batch_arguments(parser, 20, "seeds per strategy and condition")
@@ -63,42 +70,42 @@ def run(args: argparse.Namespace) -> int:
     if "room" in conditions and scenario.room is None:
         raise UserError(f"--conditions room: {args.scenario} has no [room] section")
     path = str(Path(args.scenario).resolve())
-    jobs, groups = [], {}
+    groups = {}
     for condition in conditions:
         extra = ("room=false",) if condition == "anechoic" and scenario.room is not None else ()
         for spec, overrides in strategies.items():
             label = f"{condition}_{spec.replace(':', '')}"
-            group = [
+            groups[(condition, spec)] = [
                 BatchJob(path, (*args.set, *extra, *overrides), scenario.seed + i, label)
                 for i in range(args.runs)
             ]
-            groups[(condition, spec)] = group
-            jobs += group
-    for job in jobs:  # every configuration must load before any work starts
-        load_scenario(job.scenario, list(job.overrides))
+    for group in groups.values():  # every configuration must load before any work starts
+        group[0].load()
+    # seed by seed across the configurations, so that the time estimate averages over them
+    jobs = [job for i in range(args.runs) for job in (group[i] for group in groups.values())]
     out = output_dir(args.out)
-    with executor as pool:
-        records = run_batch(
-            jobs, out, pool, ProgressBar(f"compare {scenario.name}", enabled=not args.quiet)
+    with folder_lock(out):
+        with executor as pool:
+            bar = ProgressBar(f"compare {scenario.name}", enabled=not args.quiet)
+            records = run_batch(jobs, out, pool, bar, recompute=args.recompute).records
+        by_job = dict(zip([j.filename for j in jobs], records, strict=True))
+        grouped = {key: [by_job[j.filename] for j in group] for key, group in groups.items()}
+        columns, rows = comparison_rows(grouped)
+        write_csv_atomic(out / "comparison.csv", columns, rows)
+        markdown = comparison_markdown(
+            columns, rows, f"{scenario.name}: {args.runs} seeds per strategy"
         )
-    by_job = dict(zip([j.filename for j in jobs], records, strict=True))
-    grouped = {key: [by_job[j.filename] for j in group] for key, group in groups.items()}
-    columns, rows = comparison_rows(grouped)
-    write_csv_atomic(out / "comparison.csv", columns, rows)
-    markdown = comparison_markdown(
-        columns, rows, f"{scenario.name}: {args.runs} seeds per strategy"
-    )
-    write_text_atomic(out / "comparison.md", markdown)
-    save_figure(plot_comparison(grouped), out / "comparison.png")
-    write_json_atomic(
-        out / "compare.json",
-        {
-            "strategies": list(strategies),
-            "conditions": conditions,
-            "runs": args.runs,
-            "scenario": scenario.to_dict(),
-        },
-    )
+        write_text_atomic(out / "comparison.md", markdown)
+        save_figure(plot_comparison(grouped), out / "comparison.png")
+        write_json_atomic(
+            out / "compare.json",
+            {
+                "strategies": list(strategies),
+                "conditions": conditions,
+                "runs": args.runs,
+                "scenario": scenario.to_dict(),
+            },
+        )
     if not args.quiet:
         print(markdown)
     return 0

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import time
+import json
 
 import numpy as np
 
 from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments, batch_executor
-from binsim_loop.outputs import output_dir, write_csv_atomic, write_json_atomic
+from binsim_loop.outputs import folder_lock, output_dir, write_csv_atomic, write_json_atomic
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario, shipped_scenario
 from binsim_loop.simulation.batch import run_batch
@@ -47,21 +47,38 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Run both figures' simulations and draw them."""
+    executor = batch_executor(args)  # checks --runs and --jobs first
+    out = output_dir(args.out)
+    with folder_lock(out):
+        _run_and_draw(args, executor, out)
+    return 0
+
+
+def _previous_timings(path, runs: int) -> dict:
+    """The computation times an earlier call recorded for the same runs (else zeros)."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        if data.get("runs") == runs and isinstance(data.get("timings_s"), dict):
+            return {k: float(data["timings_s"].get(k, 0.0)) for k in ("fig3_s", "fig2_s")}
+    except (OSError, ValueError, TypeError):
+        pass
+    return {"fig3_s": 0.0, "fig2_s": 0.0}
+
+
+def _run_and_draw(args, executor, out) -> None:
     from binsim_loop.plotting.figures import plot_fig2a, plot_fig2b, plot_fig3
     from binsim_loop.plotting.run import save_figure
 
-    executor = batch_executor(args)  # checks --runs and --jobs first
-    out = output_dir(args.out)
-    timings = {}
+    # the time of a figure is that of computing its runs, summed over the calls that did
+    # (a resume that finds every run saved adds nothing)
+    timings = _previous_timings(out / "figures.json", args.runs)
     with executor as pool:
-        t0 = time.perf_counter()
-        fig3 = run_batch(
-            fig3_jobs(args.runs), out, pool, ProgressBar("Fig. 3 runs", enabled=not args.quiet)
-        )
-        timings["fig3_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        fig2 = run_batch(fig2_jobs(), out, pool, ProgressBar("Fig. 2 runs", enabled=not args.quiet))
-        timings["fig2_s"] = time.perf_counter() - t0
+        bar = ProgressBar("Fig. 3 runs", enabled=not args.quiet)
+        batch = run_batch(fig3_jobs(args.runs), out, pool, bar, recompute=args.recompute)
+        fig3, timings["fig3_s"] = batch.records, timings["fig3_s"] + batch.compute_s
+        bar = ProgressBar("Fig. 2 runs", enabled=not args.quiet)
+        batch = run_batch(fig2_jobs(), out, pool, bar, recompute=args.recompute)
+        fig2, timings["fig2_s"] = batch.records, timings["fig2_s"] + batch.compute_s
 
     source = np.array(load_scenario(shipped_scenario("paper_fig2.toml")).source.position)
     (traj, ent) = fig2_tables(fig2)
@@ -72,19 +89,17 @@ def run(args: argparse.Namespace) -> int:
 
     by_label = {f"fig3_{label}": [] for label in FIG3_CONFIGS}
     for record in fig3:
-        by_label[record["label"]].append(record)
+        by_label[record.label].append(record)
     runs_table, stats_table = fig3_tables(by_label)
     write_csv_atomic(out / "fig3_entropy_runs.csv", *runs_table)
     write_csv_atomic(out / "fig3_entropy_stats.csv", *stats_table)
     save_figure(plot_fig3(by_label, FIG3_NAMES), out / "fig3_entropy_boxplots.png")
 
     means = {
-        label: float(np.mean([r["entropy_nats"][-1] for r in recs]))
-        for label, recs in by_label.items()
+        label: float(np.mean([r.entropy[-1] for r in recs])) for label, recs in by_label.items()
     }
     spread_k1 = {
-        label: float(np.ptp([r["entropy_nats"][1] for r in recs]))
-        for label, recs in by_label.items()
+        label: float(np.ptp([r.entropy[1] for r in recs])) for label, recs in by_label.items()
     }
     write_json_atomic(
         out / "figures.json",
@@ -94,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
             "fig3_mean_entropy_at_k7": means,
             "fig3_spread_at_k1": spread_k1,
             "fig2_final_entropy": {
-                f"N{n}": r["entropy_nats"][-1] for n, r in zip(FIG2_HORIZONS, fig2, strict=True)
+                f"N{n}": r.final_entropy for n, r in zip(FIG2_HORIZONS, fig2, strict=True)
             },
         },
     )
@@ -106,4 +121,3 @@ def run(args: argparse.Namespace) -> int:
             + ", ".join(f"{FIG3_NAMES[k]} {v:.3f}" for k, v in means.items())
             + f" nats; lowest: {FIG3_NAMES[best]}."
         )
-    return 0

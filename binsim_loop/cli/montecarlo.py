@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments, batch_executor
-from binsim_loop.errors import UserError
-from binsim_loop.outputs import output_dir, write_csv_atomic, write_json_atomic
+from binsim_loop.outputs import folder_lock, output_dir, write_csv_atomic, write_json_atomic
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario
 from binsim_loop.simulation.batch import BatchJob, run_batch
@@ -24,7 +22,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="seeded runs of a scenario in parallel, resumable; statistics and a plot",
         description="Run SCENARIO for seeds S, S+1, …, S+R-1 (S = the scenario's seed) in a "
         "process pool (or on a Dask cluster with --scheduler). Each run's result is saved in "
-        "DIR/runs/ as it completes; running the same command again resumes. Writes runs.csv, "
+        "DIR/runs/ as it completes; running the same command again resumes. A folder of runs "
+        "computed from other inputs is refused (or replaced with --recompute). Writes runs.csv, "
         "entropy_per_step.csv, summary.json and montecarlo.png.",
     )
     add_scenario_arguments(parser)
@@ -40,24 +39,17 @@ def run(args: argparse.Namespace) -> int:
     executor = batch_executor(args)  # checks --runs and --jobs first
     scenario = load_scenario(args.scenario, args.set)  # checks everything before any work
     out = output_dir(args.out)
-    identity = {"scenario": str(Path(args.scenario).resolve()), "overrides": list(args.set)}
-    marker = out / "batch.json"
-    if marker.is_file() and json.loads(marker.read_text()) != identity:
-        raise UserError(
-            f"--out {out}: holds runs of another scenario or --set; choose another folder"
-        )
-    write_json_atomic(marker, identity)
-    jobs = [
-        BatchJob(identity["scenario"], tuple(args.set), scenario.seed + i, "run")
-        for i in range(args.runs)
-    ]
-    with executor as pool:
-        records = run_batch(jobs, out, pool, ProgressBar(scenario.name, enabled=not args.quiet))
-    write_csv_atomic(out / "runs.csv", *run_rows(records))
-    write_csv_atomic(out / "entropy_per_step.csv", *entropy_quantiles(records))
-    stats = summary_statistics(records)
-    write_json_atomic(out / "summary.json", {**stats, "scenario": scenario.to_dict()})
-    save_figure(plot_batch(records, title=scenario.name), out / "montecarlo.png")
+    path = str(Path(args.scenario).resolve())
+    jobs = [BatchJob(path, tuple(args.set), scenario.seed + i, "run") for i in range(args.runs)]
+    with folder_lock(out):
+        with executor as pool:
+            bar = ProgressBar(scenario.name, enabled=not args.quiet)
+            records = run_batch(jobs, out, pool, bar, recompute=args.recompute).records
+        write_csv_atomic(out / "runs.csv", *run_rows(records))
+        write_csv_atomic(out / "entropy_per_step.csv", *entropy_quantiles(records))
+        stats = summary_statistics(records)
+        write_json_atomic(out / "summary.json", {**stats, "scenario": scenario.to_dict()})
+        save_figure(plot_batch(records, title=scenario.name), out / "montecarlo.png")
     if not args.quiet:
         print(
             f"{scenario.name}: {stats['runs']} runs; final error median "

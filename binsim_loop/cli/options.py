@@ -35,6 +35,12 @@ def add_batch_arguments(parser: argparse.ArgumentParser, runs: int, runs_help: s
         help="a Dask scheduler (e.g. tcp://host:8786) instead of local processes",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    parser.add_argument(
+        "--recompute",
+        action="store_true",
+        help="replace saved runs computed from other inputs (default: stop and say which key "
+        "differs)",
+    )
 
 
 def batch_executor(args: argparse.Namespace):

@@ -6,7 +6,13 @@ import argparse
 
 from binsim_loop.audio.wav import write_binaural_wav
 from binsim_loop.cli.options import add_scenario_arguments
-from binsim_loop.outputs import output_dir, pose_track_json, write_json_atomic
+from binsim_loop.outputs import (
+    clear_outputs,
+    folder_lock,
+    output_dir,
+    render_truth,
+    write_json_atomic,
+)
 from binsim_loop.scenario import load_scenario
 from binsim_loop.simulation.scene import render_scenario
 
@@ -29,23 +35,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     """Render and write the WAV and its description."""
     scenario = load_scenario(args.scenario, args.set)
-    result = render_scenario(scenario)
     out = output_dir(args.out)
-    gain = write_binaural_wav(out / "binaural.wav", result.ears, result.fs)
-    write_json_atomic(
-        out / "render.json",
-        {
-            "fs": result.fs,
-            "hrir": str(scenario.hrir_path),
-            "gain": gain,
-            "seed": scenario.seed,
-            "source_position": list(scenario.source.position),
-            "duration_s": result.ears.shape[1] / result.fs,
-            "noise_rms": result.noise_rms,
-            "poses": pose_track_json(result.track),
-            "scenario": scenario.to_dict(),
-        },
-    )
+    with folder_lock(out):
+        clear_outputs(out, {"binaural.wav", "render.json"})
+        result = render_scenario(scenario)
+        gain = write_binaural_wav(out / "binaural.wav", result.ears, result.fs)
+        n = result.ears.shape[1]
+        truth = render_truth(scenario, result.fs, gain, n, result.noise_rms, result.track)
+        write_json_atomic(out / "render.json", truth)
     seconds = result.ears.shape[1] / result.fs
     print(f"wrote {out / 'binaural.wav'} ({seconds:.1f} s, gain {gain:.3g}) and render.json")
     return 0

@@ -5,23 +5,23 @@ from __future__ import annotations
 import argparse
 import time
 
-import numpy as np
-
 from binsim_loop.audio.wav import write_binaural_wav
 from binsim_loop.cli.options import add_scenario_arguments
 from binsim_loop.outputs import (
-    STEP_COLUMNS,
+    clear_outputs,
+    folder_lock,
     output_dir,
     pose_track_json,
-    step_rows,
+    render_truth,
     write_csv_atomic,
     write_json_atomic,
 )
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario
+from binsim_loop.simulation.records import STEP_COLUMNS
 from binsim_loop.simulation.scene import run_scenario
 
-__all__ = ["add_parser", "run", "summary_of"]
+__all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -29,33 +29,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser = subparsers.add_parser(
         "run",
         help="run a scenario's closed loop (plan, move, listen, update)",
-        description="Run the closed loop of SCENARIO and write DIR/binaural.wav (audio mode), "
-        "steps.csv, summary.json, trajectory.png and entropy.png.",
+        description="Run the closed loop of SCENARIO and write DIR/binaural.wav and "
+        "render.json (audio mode), steps.csv, summary.json, trajectory.png and entropy.png.",
     )
     add_scenario_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     parser.set_defaults(func=run)
     return parser
-
-
-def summary_of(result, scenario) -> dict:
-    """``summary.json``'s content for a run."""
-    final = result.final
-    planner_ms = [r.planner_ms for r in result.records if np.isfinite(r.planner_ms)]
-    return {
-        "final_error_m": final.error_m,
-        "final_entropy_nats": final.entropy,
-        "initial_entropy_nats": result.records[0].entropy,
-        "final_mixture_entropy_nats": final.mixture_entropy,
-        "initial_mixture_entropy_nats": result.records[0].mixture_entropy,
-        "front_back_correct": result.front_back_correct,
-        "final_estimate_world": final.estimate_world.tolist(),
-        "planner_ms_median": float(np.median(planner_ms)) if planner_ms else None,
-        "wall_s": result.wall_s,
-        "seed": scenario.seed,
-        "scenario": scenario.to_dict(),
-        **{k: v for k, v in result.extra.items()},
-    }
 
 
 def _paragraph(summary: dict, scenario, steps: int, out) -> str:
@@ -84,29 +64,49 @@ def run(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario, args.set)
     out = output_dir(args.out)
-    bar = ProgressBar(f"{scenario.name}", enabled=not args.quiet)
-    t0 = time.perf_counter()
-    result = run_scenario(scenario, progress=bar)
-    result.wall_s = time.perf_counter() - t0
-    summary = summary_of(result, scenario)
-    if result.ears is not None:
-        summary["wav_gain"] = write_binaural_wav(out / "binaural.wav", result.ears, result.fs)
-        summary["poses"] = pose_track_json(result.track)
-    write_csv_atomic(out / "steps.csv", STEP_COLUMNS, step_rows(result.records))
-    ax = plot_trajectory(result.records, result.source_world, label=scenario.name)
-    ax.legend(loc="best", fontsize=8)
-    ax.set_title("head path (heading marks), 99 % belief ellipses, source (star)")
-    save_figure(ax, out / "trajectory.png")
-    lead = (
-        scenario.planner.horizon * scenario.run.dt if scenario.planner.strategy == "nstep" else None
-    )
-    ax = plot_entropy(
-        result.records, label="filtered belief (the planner's Gaussian)", expected_lead_s=lead
-    )
-    ax.legend(loc="best", fontsize=8)
-    ax.set_title(f"{scenario.name}: entropy of the belief")
-    save_figure(ax, out / "entropy.png")
-    write_json_atomic(out / "summary.json", summary)  # last: its presence marks a whole run
+    audio = scenario.run.measurement == "audio"
+    writes = {"steps.csv", "summary.json", "trajectory.png", "entropy.png"}
+    if audio:
+        writes |= {"binaural.wav", "render.json"}
+    with folder_lock(out):
+        clear_outputs(out, writes)
+        bar = ProgressBar(f"{scenario.name}", enabled=not args.quiet)
+        t0 = time.perf_counter()
+        result = run_scenario(scenario, progress=bar)
+        record = result.record.replace(wall_s=time.perf_counter() - t0)
+        summary = {**record.summary(), "seed": scenario.seed, "scenario": scenario.to_dict()}
+        summary["identity"] = record.identity.to_json()
+        summary.update(record.extra)
+        if audio:
+            gain = write_binaural_wav(out / "binaural.wav", result.ears, result.fs)
+            summary["wav_gain"] = gain
+            summary["poses"] = pose_track_json(result.track)
+            truth = render_truth(
+                scenario,
+                result.fs,
+                gain,
+                result.ears.shape[1],
+                record.extra.get("noise_rms", 0.0),
+                result.track,
+            )
+            write_json_atomic(out / "render.json", truth)
+        write_csv_atomic(out / "steps.csv", STEP_COLUMNS, record.step_rows())
+        ax = plot_trajectory(record, label=scenario.name)
+        ax.legend(loc="best", fontsize=8)
+        ax.set_title("head path (heading marks), 99 % belief ellipses, source (star)")
+        save_figure(ax, out / "trajectory.png")
+        lead = (
+            scenario.planner.horizon * scenario.run.dt
+            if scenario.planner.strategy == "nstep"
+            else None
+        )
+        ax = plot_entropy(
+            record, label="filtered belief (the planner's Gaussian)", expected_lead_s=lead
+        )
+        ax.legend(loc="best", fontsize=8)
+        ax.set_title(f"{scenario.name}: entropy of the belief")
+        save_figure(ax, out / "entropy.png")
+        write_json_atomic(out / "summary.json", summary)  # last: its presence marks a whole run
     if not args.quiet:
         print(_paragraph(summary, scenario, scenario.run.steps, out))
     return 0

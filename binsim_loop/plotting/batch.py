@@ -2,13 +2,9 @@
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from binsim_loop.plotting.run import save_figure  # noqa: E402
+from binsim_loop.plotting.base import new_axes, save_figure
 
 __all__ = ["plot_batch", "plot_entropy_band", "save_figure"]
 
@@ -18,8 +14,7 @@ def plot_entropy_band(records, ax=None, label=None, color=None):
 
     Parameters
     ----------
-    records : list of dict
-        Batch records (`binsim_loop.simulation.batch.run_record`).
+    records : list of RunRecord
     ax : matplotlib Axes, optional
     label, color : optional
 
@@ -28,9 +23,9 @@ def plot_entropy_band(records, ax=None, label=None, color=None):
     matplotlib Axes
     """
     if ax is None:
-        _, ax = plt.subplots(figsize=(6, 4))
-    h = np.array([r["entropy_nats"] for r in records])
-    t = np.array(records[0]["t_s"])
+        ax = new_axes((6, 4))
+    h = np.array([r.entropy for r in records])
+    t = records[0].t_s
     q05, q25, q50, q75, q95 = np.quantile(h, [0.05, 0.25, 0.5, 0.75, 0.95], axis=0)
     line = ax.plot(t, q50, color=color, label=label)[0]
     ax.fill_between(t, q25, q75, color=line.get_color(), alpha=0.3, lw=0)
@@ -49,15 +44,15 @@ def plot_batch(records, title=""):
     matplotlib Axes
         The first panel (its figure holds both).
     """
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    ax1, ax2 = new_axes((10, 4), ncols=2)
     plot_entropy_band(records, ax=ax1, label="median, 25-75 %, 5-95 %")
     ax1.legend(fontsize=8)
     ax1.set_title(f"{title}: entropy over {len(records)} runs")
-    err = np.array([r["final_error_m"] for r in records]) * 100
+    err = np.array([r.final_error_m for r in records]) * 100
     ax2.hist(err, bins=30, color="0.4")
     ax2.set_xlabel("final error (cm)")
     ax2.set_ylabel("runs")
-    fb = np.mean([r["front_back_correct"] for r in records]) * 100
+    fb = np.mean([r.front_back_correct for r in records]) * 100
     ax2.set_title(f"final error (median {np.median(err):.1f} cm), front/back right {fb:.0f} %")
     return ax1
 
@@ -68,16 +63,16 @@ def plot_comparison(grouped: dict):
     Parameters
     ----------
     grouped : dict
-        ``(condition, strategy) → list of batch records``.
+        ``(condition, strategy) → list of RunRecord``.
 
     Returns
     -------
     matplotlib Axes
         The first panel.
     """
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    ax1, ax2 = new_axes((11, 4.2), ncols=2)
     labels = [f"{c}\n{s}" for c, s in grouped]
-    errors = [np.array([r["final_error_m"] for r in recs]) for recs in grouped.values()]
+    errors = [np.array([r.final_error_m for r in recs]) for recs in grouped.values()]
     ax1.boxplot(errors, whis=(5, 95), showfliers=True)
     ax1.set_xticks(np.arange(1, len(labels) + 1), labels, fontsize=7)
     ax1.set_ylabel("final error (m)")
@@ -85,9 +80,9 @@ def plot_comparison(grouped: dict):
     ax1.grid(True, axis="y", alpha=0.3)
     ax1.set_title("final localization error (boxes 25-75 %, whiskers 5-95 %)")
     for (condition, strategy), recs in grouped.items():
-        h = np.array([r["entropy_nats"] for r in recs])
+        h = np.array([r.entropy for r in recs])
         ax2.plot(
-            recs[0]["t_s"],
+            recs[0].t_s,
             h.mean(axis=0),
             ls="-" if condition == "room" else "--",
             label=f"{strategy} ({condition})",

@@ -8,17 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from binsim_loop.plotting.base import new_axes
+
 __all__ = ["plot_itd", "plot_likelihood"]
-
-
-def _new_axes(figsize):
-    """Axes of a new figure on the Agg canvas (no pyplot, no global state)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    figure = Figure(figsize=figsize, layout="constrained")
-    FigureCanvasAgg(figure)
-    return figure.add_subplot()
 
 
 def _wrapped_line(times_s: np.ndarray, azimuth_deg: np.ndarray):
@@ -52,7 +44,7 @@ def plot_itd(
     -------
     matplotlib Axes
     """
-    ax = _new_axes((8, 3.5)) if ax is None else ax
+    ax = new_axes((8, 3.5)) if ax is None else ax
     if confidence is None:
         ax.plot(times_s, itd_s * 1e6, ".", ms=3, label="frame ITD")
     else:
@@ -108,7 +100,7 @@ def plot_likelihood(
     """
     from matplotlib.colors import LogNorm
 
-    ax = _new_axes((8, 5)) if ax is None else ax
+    ax = new_axes((8, 5)) if ax is None else ax
     image = likelihood / np.maximum(likelihood.max(axis=1, keepdims=True), 1e-300)
     image = np.clip(image, floor, 1.0)
     dt = times_s[1] - times_s[0] if len(times_s) > 1 else 1.0

@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from binsim_loop.plotting.run import world_axes_ellipse  # noqa: E402
+from binsim_loop.plotting.base import new_axes
+from binsim_loop.plotting.run import draw_path, world_axes_ellipse
 
 __all__ = ["plot_fig2a", "plot_fig2b", "plot_fig3"]
 
@@ -18,8 +15,8 @@ def plot_fig2a(records, horizons, source_world, ax=None):
 
     Parameters
     ----------
-    records : list of dict
-        One batch record per horizon.
+    records : list of RunRecord
+        One per horizon.
     horizons : sequence of int
     source_world : array_like, shape (2,), m
     ax : matplotlib Axes, optional
@@ -29,22 +26,16 @@ def plot_fig2a(records, horizons, source_world, ax=None):
     matplotlib Axes
     """
     if ax is None:
-        _, ax = plt.subplots(figsize=(6.5, 5.5))
+        ax = new_axes((6.5, 5.5))
     for n, rec in zip(horizons, records, strict=True):
-        head = np.array(rec["head"])
-        line = ax.plot(
-            head[:, 1], head[:, 0], "-", lw=1.5, label=f"{n} step{'s' if n > 1 else ''}"
-        )[0]
-        front = np.stack([-np.sin(head[:, 2]), np.cos(head[:, 2])], axis=1) * 0.05
-        for p, f in zip(head, front, strict=True):
-            ax.plot([p[1], p[1] + f[1]], [p[0], p[0] + f[0]], color=line.get_color(), lw=0.7)
-        est, cov = np.array(rec["estimate_world"][-1]), np.array(rec["cov_world"][-1])
-        ax.add_patch(world_axes_ellipse(est, cov, ec=line.get_color(), lw=1))
+        label = f"{n} step{'s' if n > 1 else ''}"
+        color = draw_path(ax, rec.pose, label=label, marker="", heading_m=0.05)
+        ax.add_patch(world_axes_ellipse(rec.estimate_world[-1], rec.cov_world[-1], ec=color, lw=1))
     first = records[0]
     ax.add_patch(
         world_axes_ellipse(
-            np.array(first["estimate_world"][0]),
-            np.array(first["cov_world"][0]),
+            first.estimate_world[0],
+            first.cov_world[0],
             ec="0.3",
             ls="--",
             lw=1,
@@ -70,11 +61,11 @@ def plot_fig2b(records, horizons, ax=None):
     matplotlib Axes
     """
     if ax is None:
-        _, ax = plt.subplots(figsize=(6.5, 4))
+        ax = new_axes((6.5, 4))
     for n, rec in zip(horizons, records, strict=True):
         ax.plot(
-            rec["t_s"],
-            rec["entropy_nats"],
+            rec.t_s,
+            rec.entropy,
             lw=1.5,
             label=f"active movement {n} step{'s' if n > 1 else ''}",
         )
@@ -96,14 +87,14 @@ def plot_fig3(by_label: dict, names: dict | None = None, ax=None):
     matplotlib Axes
     """
     if ax is None:
-        _, ax = plt.subplots(figsize=(9, 4.5))
+        ax = new_axes((9, 4.5))
     labels = list(by_label)
     n_cfg = len(labels)
-    n_steps = len(by_label[labels[0]][0]["entropy_nats"])
+    n_steps = len(by_label[labels[0]][0].entropy)
     width = 0.8 / n_cfg
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    colors = [f"C{i}" for i in range(10)]
     for c, label in enumerate(labels):
-        h = np.array([r["entropy_nats"] for r in by_label[label]])[:, 1:]
+        h = np.array([r.entropy for r in by_label[label]])[:, 1:]
         pos = np.arange(1, n_steps) + (c - (n_cfg - 1) / 2) * width
         box = ax.boxplot(
             h,

@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+import numpy as np
+from matplotlib.patches import Ellipse
 
-import matplotlib
+from binsim_loop.plotting.base import new_axes, save_figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Ellipse  # noqa: E402
-
-__all__ = ["plot_entropy", "plot_trajectory", "save_figure", "world_axes_ellipse"]
+__all__ = ["draw_path", "plot_entropy", "plot_trajectory", "save_figure", "world_axes_ellipse"]
 
 #: χ²₂ quantile of a 99 % confidence ellipse.
 CHI2_99 = 9.2103
@@ -30,9 +26,38 @@ def world_axes_ellipse(mean, cov, prob_scale=CHI2_99, **kwargs) -> Ellipse:
     return Ellipse((mean[1], mean[0]), w, h, angle=angle, fill=False, **kwargs)
 
 
+def draw_path(ax, poses, color=None, label=None, marker="o", heading_m=0.06, heading_every=1):
+    """The head's path with a heading mark at every pose (world frame, z right, y up).
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    poses : ndarray, shape (n, 3)
+        ``(y, z, heading)`` in F_0 (m, m, rad).
+    color, label : optional
+    marker : str
+        Marker of the poses ("" for none).
+    heading_m : float, m
+        Length of a heading mark: a stick from the pose towards the head's front.
+    heading_every : int
+
+    Returns
+    -------
+    str
+        The colour used.
+    """
+    poses = np.asarray(poses, dtype=float)
+    style = f"-{marker}" if marker else "-"
+    line = ax.plot(poses[:, 1], poses[:, 0], style, ms=2.5, lw=1.5, color=color, label=label)[0]
+    color = line.get_color()
+    front = np.stack([-np.sin(poses[:, 2]), np.cos(poses[:, 2])], axis=1) * heading_m
+    for p, f in list(zip(poses, front, strict=True))[::heading_every]:
+        ax.plot([p[1], p[1] + f[1]], [p[0], p[0] + f[0]], color=color, lw=0.8)
+    return color
+
+
 def plot_trajectory(
-    records,
-    source_world,
+    record,
     ax=None,
     label=None,
     color=None,
@@ -44,8 +69,7 @@ def plot_trajectory(
 
     Parameters
     ----------
-    records : list of StepRecord
-    source_world : ndarray, shape (2,), m
+    record : RunRecord
     ax : matplotlib Axes, optional
     label : str, optional
     color : optional
@@ -59,27 +83,23 @@ def plot_trajectory(
     matplotlib Axes
     """
     if ax is None:
-        _, ax = plt.subplots(figsize=(6, 5))
-    poses = np.array([r.pose for r in records])
-    line = ax.plot(poses[:, 1], poses[:, 0], "-o", ms=2.5, color=color, label=label)[0]
-    color = line.get_color()
-    # heading marks: a short stick from each pose towards the front (z axis of the head)
-    front = np.stack([-np.sin(poses[:, 2]), np.cos(poses[:, 2])], axis=1) * 0.06
-    for p, f in list(zip(poses, front, strict=True))[::heading_every]:
-        ax.plot([p[1], p[1] + f[1]], [p[0], p[0] + f[0]], color=color, lw=1)
+        ax = new_axes((6, 5))
+    color = draw_path(ax, record.pose, color, label, heading_every=heading_every)
     if initial_ellipse:
-        first = records[0]
         ax.add_patch(
-            world_axes_ellipse(first.estimate_world, first.cov_world, ec="0.4", ls="--", lw=1)
+            world_axes_ellipse(
+                record.estimate_world[0], record.cov_world[0], ec="0.4", ls="--", lw=1
+            )
         )
     if ellipses_every:
-        for r in records[ellipses_every::ellipses_every]:
+        for k in range(ellipses_every, len(record.t_s), ellipses_every):
             ax.add_patch(
-                world_axes_ellipse(r.estimate_world, r.cov_world, ec=color, lw=0.8, alpha=0.8)
+                world_axes_ellipse(
+                    record.estimate_world[k], record.cov_world[k], ec=color, lw=0.8, alpha=0.8
+                )
             )
-    ax.plot(
-        source_world[1], source_world[0], "k*", ms=12, label="source" if label is None else None
-    )
+    source = record.source_world
+    ax.plot(source[1], source[0], "k*", ms=12, label="source" if label is None else None)
     ax.set_xlabel("z (m), front at k = 0")
     ax.set_ylabel("y (m), left at k = 0")
     ax.set_aspect("equal", adjustable="datalim")
@@ -87,7 +107,7 @@ def plot_trajectory(
     return ax
 
 
-def plot_entropy(records, ax=None, label=None, color=None, expected_lead_s=None):
+def plot_entropy(record, ax=None, label=None, color=None, expected_lead_s=None):
     """Entropy of the filtered belief (eq. (4), nats) against time.
 
     The solid line is the planner's Gaussian (the hand-off); where the belief is a mixture of
@@ -95,7 +115,7 @@ def plot_entropy(records, ax=None, label=None, color=None, expected_lead_s=None)
 
     Parameters
     ----------
-    records : list of StepRecord
+    record : RunRecord
     ax : matplotlib Axes, optional
     label : str, optional
     color : optional
@@ -108,21 +128,20 @@ def plot_entropy(records, ax=None, label=None, color=None, expected_lead_s=None)
     matplotlib Axes
     """
     if ax is None:
-        _, ax = plt.subplots(figsize=(6, 4))
-    t = np.array([r.t_s for r in records])
-    h = np.array([r.entropy for r in records])
+        ax = new_axes((6, 4))
+    t, h = record.t_s, record.entropy
     line = ax.plot(t, h, "-", lw=1.5, color=color, label=label)[0]
-    if any(r.components > 1 for r in records):
+    if np.any(record.components > 1):
         ax.plot(
             t,
-            [r.mixture_entropy for r in records],
+            record.mixture_entropy,
             "--",
             color=line.get_color(),
             lw=1,
             label="whole mixture (moment-matched)",
         )
     if expected_lead_s is not None:
-        j = np.array([r.expected_entropy for r in records])
+        j = record.expected_entropy
         ax.plot(
             t + expected_lead_s,
             j,
@@ -135,16 +154,3 @@ def plot_entropy(records, ax=None, label=None, color=None, expected_lead_s=None)
     ax.set_ylabel("entropy (nats)")
     ax.grid(True, alpha=0.3)
     return ax
-
-
-def save_figure(ax, path) -> None:
-    """Save the figure of ``ax`` atomically (temporary name, then rename) and close it."""
-    from binsim_loop.outputs import replacing
-
-    fig = ax.figure
-    fig.tight_layout()
-    try:
-        with replacing(path) as tmp:
-            fig.savefig(tmp, dpi=130, format=Path(path).suffix.lstrip(".") or "png")
-    finally:
-        plt.close(fig)

@@ -1,39 +1,59 @@
 """Batches of seeded runs: a `concurrent.futures` executor, results saved as they complete.
 
-`run_batch` runs one scenario for many seeds through any ``concurrent.futures``-style executor:
-local processes by default (`local_executor`), or a Dask cluster (`dask_executor`, needs the
-``dask`` extra) so a sweep that outgrows one machine runs on an existing engine unchanged.
-Each finished run is written at once to ``DIR/runs/<label>_seed<seed>.json`` (atomically), and
-a batch started again skips every run whose file exists: an interrupted batch resumes where it
-stopped, losing nothing and recomputing no finished run.
+`run_batch` runs jobs (a scenario, overrides, a seed, a label) through any
+``concurrent.futures``-style executor: local processes by default (`local_executor`), or a Dask
+cluster (`dask_executor`, needs the ``dask`` extra), so a sweep that outgrows one machine runs
+on an existing engine unchanged.
 
-A run's record (`run_record`) holds what the statistics need: the per-step entropies, errors
-and azimuths, the final error, front/back correctness, planner times.
+**Saved runs.** Each finished run's `RunRecord` is written at once to
+``DIR/runs/<label>_seed<seed>.json`` (atomically, with a checksum), so an interrupted batch
+resumes where it stopped, losing nothing and recomputing no finished run.
+
+**Identity.** Before any work, every job's `RunIdentity` is computed (its resolved scenario,
+the SHA-256 of the files it reads, the job, the package version) and compared with the saved
+run's: a saved run is reused only when they are equal. A folder holding runs of other inputs
+stops the batch with one line naming the first key that differs (`StaleRuns`), unless asked
+to recompute them. A saved run that does not parse or fails its checksum is recomputed, with a
+note.
+
+**No state between runs.** A worker keeps a `Memo` of what runs share (the HRIRs, the cue
+calibration), keyed by everything those computations read; a run in a batch equals the same
+seed run alone, bit for bit, whatever the worker ran before.
 """
 
 from __future__ import annotations
 
-import json
 import os
+import threading
+import time
 from collections.abc import Callable, Iterable
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
-from binsim_loop.outputs import write_json_atomic
+from binsim_loop.errors import Interrupted, UserError
+from binsim_loop.notices import note
+from binsim_loop.outputs import write_text_atomic
+from binsim_loop.simulation.memo import Memo
+from binsim_loop.simulation.records import RecordError, RunRecord, load_saved, saved_document
 
 __all__ = [
     "BatchJob",
+    "BatchOutcome",
+    "StaleRuns",
     "dask_executor",
-    "load_records",
     "local_executor",
     "run_batch",
     "run_one",
-    "run_record",
+    "strategy_name",
 ]
+
+
+def strategy_name(scenario) -> str:
+    """``nstep:3``, ``static``, … : the strategy a scenario runs."""
+    p = scenario.planner
+    return f"nstep:{p.horizon}" if p.strategy == "nstep" else p.strategy
 
 
 @dataclass(frozen=True)
@@ -61,63 +81,75 @@ class BatchJob:
         """The run's result file, within ``DIR/runs``."""
         return f"{self.label}_seed{self.seed:06d}.json"
 
+    def load(self):
+        """The job's checked scenario (the overrides, then its seed)."""
+        from binsim_loop.scenario import load_scenario
 
-def run_record(result, scenario) -> dict:
-    """What a batch keeps of one run.
+        return load_scenario(self.scenario, [*self.overrides, f"seed={self.seed}"])
 
-    Parameters
-    ----------
-    result : binsim_loop.simulation.loop.RunResult
-    scenario : binsim_loop.scenario.Scenario
-
-    Returns
-    -------
-    dict
-        JSON-ready.
-    """
-    planner_ms = [r.planner_ms for r in result.records if np.isfinite(r.planner_ms)]
-    return {
-        "seed": scenario.seed,
-        "final_error_m": result.final.error_m,
-        "final_entropy_nats": result.final.entropy,
-        "front_back_correct": result.front_back_correct,
-        "entropy_nats": [r.entropy for r in result.records],
-        "error_m": [r.error_m for r in result.records],
-        "t_s": [r.t_s for r in result.records],
-        "head": [r.pose.tolist() for r in result.records],
-        "estimate_world": [r.estimate_world.tolist() for r in result.records],
-        "cov_world": [r.cov_world.tolist() for r in result.records],
-        "planner_ms_median": float(np.median(planner_ms)) if planner_ms else None,
-        "wall_s": result.wall_s,
-    }
+    def describe(self, scenario) -> dict:
+        """The job part of a run's identity."""
+        return {"label": self.label, "strategy": strategy_name(scenario), "seed": self.seed}
 
 
-def run_one(job: BatchJob) -> tuple[BatchJob, dict]:
-    """Run one job (in a worker process): load the scenario, run the loop, keep the record."""
-    from binsim_loop.scenario import load_scenario
+class StaleRuns(UserError):
+    """A results folder holds runs computed from other inputs than the batch's."""
+
+
+#: What this process's runs share, by full keys (see `binsim_loop.simulation.memo`).
+_WORKER_MEMO = Memo()
+
+
+def run_one(job: BatchJob) -> RunRecord:
+    """Run one job (in a worker): load the scenario, run the loop, return its record."""
     from binsim_loop.simulation.scene import run_scenario
 
-    scenario = load_scenario(job.scenario, [*job.overrides, f"seed={job.seed}"])
-    record = run_record(run_scenario(scenario), scenario)
-    record["label"] = job.label
-    record["overrides"] = list(job.overrides)
-    return job, record
+    scenario = job.load()
+    return run_scenario(scenario, memo=_WORKER_MEMO, job=job.describe(scenario)).record
+
+
+def _exit_with(parent: int) -> None:
+    """In a worker: end the process when the parent that started it is gone (even SIGKILLed)."""
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="binsim-loop-parent-watch").start()
 
 
 @contextmanager
 def local_executor(jobs: int):
-    """Local worker processes (``jobs`` of them); threads of numpy kept to one per process."""
+    """Local worker processes (``jobs`` of them) that end with their parent; numpy on 1 thread."""
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
-    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
+    pool = ProcessPoolExecutor(
+        max_workers=max(1, jobs), initializer=_exit_with, initargs=(os.getpid(),)
+    )
+    try:
         yield pool
+    except BaseException:
+        _stop_now(pool)
+        raise
+    else:
+        pool.shutdown(wait=True)
+
+
+def _stop_now(pool: Executor) -> None:
+    """Cancel what has not started and end the running work of a local pool at once."""
+    try:
+        pool.shutdown(wait=False, cancel_futures=True)
+    except TypeError:  # an executor without cancel_futures (Dask's): its cluster goes on
+        pool.shutdown(wait=False)
+    # ProcessPoolExecutor has no public way to stop a running task: end its processes
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        process.terminate()
 
 
 @contextmanager
 def dask_executor(address: str):
     """A ``concurrent.futures`` executor on an existing Dask scheduler at ``address``."""
-    from binsim_loop.errors import UserError
-
     try:
         from distributed import Client
     except ImportError:
@@ -134,48 +166,154 @@ def dask_executor(address: str):
         client.close()
 
 
+@dataclass(frozen=True)
+class BatchOutcome:
+    """What `run_batch` returns.
+
+    Attributes
+    ----------
+    records : list of RunRecord
+        One per job, in the order given.
+    reused : int
+        Runs read from the folder.
+    computed : int
+        Runs computed by this call.
+    compute_s : float, s
+        Wall-clock time this call spent computing (0 when every run was saved).
+    """
+
+    records: list[RunRecord]
+    reused: int
+    computed: int
+    compute_s: float
+
+
+def _expected_identities(jobs: list[BatchJob]) -> dict[str, object]:
+    """Every job's identity, computed once per distinct configuration."""
+    from binsim_loop.simulation.scene import run_identity
+
+    digests: dict[Path, str] = {}  # files shared by the jobs are read once
+    out = {}
+    for job in jobs:
+        scenario = job.load()
+        out[job.filename] = run_identity(scenario, job.describe(scenario), digests)
+    return out
+
+
+def _saved_runs(
+    jobs: list[BatchJob], runs: Path, recompute: bool
+) -> tuple[dict[str, RunRecord], list[BatchJob]]:
+    """The saved runs that can be reused, and the jobs left to run.
+
+    Raises
+    ------
+    StaleRuns
+        A saved run has another identity and ``recompute`` is false.
+    """
+    expected = _expected_identities(jobs)
+    saved, todo = {}, []
+    for job in jobs:
+        path = runs / job.filename
+        if not path.is_file():
+            todo.append(job)
+            continue
+        try:
+            record = load_saved(path)
+        except RecordError as error:
+            note(f"{path}: {error}; recomputing this run")
+            path.unlink()
+            todo.append(job)
+            continue
+        difference = (
+            "no identity"
+            if record.identity is None
+            else record.identity.first_difference(expected[job.filename])
+        )
+        if difference is None:
+            saved[job.filename] = record
+        elif recompute:
+            path.unlink()
+            todo.append(job)
+        else:
+            raise StaleRuns(
+                f"--out {runs.parent}: holds runs computed from other inputs (runs/{path.name}: "
+                f"{difference.replace(' here,', ' in the saved run,').replace(' there', ' now')}); "
+                "use --recompute to replace them, or another --out"
+            )
+    return saved, todo
+
+
 def run_batch(
     jobs: Iterable[BatchJob],
     folder: str | Path,
     executor: Executor,
-    progress: Callable[[int, int], None] | None = None,
-) -> list[dict]:
+    progress: Callable[..., None] | None = None,
+    recompute: bool = False,
+) -> BatchOutcome:
     """Run the jobs whose results are not in ``folder/runs`` yet; return every record.
 
     Parameters
     ----------
     jobs : iterable of BatchJob
     folder : str or Path
-        Results go to ``folder/runs/``; existing ones are kept and not recomputed.
+        Results go to ``folder/runs/``; saved runs of the same identity are reused.
     executor : concurrent.futures.Executor
     progress : callable, optional
-        ``progress(done, total)``.
+        ``progress(done, total)``; called once with ``progress(0, total, reused=K)`` before the
+        work starts.
+    recompute : bool
+        Replace saved runs of other inputs instead of stopping.
 
     Returns
     -------
-    list of dict
-        The records of all the jobs, in the order given.
+    BatchOutcome
+
+    Raises
+    ------
+    StaleRuns
+        The folder holds runs of other inputs (and ``recompute`` is false).
+    UserError
+        A result could not be written (one line: the file, the runs saved, how to resume).
+    Interrupted
+        On Ctrl-C: how many runs are saved, and that the same command resumes.
     """
     runs = Path(folder) / "runs"
     runs.mkdir(parents=True, exist_ok=True)
     jobs = list(jobs)
-    todo = [job for job in jobs if not (runs / job.filename).is_file()]
-    done = len(jobs) - len(todo)
+    saved, todo = _saved_runs(jobs, runs, recompute)
+    total, done = len(jobs), len(saved)
     if progress:
-        progress(0, len(jobs))
-        if done:
-            progress(done, len(jobs))
-    futures = [executor.submit(run_one, job) for job in todo]
-    for future in as_completed(futures):
-        job, record = future.result()
-        write_json_atomic(runs / job.filename, record)
-        done += 1
-        if progress:
-            progress(done, len(jobs))
-    return [json.loads((runs / job.filename).read_text()) for job in jobs]
-
-
-def load_records(folder: str | Path, label: str | None = None) -> list[dict]:
-    """Every saved record in ``folder/runs`` (of one label), sorted by label and seed."""
-    pattern = f"{label}_seed*.json" if label else "*_seed*.json"
-    return [json.loads(p.read_text()) for p in sorted((Path(folder) / "runs").glob(pattern))]
+        progress(0, total, reused=done)
+    t0 = time.perf_counter()
+    futures = {}
+    try:
+        futures = {executor.submit(run_one, job): job for job in todo}
+        pending = set(futures)
+        while pending:
+            finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+            for future in finished:
+                job = futures[future]
+                record = future.result()
+                path = runs / job.filename
+                try:
+                    write_text_atomic(path, saved_document(record))
+                except OSError as error:
+                    raise UserError(
+                        f"cannot write {path} ({error.strerror or error}): {done} of {total} "
+                        "runs are saved; free the space and run the same command to resume"
+                    ) from None
+                saved[job.filename] = record
+                done += 1
+                if progress:
+                    progress(done, total)
+    except KeyboardInterrupt:
+        for future in futures:
+            future.cancel()
+        _stop_now(executor)
+        raise Interrupted(
+            f"interrupted: {done} of {total} runs are saved in {runs}; "
+            "run the same command to resume"
+        ) from None
+    compute_s = time.perf_counter() - t0 if todo else 0.0
+    records = [saved[job.filename] for job in jobs]
+    return BatchOutcome(records, total - len(todo), len(todo), compute_s)

@@ -52,7 +52,7 @@ def fig3_jobs(runs: int, first_seed: int = 1) -> list[BatchJob]:
     ]
 
 
-def fig2_tables(records: list[dict]):
+def fig2_tables(records: list):
     """Fig. 2's data: trajectories (2a) and entropies over time (2b), as (columns, rows) pairs."""
     traj_cols = [
         "horizon",
@@ -70,7 +70,7 @@ def fig2_tables(records: list[dict]):
     traj_rows = []
     for n, rec in zip(FIG2_HORIZONS, records, strict=True):
         for k, (t, head, est, cov) in enumerate(
-            zip(rec["t_s"], rec["head"], rec["estimate_world"], rec["cov_world"], strict=True)
+            zip(rec.t_s, rec.pose, rec.estimate_world, rec.cov_world, strict=True)
         ):
             traj_rows.append(
                 [
@@ -88,19 +88,15 @@ def fig2_tables(records: list[dict]):
                 ]
             )
     ent_cols = ["t_s", *[f"entropy_N{n}_nats" for n in FIG2_HORIZONS]]
-    ent_rows = [
-        [t, *[rec["entropy_nats"][k] for rec in records]] for k, t in enumerate(records[0]["t_s"])
-    ]
+    ent_rows = [[t, *[rec.entropy[k] for rec in records]] for k, t in enumerate(records[0].t_s)]
     return (traj_cols, traj_rows), (ent_cols, ent_rows)
 
 
-def fig3_tables(by_label: dict[str, list[dict]]):
+def fig3_tables(by_label: dict[str, list]):
     """Fig. 3's data: every run's entropies, and per (N, k) the mean and quartiles."""
-    n_steps = len(next(iter(by_label.values()))[0]["entropy_nats"])
+    n_steps = len(next(iter(by_label.values()))[0].entropy)
     run_cols = ["config", "seed", *[f"entropy_k{k}_nats" for k in range(n_steps)]]
-    run_rows = [
-        [label, r["seed"], *r["entropy_nats"]] for label, recs in by_label.items() for r in recs
-    ]
+    run_rows = [[label, r.seed, *r.entropy] for label, recs in by_label.items() for r in recs]
     stat_cols = [
         "config",
         "k",
@@ -115,7 +111,7 @@ def fig3_tables(by_label: dict[str, list[dict]]):
     ]
     stat_rows = []
     for label, recs in by_label.items():
-        h = np.array([r["entropy_nats"] for r in recs])
+        h = np.array([r.entropy for r in recs])
         for k in range(n_steps):
             col = h[:, k]
             stat_rows.append(

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -34,17 +34,15 @@ from binsim_loop.estimation.gmukf import Mixture, MixtureSettings
 from binsim_loop.geometry import (
     Rectangle,
     azimuth,
-    head_to_world,
     pose_after_control,
-    rotation,
     world_to_head,
 )
 from binsim_loop.planning.planner import plan_controls, random_admissible_controls
+from binsim_loop.simulation.records import RunRecord, StepLog
 
 __all__ = [
     "LoopSettings",
     "RunResult",
-    "StepRecord",
     "choose_controls",
     "kept_on_floor",
     "run_audio_loop",
@@ -111,56 +109,24 @@ class LoopSettings:
         return None if self.q_std_m == 0 else self.q_std_m * np.eye(2)
 
 
-@dataclass(frozen=True)
-class StepRecord:
-    """One row of ``steps.csv``: the state at step k and the decision taken there.
-
-    The estimate is the hand-off Gaussian's mean in the world frame and ``entropy`` that
-    Gaussian's (what the planner works from); ``mixture_entropy`` is the entropy of the Gaussian
-    moment-matched to the whole belief (the same for a single Gaussian; higher while a mixture
-    still spreads over ranges or front/back). ``control`` and ``expected_entropy`` are the
-    decision made at k (NaN at the last step).
-    """
-
-    k: int
-    t_s: float
-    pose: np.ndarray
-    control: np.ndarray
-    estimate_world: np.ndarray
-    cov_world: np.ndarray
-    entropy: float
-    expected_entropy: float
-    true_azimuth: float
-    error_m: float
-    planner_ms: float
-    components: int
-    mixture_entropy: float
-
-
 @dataclass
 class RunResult:
-    """What a closed-loop run produced."""
+    """What a closed-loop run produced: its record and, in audio mode, what the head heard.
 
-    records: list[StepRecord]
-    source_world: np.ndarray
+    Attributes
+    ----------
+    record : RunRecord
+    ears : ndarray, shape (2, n), optional
+        The ear signals of the whole run (before any output scaling); None in model mode.
+    fs : float, Hz, optional
+    track : PoseTrack, optional
+        The head's keyframes (the motion that was rendered).
+    """
+
+    record: RunRecord
     ears: np.ndarray | None = None
     fs: float | None = None
     track: PoseTrack | None = None
-    wall_s: float = 0.0
-    extra: dict = field(default_factory=dict)
-
-    @property
-    def final(self) -> StepRecord:
-        """The last step."""
-        return self.records[-1]
-
-    @property
-    def front_back_correct(self) -> bool:
-        """The final estimate's azimuth is within 90° of the true azimuth (DESIGN.md)."""
-        last = self.final
-        rel = world_to_head(last.estimate_world, last.pose)
-        est = azimuth(rel[0], rel[1])
-        return bool(abs(np.angle(np.exp(1j * (est - last.true_azimuth)))) < np.pi / 2)
 
 
 def choose_controls(
@@ -219,33 +185,6 @@ def choose_controls(
     else:
         raise ValueError(f"unknown strategy {settings.strategy!r}")
     return u, float("nan"), (time.perf_counter() - t0) * 1e3
-
-
-def _record(
-    k, t_s, pose, mean, cov, source_world, control, expected, ms, mixture=None
-) -> StepRecord:
-    """The step's record; ``mixture`` (a `Mixture`) for the audio loop's GMsrUKF."""
-    components, mixture_cov = 1, cov
-    if mixture is not None and len(mixture) > 1:
-        components, mixture_cov = len(mixture), gmukf.moment_match(mixture)[1]
-    estimate = head_to_world(mean, pose)
-    rot = rotation(pose[2])
-    true_rel = world_to_head(source_world, pose)
-    return StepRecord(
-        k=k,
-        t_s=t_s,
-        pose=np.array(pose, dtype=float),
-        control=np.array(control, dtype=float),
-        estimate_world=estimate,
-        cov_world=rot @ cov @ rot.T,
-        entropy=float(ukf.gaussian_entropy(cov)),
-        expected_entropy=float(expected),
-        true_azimuth=float(azimuth(true_rel[0], true_rel[1])),
-        error_m=float(np.hypot(*(estimate - source_world))),
-        planner_ms=float(ms),
-        components=components,
-        mixture_entropy=float(ukf.gaussian_entropy(mixture_cov)),
-    )
 
 
 class _Decider:
@@ -354,39 +293,23 @@ def run_model_loop(
     sqrt_cov = np.linalg.cholesky(np.asarray(prior_cov, dtype=float))
     pose = np.asarray(settings.initial_pose, dtype=float)
     decide = _Decider(settings, itd_model, plan_rng)
-    records = []
+    log = StepLog(settings.source_world)
     progress(0, settings.steps)
     for k in range(settings.steps + 1):
         cov = sqrt_cov @ sqrt_cov.T
         if k == settings.steps:
-            records.append(
-                _record(
-                    k,
-                    k * settings.dt,
-                    pose,
-                    mean,
-                    cov,
-                    settings.source_world,
-                    np.full(3, np.nan),
-                    np.nan,
-                    np.nan,
-                )
-            )
+            log.add(k * settings.dt, pose, mean, cov)
             break
-        u, expected, ms = decide(mean, cov)
-        u = kept_on_floor(settings.floor, pose, u)
-        records.append(
-            _record(k, k * settings.dt, pose, mean, cov, settings.source_world, u, expected, ms)
-        )
+        planned, expected, ms = decide(mean, cov)
+        u = kept_on_floor(settings.floor, pose, planned)
+        log.add(k * settings.dt, pose, mean, cov, u, expected, ms, cut=u is not planned)
         pose = pose_after_control(pose, u)
         mean, sqrt_cov = ukf.predict(mean, sqrt_cov, u, settings.sqrt_q, settings.params)
         x_true = world_to_head(settings.source_world, pose)
         z = ukf.simulate_measurement(x_true, itd_model, r, noise_rng)
         mean, sqrt_cov, _ = ukf.update(mean, sqrt_cov, z, itd_model.of_position, r, settings.params)
         progress(k + 1, settings.steps)
-    return RunResult(
-        records, np.asarray(settings.source_world), wall_s=time.perf_counter() - t_start
-    )
+    return RunResult(log.build(time.perf_counter() - t_start))
 
 
 def run_audio_loop(
@@ -462,31 +385,16 @@ def run_audio_loop(
     else:
         mixture = prior
     decide = _Decider(settings, itd_model, plan_rng)
-    records = []
+    log = StepLog(settings.source_world)
     progress(0, settings.steps)
     for k in range(settings.steps + 1):
         mean, cov = gmukf.handoff(mixture, settings.handoff)
         if k == settings.steps:
-            records.append(
-                _record(
-                    k,
-                    t,
-                    pose,
-                    mean,
-                    cov,
-                    settings.source_world,
-                    np.full(3, np.nan),
-                    np.nan,
-                    np.nan,
-                    mixture,
-                )
-            )
+            log.add(t, pose, mean, cov, mixture=mixture)
             break
-        u, expected, ms = decide(mean, cov)
-        u = kept_on_floor(settings.floor, pose, u)
-        records.append(
-            _record(k, t, pose, mean, cov, settings.source_world, u, expected, ms, mixture)
-        )
+        planned, expected, ms = decide(mean, cov)
+        u = kept_on_floor(settings.floor, pose, planned)
+        log.add(t, pose, mean, cov, u, expected, ms, cut=u is not planned, mixture=mixture)
         new_pose = pose_after_control(pose, u)
         move_end = t + max(dt - listen_s, 0.0)
         if move_end > t:
@@ -500,13 +408,6 @@ def run_audio_loop(
         mixture = gmukf.update(mixture, listen(window), settings.mixture)
         pose, t = new_pose, t + dt
         progress(k + 1, settings.steps)
+    record = log.build(time.perf_counter() - t_start, {"noise_rms": noise_rms or 0.0})
     track = PoseTrack(np.array(times), np.array(poses))
-    return RunResult(
-        records,
-        np.asarray(settings.source_world),
-        ears=np.concatenate(chunks, axis=1),
-        fs=fs,
-        track=track,
-        wall_s=time.perf_counter() - t_start,
-        extra={"noise_rms": noise_rms or 0.0},
-    )
+    return RunResult(record, ears=np.concatenate(chunks, axis=1), fs=fs, track=track)

@@ -7,9 +7,9 @@ for the pure modules (`render`, `cues`, the filters and the planner).
 from __future__ import annotations
 
 import dataclasses
-import functools
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -32,40 +32,86 @@ from binsim_loop.errors import ScenarioError
 from binsim_loop.estimation.gmukf import MixtureSettings, mixture_from_gaussian
 from binsim_loop.estimation.ukf import UnscentedParams
 from binsim_loop.geometry import head_to_world
-from binsim_loop.scenario import Scenario
+from binsim_loop.scenario import RoomConfig, Scenario
 from binsim_loop.simulation.loop import LoopSettings, RunResult, run_audio_loop, run_model_loop
+from binsim_loop.simulation.memo import Memo
+from binsim_loop.simulation.records import RunIdentity, file_sha256
 
 __all__ = [
+    "CueCalibrationInputs",
     "RenderResult",
+    "calibrate_cues",
     "cue_model",
+    "initial_pose",
     "itd_model_for",
     "listener",
-    "loop_settings",
-    "run_scenario",
-    "scene_renderer",
-    "initial_pose",
     "load_scenario_hrirs",
+    "loop_settings",
     "noise_rms_for_snr",
     "render_duration_s",
     "render_scenario",
+    "run_identity",
+    "run_scenario",
+    "scenario_files",
+    "scenario_rings",
+    "scene_renderer",
     "scripted_track",
     "source_signal",
 ]
 
 
-def scenario_rings(scenario: Scenario):
-    """The SOFA file's elevation rings at the scenario's rate (read once per process)."""
-    return _load_rings(str(scenario.hrir_path), scenario.audio.fs)
+def scenario_files(scenario: Scenario) -> dict[str, Path]:
+    """Every file a run of ``scenario`` reads, by the key that names it."""
+    files = {"audio.hrir": scenario.hrir_path}
+    if scenario.source.signal == "file":
+        files["source.file"] = Path(scenario.source.file)
+    return files
 
 
-@functools.lru_cache(maxsize=2)
-def _load_rings(path: str, fs: float):
-    return load_hrir_rings(path, fs=fs)
+def run_identity(
+    scenario: Scenario, job: dict | None = None, digests: dict | None = None
+) -> RunIdentity:
+    """What a run of ``scenario`` is computed from: the resolved scenario, its files' digests.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Resolved (after overrides).
+    job : dict, optional
+        A batch job's ``{"label", "strategy", "seed"}``.
+    digests : dict, optional
+        ``{path: SHA-256}`` of files already read (filled in here), so a batch reads each
+        shared file once.
+
+    Returns
+    -------
+    RunIdentity
+    """
+    from binsim_loop._version import __version__
+
+    digests = {} if digests is None else digests
+    files = {}
+    for key, path in scenario_files(scenario).items():
+        if path not in digests:
+            digests[path] = file_sha256(path)
+        files[key] = digests[path]
+    return RunIdentity(scenario.to_dict(), files, dict(job or {}), __version__)
 
 
-def load_scenario_hrirs(scenario: Scenario) -> HrirSet:
-    """The scenario's HRIR set at its sample rate."""
-    return load_hrir_set(scenario.hrir_path, fs=scenario.audio.fs)
+def load_scenario_hrirs(scenario: Scenario, memo: Memo | None = None) -> HrirSet:
+    """The scenario's HRIR set at its sample rate (kept in ``memo`` by the file's content)."""
+    path, fs = scenario.hrir_path, scenario.audio.fs
+    if memo is None:
+        return load_hrir_set(path, fs=fs)
+    return memo.get(("hrir_set", file_sha256(path), fs), lambda: load_hrir_set(path, fs=fs))
+
+
+def scenario_rings(scenario: Scenario, memo: Memo | None = None):
+    """The SOFA file's elevation rings at the scenario's rate (kept in ``memo`` by content)."""
+    path, fs = scenario.hrir_path, scenario.audio.fs
+    if memo is None:
+        return load_hrir_rings(path, fs=fs)
+    return memo.get(("hrir_rings", file_sha256(path), fs), lambda: load_hrir_rings(path, fs=fs))
 
 
 def source_signal(scenario: Scenario, n_samples: int, rng: np.random.Generator) -> np.ndarray:
@@ -115,7 +161,11 @@ def scripted_track(scenario: Scenario) -> PoseTrack:
 
 
 def scene_renderer(
-    scenario: Scenario, hrir_set: HrirSet, signal: np.ndarray, rng: np.random.Generator
+    scenario: Scenario,
+    hrir_set: HrirSet,
+    signal: np.ndarray,
+    rng: np.random.Generator,
+    memo: Memo | None = None,
 ) -> Callable[[PoseTrack, int, int], np.ndarray]:
     """``render(track, start, stop)``: the scenario's scene (free field or its room) heard.
 
@@ -128,6 +178,8 @@ def scene_renderer(
         The source signal.
     rng : numpy.random.Generator
         Draws a room's diffuse tail (once, here).
+    memo : Memo, optional
+        Keeps the SOFA file's elevation rings for the next run.
 
     Returns
     -------
@@ -142,7 +194,7 @@ def scene_renderer(
         sources = [VirtualSource(source)]
         return lambda track, start, stop: renderer.render(signal, sources, track, start, stop)
     check_room(scenario.room, source, [initial_pose(scenario)[:2]])
-    rings = scenario_rings(scenario)
+    rings = scenario_rings(scenario, memo)
     model = room_model(scenario.room, source, hrir_set, renderer.sound_speed, rng, rings)
     return lambda track, start, stop: render_room(renderer, signal, model, track, start, stop)
 
@@ -203,64 +255,125 @@ def render_scenario(scenario: Scenario) -> RenderResult:
 # --------------------------------------------------------------------------- the closed loop
 
 
-def cue_model(scenario: Scenario, hrir_set: HrirSet):
-    """The cue extractor calibrated on the scenario's HRIR set, source band, noise and room.
+@dataclass(frozen=True)
+class CueCalibrationInputs:
+    """Everything the cue calibration of a scenario reads (its memo key).
 
-    The calibration belongs to the HRIR set, the band, the sensor noise and the room, not to a
-    run: its Monte Carlo (at the scenario's ``audio.snr_db``) is seeded with 0, and the result
-    is kept per process for the next run of a batch with the same conditions. In a room the
-    sharpness is calibrated on windows rendered in that room (`room_listening`), so the
-    pseudo-likelihood is as broad as the reflections make the errors (about 10 s, once).
+    Attributes
+    ----------
+    hrir_sha256 : str
+        The SOFA file (its horizontal ring, and its elevation rings in a room).
+    fs : int, Hz
+    center_hz, bandwidth_hz : float, Hz
+        The source band.
+    frame_s : float, s
+    sound_speed : float, m/s
+    snr_db : float or None, dB
+        Sensor noise of the sharpness calibration (None: `SHARPNESS_SNR_NO_NOISE_DB`).
+    room : RoomConfig or None
+    source_position : tuple or None, m
+        In a room: where the source is (the listening distance and the reflections).
+    head_pose : tuple or None
+        In a room: the head's start ``(y, z, heading rad)``.
+    block : int or None, samples
+        In a room: the renderer's block.
     """
-    snr = scenario.audio.snr_db
-    key = (
-        snr,
-        hrir_set.name,
-        hrir_set.fs,
-        scenario.source.center_hz,
-        scenario.source.bandwidth_hz,
-        scenario.cues.frame_s,
-        scenario.planner.sound_speed,
-        scenario.room,
-    )
-    if key not in _CUE_MODELS:
-        _CUE_MODELS.clear()  # one at a time: a batch uses one set and band
-        sharpness_snr = SHARPNESS_SNR_NO_NOISE_DB if snr is None else snr
-        model = calibrate(
-            hrir_set,
+
+    hrir_sha256: str
+    fs: int
+    center_hz: float
+    bandwidth_hz: float
+    frame_s: float
+    sound_speed: float
+    snr_db: float | None
+    room: RoomConfig | None = None
+    source_position: tuple | None = None
+    head_pose: tuple | None = None
+    block: int | None = None
+
+    @classmethod
+    def of(cls, scenario: Scenario) -> CueCalibrationInputs:
+        """The inputs of ``scenario``'s calibration (the room's only in a room)."""
+        room = scenario.room
+        return cls(
+            hrir_sha256=file_sha256(scenario.hrir_path),
+            fs=scenario.audio.fs,
             center_hz=scenario.source.center_hz,
             bandwidth_hz=scenario.source.bandwidth_hz,
             frame_s=scenario.cues.frame_s,
             sound_speed=scenario.planner.sound_speed,
-            sharpness_snr_db=None if scenario.room is not None else sharpness_snr,
-            seed=0,
+            snr_db=scenario.audio.snr_db,
+            room=room,
+            source_position=None if room is None else tuple(scenario.source.position),
+            head_pose=None if room is None else tuple(initial_pose(scenario).tolist()),
+            block=None if room is None else scenario.audio.block,
         )
-        if scenario.room is not None:
-            gcc_k, hrtf_k = calibrate_sharpness(
-                model,
-                hrir_set,
-                sharpness_snr,
-                rng=np.random.default_rng(0),
-                simulate=room_listening(scenario, hrir_set),
-            )
-            model = dataclasses.replace(model, gcc_sharpness=gcc_k, hrtf_sharpness=hrtf_k)
-        _CUE_MODELS[key] = model
-    return _CUE_MODELS[key]
 
 
-def room_listening(scenario: Scenario, hrir_set: HrirSet):
-    """``simulate(theta, n, snr_db, rng)`` of the scenario's room, for `calibrate_sharpness`.
+def calibrate_cues(inputs: CueCalibrationInputs, hrir_set: HrirSet, rings=None):
+    """The cue extractor calibrated on an HRIR set, a source band, sensor noise and a room.
+
+    The calibration belongs to these inputs, not to a run: its Monte Carlo (at ``snr_db``) is
+    seeded with 0. In a room the sharpness is calibrated on windows rendered in that very room
+    (`room_listening`), so the pseudo-likelihood is as broad as the reflections make the
+    errors (about 10 s).
+
+    Parameters
+    ----------
+    inputs : CueCalibrationInputs
+    hrir_set : HrirSet
+        The horizontal ring of the file ``inputs.hrir_sha256``, at ``inputs.fs``.
+    rings : HrirRings, optional
+        Its elevation rings (needed in a room).
+
+    Returns
+    -------
+    CueModel
+    """
+    sharpness_snr = SHARPNESS_SNR_NO_NOISE_DB if inputs.snr_db is None else inputs.snr_db
+    model = calibrate(
+        hrir_set,
+        center_hz=inputs.center_hz,
+        bandwidth_hz=inputs.bandwidth_hz,
+        frame_s=inputs.frame_s,
+        sound_speed=inputs.sound_speed,
+        sharpness_snr_db=None if inputs.room is not None else sharpness_snr,
+        seed=0,
+    )
+    if inputs.room is None:
+        return model
+    gcc_k, hrtf_k = calibrate_sharpness(
+        model,
+        hrir_set,
+        sharpness_snr,
+        rng=np.random.default_rng(0),
+        simulate=room_listening(inputs, hrir_set, rings),
+    )
+    return dataclasses.replace(model, gcc_sharpness=gcc_k, hrtf_sharpness=hrtf_k)
+
+
+def cue_model(scenario: Scenario, hrir_set: HrirSet, memo: Memo | None = None):
+    """The scenario's calibrated cue extractor (`calibrate_cues`), kept in ``memo``.
+
+    The memo's key is `CueCalibrationInputs`: everything the calibration reads.
+    """
+    inputs = CueCalibrationInputs.of(scenario)
+    rings = scenario_rings(scenario, memo) if scenario.room is not None else None
+    if memo is None:
+        return calibrate_cues(inputs, hrir_set, rings)
+    return memo.get(("cue_model", inputs), lambda: calibrate_cues(inputs, hrir_set, rings))
+
+
+def room_listening(inputs: CueCalibrationInputs, hrir_set: HrirSet, rings):
+    """``simulate(theta, n, snr_db, rng)`` in the inputs' room, for `calibrate_sharpness`.
 
     A still head at its start hears band-passed noise from azimuth θ at the source's distance
     (brought closer where a wall is nearer), after 0.3 s of reverberation building up.
     """
-    room = scenario.room
-    pose = initial_pose(scenario)
-    distance = float(np.hypot(*(np.array(scenario.source.position) - pose[:2])))
-    renderer = Renderer(
-        hrir_set, block=scenario.audio.block, sound_speed=scenario.planner.sound_speed
-    )
-    rings = scenario_rings(scenario)
+    room = inputs.room
+    pose = np.array(inputs.head_pose, dtype=float)
+    distance = float(np.hypot(*(np.array(inputs.source_position) - pose[:2])))
+    renderer = Renderer(hrir_set, block=inputs.block, sound_speed=inputs.sound_speed)
     track = PoseTrack.static(pose)
     lead = int(0.3 * hrir_set.fs)
 
@@ -273,9 +386,7 @@ def room_listening(scenario: Scenario, hrir_set: HrirSet):
             except ScenarioError:
                 continue
         model = room_model(room, source, hrir_set, renderer.sound_speed, rng, rings)
-        signal = bandpass_noise(
-            lead + n, hrir_set.fs, rng, scenario.source.center_hz, scenario.source.bandwidth_hz
-        )
+        signal = bandpass_noise(lead + n, hrir_set.fs, rng, inputs.center_hz, inputs.bandwidth_hz)
         ears = render_room(renderer, signal, model, track, lead, lead + n)
         if snr_db is None:
             return ears
@@ -286,8 +397,6 @@ def room_listening(scenario: Scenario, hrir_set: HrirSet):
 
 #: SNR of the sharpness calibration when the scenario has no sensor noise, dB.
 SHARPNESS_SNR_NO_NOISE_DB = 60.0
-#: Cue calibrations of this process (a cache: results never depend on it).
-_CUE_MODELS: dict = {}
 
 
 def itd_model_for(scenario: Scenario, cues=None) -> ItdModel:
@@ -355,7 +464,9 @@ def listener(scenario: Scenario, cues) -> Callable[[np.ndarray], AzimuthMixture]
     return listen
 
 
-def run_scenario(scenario: Scenario, progress=None) -> RunResult:
+def run_scenario(
+    scenario: Scenario, progress=None, memo: Memo | None = None, job: dict | None = None
+) -> RunResult:
     """Run a scenario's closed loop, in the fidelity it asks for.
 
     Parameters
@@ -363,11 +474,24 @@ def run_scenario(scenario: Scenario, progress=None) -> RunResult:
     scenario : Scenario
     progress : callable, optional
         ``progress(k, steps)`` after each step.
+    memo : Memo, optional
+        Keeps the HRIRs and the cue calibration for the next run (a batch's worker passes
+        one); the numbers are the same with or without it.
+    job : dict, optional
+        The batch job (label, strategy, seed), recorded in the run's identity.
 
     Returns
     -------
     RunResult
+        Its record carries the run's `RunIdentity`.
     """
+    identity = run_identity(scenario, job)
+    result = _run(scenario, progress, memo)
+    result.record = result.record.replace(identity=identity)
+    return result
+
+
+def _run(scenario: Scenario, progress, memo: Memo | None) -> RunResult:
     settings = loop_settings(scenario)
     kwargs = {} if progress is None else {"progress": progress}
     mean, cov = prior_in_head_frame(scenario)
@@ -380,18 +504,18 @@ def run_scenario(scenario: Scenario, progress=None) -> RunResult:
             raise ScenarioError('prior.kind: model mode needs a "gaussian" prior')
         cues = None
         if scenario.planner.itd_model != "woodworth":
-            cues = cue_model(scenario, load_scenario_hrirs(scenario))
+            cues = cue_model(scenario, load_scenario_hrirs(scenario, memo), memo)
         model = itd_model_for(scenario, cues)
         return run_model_loop(settings, model, mean, cov, scenario.seed, **kwargs)
 
-    hrir_set = load_scenario_hrirs(scenario)
-    cues = cue_model(scenario, hrir_set)
+    hrir_set = load_scenario_hrirs(scenario, memo)
+    cues = cue_model(scenario, hrir_set, memo)
     model = itd_model_for(scenario, cues)
     fs = scenario.audio.fs
     t_total = scenario.run.steps * scenario.run.dt + scenario.run.listen_s
     signal_rng = np.random.default_rng(np.random.SeedSequence(scenario.seed).spawn(3)[2])
     signal = source_signal(scenario, int(np.ceil(t_total * fs)) + fs, signal_rng)
-    render = scene_renderer(scenario, hrir_set, signal, signal_rng)
+    render = scene_renderer(scenario, hrir_set, signal, signal_rng, memo)
     prior = None if scenario.prior.kind == "listen" else mixture_from_gaussian(mean, cov)
     result = run_audio_loop(
         settings,
@@ -406,8 +530,9 @@ def run_scenario(scenario: Scenario, progress=None) -> RunResult:
         scenario.seed,
         **kwargs,
     )
-    result.extra["cue_model"] = {
+    cue_facts = {
         "woodworth_radius_m": cues.woodworth_radius_m,
         "sine_coefficients_s": list(map(float, cues.sine_coefficients)),
     }
+    result.record = result.record.replace(extra={**result.record.extra, "cue_model": cue_facts})
     return result

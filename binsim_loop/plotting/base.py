@@ -1,0 +1,44 @@
+"""Figures without pyplot: each plot builds its own `matplotlib.figure.Figure` on the Agg canvas.
+
+No global state is touched (no ``matplotlib.use``, no pyplot figure manager), so importing
+binsim-loop in a notebook leaves its backend alone, and a figure saved here is written
+atomically (`binsim_loop.outputs.replacing`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["new_axes", "save_figure"]
+
+
+def new_axes(figsize: tuple[float, float], ncols: int = 1, **kwargs):
+    """Axes of a new figure on the Agg canvas.
+
+    Parameters
+    ----------
+    figsize : (float, float), inches
+    ncols : int
+        Panels side by side.
+    **kwargs
+        Passed to `matplotlib.figure.Figure.subplots` (e.g. ``width_ratios``).
+
+    Returns
+    -------
+    matplotlib Axes, or an array of them when ``ncols > 1``
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=figsize, layout="constrained")
+    FigureCanvasAgg(figure)
+    return figure.subplots(1, ncols, **kwargs)
+
+
+def save_figure(ax, path: str | Path, dpi: int = 130) -> None:
+    """Save the figure of ``ax`` (or a figure) atomically: a temporary name, then a rename."""
+    from binsim_loop.outputs import replacing
+
+    figure = getattr(ax, "figure", ax)
+    with replacing(path) as tmp:
+        figure.savefig(tmp, dpi=dpi, format=Path(path).suffix.lstrip(".") or "png")
