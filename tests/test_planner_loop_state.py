@@ -15,11 +15,10 @@ def test_the_same_run_twice_plans_afresh_and_identically():
     """Regression: a process-wide cache of first plans replayed the first run's planner_ms at
     k = 0 in every later run (issue 10). Now each run plans its own first step."""
     scenario = load_scenario(shipped_scenario("paper_fig3.toml"), ["planner.horizon=2", "seed=3"])
-    first, second = run_scenario(scenario), run_scenario(scenario)
-    for a, b in zip(first.records, second.records, strict=True):
-        np.testing.assert_array_equal(a.control, b.control)
-        assert a.entropy == b.entropy
-    assert first.records[0].planner_ms > 0 and second.records[0].planner_ms > 0
+    first, second = run_scenario(scenario).record, run_scenario(scenario).record
+    np.testing.assert_array_equal(first.control, second.control)
+    np.testing.assert_array_equal(first.entropy, second.entropy)
+    assert first.planner_ms[0] > 0 and second.planner_ms[0] > 0
 
 
 def test_receding_horizon_warm_start_is_the_shifted_previous_plan(monkeypatch):
