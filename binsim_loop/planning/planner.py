@@ -360,8 +360,7 @@ def _minimise(
     """Projected quasi-Newton descent in scaled variables, several starts in lockstep.
 
     Every iteration of every active start evaluates, **with their gradients in one batched
-    pass**, two points of eq. (14)'s projection from the current point ``v`` with gradient
-    ``g``:
+    pass**, points of eq. (14)'s projection from the current point ``v`` with gradient ``g``:
 
     - the quasi-Newton point ``P(v - H g_f)``, ``H`` a BFGS approximation of the inverse
       Hessian built from the accepted steps on the free variables (``g_f``: the gradient
@@ -434,7 +433,7 @@ def _minimise(
         g_free = _reduced_gradient(v[idx], g)
         newton = -np.einsum("bij,bj->bi", h_inv[idx], g_free.reshape(-1, n)).reshape(g.shape)
         gradient_step = -step[idx, None, None] * g
-        trial = project_controls(v[idx, None] + np.stack([newton, gradient_step], axis=1), 1, 1)
+        trial = project_controls(v[idx, None] + np.stack([newton, gradient_step], 1), 1.0, 1.0)
         j_trial, g_trial = objective_and_gradient(trial * scale)  # (b, 2), (b, 2, N, 3)
         g_trial = g_trial * scale
         reference = history[idx].max(axis=1)

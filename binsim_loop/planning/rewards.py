@@ -250,7 +250,8 @@ def _future_measurements(
         rot = maps[..., step, :2, :2]
         x = xp.einsum("...ij,...sj->...si", rot, x - shifts[..., step, None, :2])
         xs.append(x)
-    z_sigma = h(xp.stack(xs, axis=-2))  # (..., 5, d): one call for all steps
+    # (..., 5, d): one call for all steps, differentiated through h's local Jacobian
+    z_sigma = dual.chained(lambda x: h(x)[..., None], xp.stack(xs, axis=-2))[..., 0]
     z_hat = xp.einsum("s,...sl->...l", w2.mean, z_sigma)
     dev = z_sigma - z_hat[..., None, :]
     cov = xp.einsum("...sa,...sb->...ab", dev * w2.cov[:, None], dev)
