@@ -316,7 +316,12 @@ class PlannerConfig:
         True,
         _boolean,
     )
-    random_starts: int = _key("seeded random starts of the optimiser", 2, _integer(0, 100))
+    random_starts: int = _key(
+        "starts of the optimiser: the lowest of a seeded screen of random and heuristic "
+        "sequences (the receding horizon's warm start comes on top)",
+        3,
+        _integer(1, 100),
+    )
     reward: str = _key(
         '"paper": J_N of eqs. (8)-(9); "filter": the entropy the UKF will have (issue 13)',
         "paper",
