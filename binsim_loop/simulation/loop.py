@@ -97,7 +97,7 @@ class LoopSettings:
         whole GMsrUKF mixture, its components' rewards weight-averaged; model mode has one
         Gaussian, so both are the same there).
     optimiser : OptimiserSettings
-        How the planner searches (``planner.random_starts`` is its ``n_random_starts``).
+        How the planner searches (``planner.random_starts`` is its ``n_starts``).
     """
 
     steps: int
