@@ -510,11 +510,17 @@ def _minimise(
             active[moved[ss < 1e-16]] = False  # a negligible move: converged
         if trace is not None:
             trace.append(best_j.copy())
-        # stopping rule: the best value over all starts improved by less than ftol_nats over
-        # the last n_stall iterations
+        # stopping rules: the best value over all starts improved by less than ftol_nats over
+        # the last n_stall iterations; or over the last one, while the quasi-Newton model of
+        # the leading start promises less than ftol_nats more (½ g_fᵀ H g_f, H ≻ 0)
         overall.append(float(best_j.min()))
         if len(overall) > n_stall and overall[-1 - n_stall] - overall[-1] < s.ftol_nats:
             break
+        lead = int(np.argmin(np.where(active, j_val, np.inf)))
+        if active[lead] and overall[-2] - overall[-1] < s.ftol_nats:
+            gf = _reduced_gradient(v[lead], grad[lead]).reshape(n)
+            if 0.5 * gf @ h_inv[lead] @ gf < s.ftol_nats:
+                break
 
     return best_v, best_j, best_g, best_it
 
@@ -524,8 +530,9 @@ def _minimise(
 SCREEN_N2 = 1024
 #: Samples per round of the derivative-free polish (`_polish`), used by default for N = 2.
 POLISH_SAMPLES = 64
-#: Radii of its rounds, in units of (r_max, r_max, φ_max); two rounds each.
+#: Radii of its rounds, in units of (r_max, r_max, φ_max), and rounds per radius.
 POLISH_RADII = (0.3, 0.1, 0.03, 0.01)
+POLISH_ROUNDS = 2
 
 
 def _polish(controls, j_best, scale, objective, rng, r_max, phi_max, n_samples):
@@ -544,7 +551,7 @@ def _polish(controls, j_best, scale, objective, rng, r_max, phi_max, n_samples):
     """
     v = controls / scale
     for radius in POLISH_RADII:
-        for _ in range(2):
+        for _ in range(POLISH_ROUNDS):
             cand = v + radius * rng.standard_normal((n_samples,) + v.shape)
             cand = project_controls(cand * scale, r_max, phi_max)
             j = np.asarray(objective(cand))
