@@ -244,6 +244,14 @@ def _lift(x: Any, n: int) -> Dual:
     return Dual(x, np.zeros(x.shape + (n,)))
 
 
+@functools.lru_cache(maxsize=64)
+def _eye(n: int) -> np.ndarray:
+    """A read-only identity matrix (shared: it is only ever read)."""
+    eye = np.eye(n)
+    eye.flags.writeable = False
+    return eye
+
+
 def value(x: Any) -> np.ndarray:
     """Value part of a dual, or the array itself.
 
@@ -296,7 +304,7 @@ def seed(x: Any, batch_ndim: int = 0) -> Dual:
     x = np.array(x, dtype=float)
     vshape = x.shape[batch_ndim:]
     n = int(np.prod(vshape)) if vshape else 1
-    eye = np.eye(n).reshape(vshape + (n,))
+    eye = _eye(n).reshape(vshape + (n,))
     return Dual(x, np.broadcast_to(eye, x.shape + (n,)).copy())
 
 
@@ -726,8 +734,8 @@ def chained(fn: Any, *args: Any) -> Any:
     values = [np.asarray(value(a), dtype=float) for a in args]
     batch = np.broadcast_shapes(*(v.shape[:-1] for v in values))
     sizes = [v.shape[-1] for v in values]
-    k = int(np.sum(sizes))
-    eye = np.eye(k)
+    k = int(_builtin_sum(sizes))
+    eye = _eye(k)
     local, global_d, start = [], [], 0
     for a, v, size in zip(args, values, sizes, strict=True):
         v = np.broadcast_to(v, batch + (size,))

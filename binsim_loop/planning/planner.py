@@ -9,17 +9,21 @@ projection of eq. (14) is unchanged (the set is a product and the scaling isotro
 The gradient comes from forward-mode dual numbers through the reward's own code
 (`binsim_loop.planning.rewards.value_and_gradient`).
 
-Each iteration tries, in one batched float pass, steps ``t = 1, ½, …`` on two projected arcs:
-the Barzilai-Borwein gradient step (spectral projected gradient) and a variable-metric step
-``-H g`` (``H`` a BFGS inverse-Hessian approximation built on the free variables, i.e. without
-the gradient components the projection cancels), each followed by the same projection; the
-lowest trial satisfying the (non-monotone) Armijo condition is taken (`_projected_gradient`).
-**Starts**: the previous plan (``initial_controls``) if given, towards the belief and ± full
-rotation, and the best of a screen of the zero and seeded random sequences (one batched float
-pass), all run in lockstep as one batch; every few iterations the worst start is dropped.
-**Stopping rule** (`OptimiserSettings`): stop when the best value over all starts improved by
-less than ``ftol_nats`` over the last ``n_stall`` iterations, or after ``max_iterations``. The
-returned plan is never worse than the zero sequence (checked explicitly).
+Each iteration evaluates, with their gradients and in one batched pass, two projected points:
+the quasi-Newton point ``P(v - H g)`` (``H`` a BFGS inverse-Hessian approximation built on the
+free variables, i.e. without the gradient components the projection cancels) and the
+Barzilai-Borwein gradient point (spectral projected gradient); the lower of those satisfying
+the (non-monotone) Armijo condition is taken, and only when neither does are shorter steps
+tried, in one float pass (`_minimise`).
+**Starts**: the previous plan (``initial_controls``) if given, and the lowest of a screen of
+the zero sequence, towards the belief, ± full rotation and seeded random sequences (one
+batched float pass), run in lockstep as one batch; after ``keep_after`` iterations only the
+best goes on.
+**Stopping rules** (`OptimiserSettings`): the best value improved by less than ``ftol_nats``
+over the last ``n_stall`` iterations, or over the last one while the quasi-Newton model
+promises less than ``ftol_nats`` more; at most ``max_iterations``. For N = 2 a derivative-free
+polish follows (`_polish`). The returned plan is never worse than the zero sequence (checked
+explicitly).
 
 **Beliefs.** `plan_controls` plans from one Gaussian (the filter's hand-off);
 `plan_controls_mixture` from a Gaussian mixture, scoring a sequence by the weight-averaged
@@ -28,6 +32,7 @@ reward of its components.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -112,7 +117,9 @@ class OptimiserSettings:
         become negligible).
     n_stall : int or None
         Window of the stopping rule, iterations; None: 2 for N = 1 (three variables: the
-        quasi-Newton steps have converged by then), else 3.
+        quasi-Newton steps have converged by then), else 3. The run also stops when the last
+        iteration gained less than ``ftol_nats`` and the quasi-Newton model of the leading
+        start, ``½ g_fᵀ H g_f``, promises less than ``ftol_nats`` more.
     n_backtracks : int
         Shorter steps (halving) tried on each arc when neither full step is acceptable.
     armijo : float
@@ -125,8 +132,8 @@ class OptimiserSettings:
         grows with the number of starts).
     n_polish : int or None
         Samples per round of a derivative-free polish of the answer (`_polish`); None:
-        `POLISH_SAMPLES` for N = 2 (it closes gaps of up to 0.07 nats on lateral beliefs) and
-        none otherwise.
+        `POLISH_SAMPLES` for N = 2 (lateral beliefs put the minimum on creases of the reward,
+        where the gradient steps zig-zag) and none otherwise.
     """
 
     n_starts: int = 3
@@ -324,7 +331,7 @@ def _reduced_gradient(v: np.ndarray, g: np.ndarray, tol: float = 1e-9) -> np.nda
     Where a translation lies on the unit circle and ``-g`` points out of the disc, the radial
     component of ``g`` is dropped (only the tangential one can move the point); where
     ``|φ| = 1`` and ``-g`` points out of the interval, the φ component is dropped. This is the
-    gradient on the free variables that the scaled step of `_projected_gradient` uses.
+    gradient on the free variables that the scaled step of `_minimise` uses.
 
     Parameters
     ----------
@@ -525,8 +532,8 @@ def _minimise(
     return best_v, best_j, best_g, best_it
 
 
-#: Random sequences screened for N = 2 (about 15 ms; 48 of 48 lateral cases within 0.005 nats
-#: of a 20 000-sample search, against 9 of 48 with the general rule).
+#: Random sequences screened for N = 2 (the lateral beliefs of the regression test need it:
+#: with 512, one of them misses a 20 000-sample search by 0.044 nats).
 SCREEN_N2 = 1024
 #: Samples per round of the derivative-free polish (`_polish`), used by default for N = 2.
 POLISH_SAMPLES = 64
@@ -576,7 +583,7 @@ class _Objective:
         self.n_gradients = 0
 
     def __call__(self, controls: np.ndarray) -> np.ndarray:
-        self.n_values += int(np.prod(np.shape(controls)[:-2]))
+        self.n_values += math.prod(np.shape(controls)[:-2])
         total = 0.0
         for w, m, s in self.parts:
             total = total + w * np.asarray(
@@ -585,7 +592,7 @@ class _Objective:
         return np.asarray(total)
 
     def with_gradient(self, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        self.n_gradients += int(np.prod(np.shape(controls)[:-2]))
+        self.n_gradients += math.prod(np.shape(controls)[:-2])
         j_total, g_total = 0.0, 0.0
         for w, m, s in self.parts:
             j, g = value_and_gradient(controls, m, s, self.measurement, self.params, self.reward)
