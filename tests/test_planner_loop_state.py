@@ -40,3 +40,26 @@ def test_receding_horizon_warm_start_is_the_shifted_previous_plan(monkeypatch):
     for (_, plan), (warm, _) in zip(seen[:-1], seen[1:], strict=True):
         np.testing.assert_array_equal(warm[:-1], plan[1:])
         np.testing.assert_array_equal(warm[-1], np.zeros(3))
+
+
+def test_a_memo_keeps_the_first_plan_and_changes_no_result():
+    """The first plan through a caller's memo: a second run reuses it, and both runs equal
+    the same seeds run without a memo; a changed planner input is a different key."""
+    from binsim_loop.simulation.memo import Memo
+
+    fig3 = shipped_scenario("paper_fig3.toml")
+    memo = Memo()
+    for horizon, receding in ((7, "false"), (2, "true")):
+        over = [f"planner.horizon={horizon}", f"planner.receding={receding}"]
+        alone = [run_scenario(load_scenario(fig3, [*over, f"seed={s}"])).record for s in (1, 2)]
+        kept = [
+            run_scenario(load_scenario(fig3, [*over, f"seed={s}"]), memo=memo).record
+            for s in (1, 2)
+        ]
+        for a, b in zip(alone, kept, strict=True):
+            np.testing.assert_array_equal(a.control, b.control)
+            np.testing.assert_array_equal(a.entropy, b.entropy)
+            np.testing.assert_array_equal(a.expected_entropy, b.expected_entropy)
+    assert len(memo) == 2  # one first plan per configuration
+    run_scenario(load_scenario(fig3, ["planner.horizon=2", "planner.reward=filter"]), memo=memo)
+    assert len(memo) == 3

@@ -45,6 +45,7 @@ from binsim_loop.planning.planner import (
     plan_controls_mixture,
     random_admissible_controls,
 )
+from binsim_loop.simulation.memo import Memo
 from binsim_loop.simulation.records import RunRecord, StepLog
 
 __all__ = [
@@ -216,18 +217,57 @@ def choose_controls(
     return u, float("nan"), (time.perf_counter() - t0) * 1e3
 
 
+def _plan_key(settings: LoopSettings, itd_model: ItdModel, mean, cov, warm, mixture, seed):
+    """Everything a plan of ``nstep`` reads: the memo key of `_Decider`'s first plan.
+
+    The belief (mean, covariance, mixture), the warm start, every planner setting, the model
+    (its function by qualified name and its parameters) and the seed of the random starts.
+    """
+    fn = itd_model.function
+    model = (fn.__module__, fn.__qualname__, tuple(sorted(itd_model.parameters.items())))
+    belief = None
+    if mixture is not None:
+        belief = tuple(
+            np.asarray(a, float).tobytes()
+            for a in (mixture.weights, mixture.means, mixture.sqrt_covs)
+        )
+    planner = (settings.strategy, settings.horizon, settings.r_max, settings.phi_max,
+               settings.itd_noise_s, settings.params, settings.reward, settings.belief,
+               settings.optimiser)  # fmt: skip
+    return (
+        "first_plan",
+        np.asarray(mean, float).tobytes(),
+        np.asarray(cov, float).tobytes(),
+        None if warm is None else np.asarray(warm, float).tobytes(),
+        belief,
+        planner,
+        model,
+        seed,
+    )
+
+
 class _Decider:
     """Receding horizon or open loop: hands out one control per step.
 
     The planner's random starts at step k are seeded by k alone, so runs that differ only in
     their measurements plan the same first control (the paper's Fig. 3: no spread at k = 1).
     Receding horizon: each plan starts from the previous one shifted by one step, with a zero
-    last control (the model-predictive-control warm start). Nothing is kept between runs: a
-    run's plans depend on its own inputs only.
+    last control (the model-predictive-control warm start).
+
+    ``memo`` (a `binsim_loop.simulation.memo.Memo`, owned by the caller) may keep the first
+    plan for the next run, under a key holding every input of the plan (`_plan_key`); the
+    controls and their expected entropy are kept, never a timing: a run's decisions are the
+    same with or without it, and its ``planner_ms`` is the time it took to decide.
     """
 
-    def __init__(self, settings: LoopSettings, itd_model: ItdModel, rng: np.random.Generator):
-        self.settings, self.itd_model, self.rng = settings, itd_model, rng
+    def __init__(
+        self,
+        settings: LoopSettings,
+        itd_model: ItdModel,
+        rng: np.random.Generator,
+        memo: Memo | None = None,
+    ):
+        self.settings, self.itd_model, self.rng, self.memo = settings, itd_model, rng, memo
         self.queue: np.ndarray | None = None
         self.expected = float("nan")
         self.k = 0
@@ -238,16 +278,34 @@ class _Decider:
         """The control of this step, its plan's expected entropy and the planning time (ms)."""
         s = self.settings
         self.k += 1
-        rng = np.random.default_rng(self.k) if s.strategy == "nstep" else self.rng
         if s.strategy == "nstep" and not s.receding and self.queue is not None and len(self.queue):
             u, self.queue = self.queue[0], self.queue[1:]
             return u, self.expected, 0.0
         warm = None
         if s.strategy == "nstep" and s.receding and self.queue is not None and s.horizon > 1:
             warm = np.vstack([self.queue, np.zeros((1, 3))])
-        controls, expected, ms = choose_controls(
-            s, self.itd_model, mean, cov, rng, warm, mixture
-        )
+        if s.strategy == "nstep":
+            t0 = time.perf_counter()
+            if s.belief != "mixture" or mixture is None or len(mixture) < 2:
+                mixture = None  # the hand-off Gaussian is planned on
+
+            def plan() -> tuple[np.ndarray, float]:
+                controls, expected, _ = choose_controls(
+                    s, self.itd_model, mean, cov, np.random.default_rng(self.k), warm, mixture
+                )
+                controls.flags.writeable = False  # shared through the memo: never written
+                return controls, expected
+
+            if self.memo is not None and self.k == 1:
+                seed = int(np.random.default_rng(self.k).integers(2**31))  # choose_controls'
+                key = _plan_key(s, self.itd_model, mean, cov, warm, mixture, seed)
+                controls, expected = self.memo.get(key, plan)
+            else:
+                controls, expected = plan()
+            controls = controls.copy()
+            ms = (time.perf_counter() - t0) * 1e3
+        else:
+            controls, expected, ms = choose_controls(s, self.itd_model, mean, cov, self.rng)
         self.queue, self.expected = controls[1:], expected
         return controls[0], expected, ms
 
@@ -289,6 +347,7 @@ def run_model_loop(
     prior_cov: np.ndarray,
     seed: int,
     progress: Callable[[int, int], None] = _progress_noop,
+    memo: Memo | None = None,
 ) -> RunResult:
     """Model mode: measurements of eq. (2), one square-root UKF (the paper's Fig. 3).
 
@@ -303,6 +362,9 @@ def run_model_loop(
     seed : int
     progress : callable, optional
         ``progress(k, steps)`` after each step.
+    memo : Memo, optional
+        May keep the first plan for the next run (see `_Decider`); the run is the same with or
+        without it.
 
     Returns
     -------
@@ -314,7 +376,7 @@ def run_model_loop(
     mean = np.asarray(prior_mean, dtype=float)
     sqrt_cov = np.linalg.cholesky(np.asarray(prior_cov, dtype=float))
     pose = np.asarray(settings.initial_pose, dtype=float)
-    decide = _Decider(settings, itd_model, plan_rng)
+    decide = _Decider(settings, itd_model, plan_rng, memo)
     log = StepLog(settings.source_world)
     progress(0, settings.steps)
     for k in range(settings.steps + 1):

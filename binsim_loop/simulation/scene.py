@@ -509,7 +509,7 @@ def _run(scenario: Scenario, progress, memo: Memo | None) -> RunResult:
         if scenario.planner.itd_model != "woodworth":
             cues = cue_model(scenario, load_scenario_hrirs(scenario, memo), memo)
         model = itd_model_for(scenario, cues)
-        return run_model_loop(settings, model, mean, cov, scenario.seed, **kwargs)
+        return run_model_loop(settings, model, mean, cov, scenario.seed, memo=memo, **kwargs)
 
     hrir_set = load_scenario_hrirs(scenario, memo)
     cues = cue_model(scenario, hrir_set, memo)
