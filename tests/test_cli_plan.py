@@ -104,6 +104,15 @@ def test_human_readable_table(capsys):
     status, out = run_plan(capsys, "--horizon", "1")
     assert status == 0
     assert "expected entropy" in out.out and "phi (deg)" in out.out
+    assert "reward paper" in out.out
+
+
+@pytest.mark.parametrize("reward", ["paper", "filter"])
+def test_the_output_names_the_reward(capsys, reward):
+    status, out = run_plan(capsys, "--horizon", "2", "--reward", reward, "--json")
+    assert status == 0 and json.loads(out.out)["reward"] == reward
+    status, out = run_plan(capsys, "--horizon", "2", "--reward", reward)
+    assert status == 0 and f"reward {reward}" in out.out
 
 
 @pytest.mark.parametrize(
