@@ -323,14 +323,14 @@ class PlannerConfig:
         _integer(1, 100),
     )
     reward: str = _key(
-        '"paper": J_N of eqs. (8)-(9); "filter": the entropy the UKF will have (issue 13)',
+        '"paper": J_N of eqs. (8)-(9); "filter": the entropy the UKF will have after N steps',
         "paper",
         _choice("paper", "filter"),
     )
     belief: str = _key(
         '"handoff": plan on the filter\'s hand-off Gaussian; "mixture": on the whole mixture '
-        "(the components' rewards weight-averaged)",
-        "handoff",
+        "(the components' rewards weight-averaged; measured better on listen priors)",
+        "mixture",
         _choice("handoff", "mixture"),
     )
 

@@ -118,7 +118,7 @@ class LoopSettings:
     initial_pose: np.ndarray
     floor: Rectangle | None = None
     reward: str = "paper"
-    belief: str = "handoff"
+    belief: str = "mixture"
     optimiser: OptimiserSettings = OptimiserSettings()
 
     @property
