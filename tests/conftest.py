@@ -88,3 +88,105 @@ def synthetic_sofa(tmp_path_factory) -> Path:
 def synthetic(synthetic_sofa):
     """The synthetic set loaded at its own rate (48 kHz)."""
     return load_hrir_set(synthetic_sofa)
+
+
+def write_raw_sofa(path: Path, variables: dict, attributes: dict | None = None) -> Path:
+    """Write a netCDF file laid out as the caller says, checks and all left to the reader.
+
+    sofar refuses to write malformed or old-layout files; this writes any of them.
+
+    Parameters
+    ----------
+    path : Path
+    variables : dict
+        ``{"Data.IR": (("M", "R", "N"), array), ...}``; dimensions are created from the first
+        array that uses them. An attribute dict may follow the array:
+        ``("M", "C"), array, {"Type": "spherical"}``.
+    attributes : dict, optional
+        Global attributes (``SOFAConventions`` …).
+    """
+    import netCDF4
+
+    with netCDF4.Dataset(str(path), "w", format="NETCDF4") as dataset:
+        for key, value in (attributes or {}).items():
+            dataset.setncattr(key, value)
+        for name, spec in variables.items():
+            dims, array = spec[0], np.asarray(spec[1], dtype=float)
+            for dim, size in zip(dims, array.shape, strict=True):
+                if dim not in dataset.dimensions:
+                    dataset.createDimension(dim, size)
+            variable = dataset.createVariable(name, "f8", dims)
+            variable[:] = array
+            for key, value in (spec[2] if len(spec) > 2 else {}).items():
+                variable.setncattr(key, value)
+    return path
+
+
+def kemar_ring_raw():
+    """The shipped KEMAR file's horizontal ring as stored: SOFA azimuths (deg), (72, 2, 512).
+
+    Read with netCDF4, not through the loader under test; receiver 0 is the left ear.
+    """
+    import netCDF4
+
+    with netCDF4.Dataset(str(KEMAR_SOFA)) as dataset:
+        positions = np.asarray(dataset["SourcePosition"][:])
+        ir = np.asarray(dataset["Data.IR"][:])
+    ring = np.abs(positions[:, 1]) < 0.5
+    return positions[ring, 0], ir[ring]
+
+
+def sofa_variables(
+    azimuth_deg,
+    ir,
+    fs=44100.0,
+    receivers=((0, 0.09, 0), (0, -0.09, 0)),
+    receiver_dims=("R", "C"),
+    delay=None,
+    distance_m=1.4,
+):
+    """The variables of a minimal ``SimpleFreeFieldHRIR`` file for `write_raw_sofa`."""
+    azimuth_deg = np.asarray(azimuth_deg, dtype=float)
+    positions = np.column_stack(
+        [azimuth_deg, np.zeros_like(azimuth_deg), np.full_like(azimuth_deg, distance_m)]
+    )
+    receivers = np.asarray(receivers, dtype=float)
+    if len(receiver_dims) == 3:
+        receivers = receivers[:, :, None]
+    variables = {
+        "SourcePosition": (
+            ("M", "C"),
+            positions,
+            {"Type": "spherical", "Units": "degree, degree, metre"},
+        ),
+        "ReceiverPosition": (receiver_dims, receivers, {"Type": "cartesian", "Units": "metre"}),
+        "Data.IR": (("M", "R", "N"), ir),
+        "Data.SamplingRate": (("I",), [fs], {"Units": "hertz"}),
+    }
+    if delay is not None:
+        delay = np.atleast_2d(delay)
+        variables["Data.Delay"] = (("I" if delay.shape[0] == 1 else "M", "R"), delay)
+    return variables
+
+
+#: Global attributes of an HRIR file as SOFA 1.0 (AES69-2020) files carry them.
+SOFA_1_0_ATTRIBUTES = {
+    "Conventions": "SOFA",
+    "Version": "2.1",
+    "SOFAConventions": "SimpleFreeFieldHRIR",
+    "SOFAConventionsVersion": "1.0",
+    "DataType": "FIR",
+    "RoomType": "free field",
+    "APIName": "sofar SOFA API for Python (pyfar.org)",
+}
+#: ... and as old SOFA 0.4 files of the ARI SOFA API (<= 1.1.0) carry them.
+SOFA_0_4_ATTRIBUTES = {
+    "Conventions": "SOFA",
+    "Version": "0.6",
+    "SOFAConventions": "SimpleFreeFieldHRIR",
+    "SOFAConventionsVersion": "0.4",
+    "DataType": "FIR",
+    "RoomType": "free field",
+    "APIName": "ARI SOFA API for Matlab/Octave",
+    "APIVersion": "0.4.0",
+}

@@ -58,17 +58,17 @@ def test_unreadable_files(tmp_path, make, message):
         load_hrir_set(path)
 
 
-def test_a_sofa_file_under_another_name_is_named(tmp_path, kemar_sofa):
-    """sofar reads only ``*.sofa`` (it swaps the suffix): say so rather than "does not exist"."""
+def test_a_sofa_file_under_another_name_is_read(tmp_path, kemar_sofa, kemar):
+    """sofar read only ``*.sofa`` (it swapped the suffix and reported a missing file); the
+    reader opens the file by its own name."""
     renamed = tmp_path / "kemar.h5"
     renamed.write_bytes(Path(kemar_sofa).read_bytes())
-    with pytest.raises(HrirFileError, match=r"kemar.h5: a SOFA file's name must end in .sofa"):
-        load_hrir_set(renamed)
+    np.testing.assert_array_equal(load_hrir_set(renamed).hrirs, kemar.hrirs)
 
 
 def test_wrong_convention(tmp_path):
     sofa = sofar.Sofa("GeneralFIR")
-    sofa.Data_IR = np.zeros((1, 2, 8))
+    sofa.Data_IR = np.ones((1, 2, 8))
     sofa.Data_Delay = np.zeros((1, 2))
     path = tmp_path / "general.sofa"
     sofar.write_sofa(str(path), sofa)
@@ -78,7 +78,7 @@ def test_wrong_convention(tmp_path):
 
 def test_no_horizontal_ring(tmp_path):
     sofa = sofar.Sofa("SimpleFreeFieldHRIR")
-    sofa.Data_IR = np.zeros((3, 2, 8))
+    sofa.Data_IR = np.ones((3, 2, 8))
     sofa.SourcePosition = np.array([[0, 40, 1], [90, 40, 1], [180, 40, 1]])
     path = tmp_path / "elevated.sofa"
     sofar.write_sofa(str(path), sofa)

@@ -16,19 +16,22 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, field, replace
-from fractions import Fraction
 
 import numpy as np
 import scipy.fft as sfft
 import scipy.signal as ssig
 
+from binsim_loop.audio.signals import resample_signal
 from binsim_loop.geometry import wrap_angle
 
 __all__ = [
     "AlignedSpectra",
     "HrirRings",
     "HrirSet",
+    "EarEvidence",
     "aligned_spectra",
+    "delayed_responses",
+    "ear_evidence",
     "interpolate_hrir",
     "interpolation_weights",
     "nearest_hrir",
@@ -94,7 +97,7 @@ class HrirSet:
 
 
 def resample_hrir_set(hrir_set: HrirSet, fs: float) -> HrirSet:
-    """Resample every response to ``fs`` (polyphase, anti-aliased).
+    """Resample every response to ``fs`` (`binsim_loop.audio.signals.resample_signal`).
 
     Parameters
     ----------
@@ -114,11 +117,119 @@ def resample_hrir_set(hrir_set: HrirSet, fs: float) -> HrirSet:
     """
     if fs == hrir_set.fs:
         return hrir_set
-    ratio = Fraction(fs / hrir_set.fs).limit_denominator(1000)
-    if abs(float(ratio) - fs / hrir_set.fs) > 1e-9:
-        raise ValueError(f"cannot resample {hrir_set.fs:g} Hz to {fs:g} Hz by a rational factor")
-    hrirs = ssig.resample_poly(hrir_set.hrirs, ratio.numerator, ratio.denominator, axis=-1)
+    n_directions, n_ears, n_taps = hrir_set.hrirs.shape
+    # one home for rational resampling: the signals' resampler, along axis 0 of (taps, responses)
+    columns = hrir_set.hrirs.reshape(-1, n_taps).T
+    resampled = resample_signal(columns, hrir_set.fs, fs)
+    hrirs = np.ascontiguousarray(resampled.T).reshape(n_directions, n_ears, -1)
     return replace(hrir_set, fs=float(fs), hrirs=hrirs)
+
+
+def delayed_responses(responses: np.ndarray, delays: np.ndarray) -> np.ndarray:
+    """Responses delayed by ``delays`` samples (SOFA's ``Data.Delay`` put into the responses).
+
+    Whole samples are a shift; a fractional remainder is an exact phase ramp on an FFT grid
+    twice as long as the result (band-limited, so a fractional delay rings a little).
+
+    Parameters
+    ----------
+    responses : ndarray, shape (n_directions, n_ears, n_taps)
+    delays : ndarray, shape (n_directions, n_ears) or (1, n_ears), samples
+        Non-negative.
+
+    Returns
+    -------
+    ndarray, shape (n_directions, n_ears, n_taps + ceil(max(delays)))
+        Unchanged (a copy) when every delay is zero.
+    """
+    delays = np.broadcast_to(np.asarray(delays, dtype=float), responses.shape[:2])
+    if np.any(delays < 0):
+        raise ValueError("delays must be non-negative")
+    n_taps = responses.shape[-1]
+    n_out = n_taps + int(np.ceil(delays.max()))
+    whole = np.floor(delays).astype(np.int64)
+    fraction = delays - whole
+    out = np.zeros(responses.shape[:2] + (n_out,))
+    for shift in np.unique(whole):
+        rows = whole == shift
+        out[rows, shift : shift + n_taps] = responses[rows]
+    if np.any(fraction > 0):
+        n_fft = sfft.next_fast_len(2 * n_out)
+        spectra = sfft.rfft(out, n_fft, axis=-1) * _phase_ramp(fraction, n_fft)
+        out = sfft.irfft(spectra, n_fft, axis=-1)[..., :n_out]
+    return out
+
+
+@dataclass(frozen=True)
+class EarEvidence:
+    """What the responses say about which receiver is the left ear.
+
+    For sources on the left (lateral coordinate ``l > 0``) the left ear is the louder and the
+    earlier one. Over the most lateral directions, the level and onset differences between
+    receiver 0 and receiver 1 are regressed on ``l`` (through the origin).
+
+    Attributes
+    ----------
+    level_db : float, dB
+        Slope of ``10 log10(E_0 / E_1)`` at ``l = 1``: positive when receiver 0 is the left ear.
+    onset_s : float, s
+        Slope of ``onset_1 - onset_0`` at ``l = 1``: positive when receiver 0 is the left ear.
+    left : int or None
+        The receiver that the data says is the left ear, or None when they do not say (a
+        symmetric set, no lateral direction, or level and onset contradicting each other).
+    """
+
+    level_db: float
+    onset_s: float
+    left: int | None
+
+
+#: Level slope below which the responses say nothing about the ear order, dB.
+EAR_LEVEL_THRESHOLD_DB = 1.0
+#: Onset slope below which the responses say nothing about the ear order, s.
+EAR_ONSET_THRESHOLD_S = 20e-6
+#: Directions used: those at least this fraction of the most lateral one's lateral coordinate.
+EAR_LATERAL_FRACTION = 0.5
+#: The most lateral direction must be at least this lateral (sin 12°) to tell the ears apart.
+EAR_MIN_LATERAL = 0.2
+
+
+def ear_evidence(responses: np.ndarray, lateral: np.ndarray, fs: float) -> EarEvidence:
+    """Which receiver is the left ear, from the energy and the onsets of lateral directions.
+
+    Parameters
+    ----------
+    responses : ndarray, shape (n_directions, 2, n_taps)
+        In the file's receiver order.
+    lateral : ndarray, shape (n_directions,)
+        Each direction's coordinate along the interaural axis, towards the left, on the unit
+        sphere: ``cos(elevation) sin(azimuth)`` in SOFA's convention (90° = left).
+    fs : float, Hz
+
+    Returns
+    -------
+    EarEvidence
+    """
+    lateral = np.asarray(lateral, dtype=float)
+    reach = np.max(np.abs(lateral), initial=0.0)
+    if reach < EAR_MIN_LATERAL:
+        return EarEvidence(0.0, 0.0, None)
+    use = np.abs(lateral) >= EAR_LATERAL_FRACTION * reach
+    side, pairs = lateral[use], responses[use]
+    energy = np.sum(pairs**2, axis=-1)
+    floor = np.max(energy) * 1e-12 + np.finfo(float).tiny
+    level = 10 * np.log10((energy[:, 0] + floor) / (energy[:, 1] + floor))
+    onsets = onset_delays(pairs) / fs
+    weight = np.sum(side**2)
+    level_db = float(np.sum(side * level) / weight)
+    onset_s = float(np.sum(side * (onsets[:, 1] - onsets[:, 0])) / weight)
+    votes = 0
+    if abs(level_db) >= EAR_LEVEL_THRESHOLD_DB:
+        votes += 1 if level_db > 0 else -1
+    if abs(onset_s) >= EAR_ONSET_THRESHOLD_S:
+        votes += 1 if onset_s > 0 else -1
+    left = None if votes == 0 else (0 if votes > 0 else 1)
+    return EarEvidence(level_db, onset_s, left)
 
 
 def onset_delays(hrirs: np.ndarray, threshold_db: float = -20.0, oversample: int = 8) -> np.ndarray:
