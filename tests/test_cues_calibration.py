@@ -18,7 +18,7 @@ SINE_RMS_S = 20e-6
 KEMAR_RADIUS_RANGE_M = (0.09, 0.11)
 #: The KEMAR set is exactly left/right mirrored: ITD(-θ) = -ITD(θ) to rounding, s.
 MIRROR_TOL_S = 1e-9
-#: `hrtf_at_frequencies` at a measured direction is the DTFT of the HRIR (float rounding).
+#: `hrtf_on_bins` at a measured direction is the DTFT of the HRIR (float rounding).
 DTFT_RTOL = 1e-9
 #: Off the grid it is the renderer's interpolated HRIR (whose delays are rounded to 1/64 sample).
 INTERPOLATION_RTOL = 0.03
@@ -58,7 +58,7 @@ def test_calibration_is_odd_and_continuous(kemar, kemar_model):
 
 def test_hrtf_at_measured_directions_is_the_dtft(kemar, kemar_model):
     freqs = kemar_model.freqs_hz
-    h = cues.hrtf_at_frequencies(kemar, kemar.azimuths[[3, 20, 50]], freqs)
+    h = cues.hrtf_on_bins(kemar, kemar.azimuths[[3, 20, 50]], kemar_model.n_fft, kemar_model.bins)
     n = np.arange(kemar.n_taps)
     direct = kemar.hrirs[[3, 20, 50]] @ np.exp(-2j * np.pi * np.outer(n, freqs) / kemar.fs)
     np.testing.assert_allclose(h, direct, rtol=DTFT_RTOL, atol=1e-12)
@@ -70,7 +70,7 @@ def test_hrtf_off_grid_matches_the_interpolated_hrir(kemar, kemar_model):
     n = np.arange(pair.shape[-1])
     freqs = kemar_model.freqs_hz
     direct = pair @ np.exp(-2j * np.pi * np.outer(n, freqs) / kemar.fs)
-    h = cues.hrtf_at_frequencies(kemar, np.array([theta]), freqs)[0]
+    h = cues.hrtf_on_bins(kemar, np.array([theta]), kemar_model.n_fft, kemar_model.bins)[0]
     assert np.max(np.abs(h - direct)) / np.max(np.abs(direct)) < INTERPOLATION_RTOL
 
 

@@ -11,7 +11,7 @@ from binsim_loop.cues.calibration import (
     CueModel,
     calibrate,
     calibrate_sharpness,
-    hrtf_at_frequencies,
+    hrtf_on_bins,
     simulate_window,
 )
 from binsim_loop.cues.itd import (
@@ -49,7 +49,7 @@ __all__ = [
     "gcc_likelihood",
     "gcc_likelihood_track",
     "gcc_scores",
-    "hrtf_at_frequencies",
+    "hrtf_on_bins",
     "hrtf_likelihood",
     "hrtf_likelihood_track",
     "hrtf_scores",

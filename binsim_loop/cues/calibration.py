@@ -7,10 +7,16 @@ continuous ``ITD(θ)``. The paper's measurement model h̄ of eq. (2) is fitted t
 Woodworth-Schlosberg with a fitted head radius and the odd-harmonic sine series
 ``Σ b_m sin(mθ)``, m = 1, 3, 5 (`binsim_loop.cues.itd_model`).
 
+The HRTFs on the analysis bins are the renderer's: onset-aligned spectra interpolated in θ
+(`binsim_loop.audio.hrir.aligned_spectra`, `spectra_at`), on an FFT grid that holds the bins.
 The sharpness κ of each pseudo-likelihood is calibrated by Monte Carlo
-(`calibrate_sharpness`): simulated windows at random azimuths, κ chosen so that the local
-(Laplace) spread of the likelihood at the mode nearest the truth matches the actual errors
-(median normalised squared error = median of χ²₁).
+(`calibrate_sharpness`): windows rendered by `binsim_loop.audio.render.Renderer` (a still head)
+at random azimuths, κ chosen so that the local (Laplace) spread of the likelihood at the mode
+nearest the truth matches the actual errors (median normalised squared error = median of χ²₁).
+
+A set whose cues do not change with azimuth in the band (the same response everywhere, say)
+cannot localize anything: `calibrate` refuses it with a `binsim_loop.errors.HrirFileError`
+naming the set and the band.
 
 Typical use, once per run and then once per window::
 
@@ -28,7 +34,14 @@ import scipy.fft as sfft
 import scipy.signal as ssig
 from scipy.interpolate import CubicSpline
 
-from binsim_loop.audio.hrir import HrirSet, interpolate_hrir, interpolation_weights, onset_delays
+from binsim_loop.audio.hrir import HrirSet, aligned_spectra, spectra_at
+from binsim_loop.audio.render import (
+    DELAY_MARGIN,
+    PoseTrack,
+    Renderer,
+    VirtualSource,
+    add_sensor_noise,
+)
 from binsim_loop.audio.signals import bandpass_noise
 from binsim_loop.cues.itd import (
     _TINY,
@@ -45,13 +58,14 @@ from binsim_loop.cues.itd_model import (
 )
 from binsim_loop.cues.likelihood import ITD_ONLY_WEIGHT, gcc_scores, hrtf_scores
 from binsim_loop.cues.mixture import azimuth_grid
+from binsim_loop.errors import HrirFileError
 from binsim_loop.geometry import wrap_angle
 
 __all__ = [
     "CueModel",
     "calibrate",
     "calibrate_sharpness",
-    "hrtf_at_frequencies",
+    "hrtf_on_bins",
     "simulate_window",
 ]
 
@@ -63,6 +77,10 @@ SHARPNESS_SNR_DB = 20.0
 SHARPNESS_WINDOW_S = 0.25
 #: Simulated windows of the Monte Carlo sharpness calibration.
 SHARPNESS_TRIALS = 64
+#: A set whose ITD varies less than this over all azimuths (in the band) has no ITD cue, s.
+FLAT_ITD_S = 2e-6
+#: ... and whose normalised interaural transfer vector varies less than this, no spectral cue.
+FLAT_SPECTRUM = 1e-3
 
 
 @dataclass(frozen=True)
@@ -185,33 +203,31 @@ def _itd_spline(azimuths: np.ndarray, itd_s: np.ndarray) -> CubicSpline:
     return CubicSpline(x, y, bc_type="periodic")
 
 
-def hrtf_at_frequencies(hrir_set: HrirSet, theta, freqs_hz: np.ndarray) -> np.ndarray:
-    """HRTFs at any azimuths and frequencies, interpolated as `binsim_loop.audio.hrir` does.
+def hrtf_on_bins(hrir_set: HrirSet, theta, n_fft: int, bins: np.ndarray) -> np.ndarray:
+    """HRTFs at any azimuths on rfft bins, interpolated exactly as the renderer interpolates.
 
-    Each measured response's DTFT is evaluated at ``freqs_hz``, its onset delay removed, the
-    aligned spectra and the onsets interpolated linearly in θ between the neighbouring
-    measurements, and the delay put back (the renderer's interpolation, at any frequency).
+    The bins ``k`` of an ``n_fft``-point grid at the set's rate are bins ``m·k`` of an FFT grid
+    ``m`` times longer and at least as long as the responses, on which
+    `binsim_loop.audio.hrir.aligned_spectra` aligns the measured spectra and
+    `binsim_loop.audio.hrir.spectra_at` interpolates them. At a measured direction this is the
+    DTFT of the measured response.
 
     Parameters
     ----------
     hrir_set : HrirSet
     theta : ndarray, shape (m,), rad
-    freqs_hz : ndarray, shape (n_f,), Hz
+    n_fft : int
+        FFT length of the analysis grid.
+    bins : ndarray of int, shape (n_bins,)
+        rfft bins of that grid (frequencies ``bins · fs / n_fft``).
 
     Returns
     -------
-    ndarray, shape (m, 2, n_f), complex
+    ndarray, shape (m, 2, n_bins), complex
     """
-    n = np.arange(hrir_set.n_taps)
-    omega = 2 * np.pi * np.asarray(freqs_hz, dtype=float) / hrir_set.fs  # rad / sample
-    spectra = hrir_set.hrirs @ np.exp(-1j * np.outer(n, omega))  # (n_dir, 2, n_f)
-    onsets = onset_delays(hrir_set.hrirs)  # (n_dir, 2), samples
-    aligned = spectra * np.exp(1j * onsets[..., None] * omega)
-    lower, upper, w = interpolation_weights(hrir_set.azimuths, theta)
-    w = w[:, None]
-    onset = (1 - w) * onsets[lower] + w * onsets[upper]
-    mixed = (1 - w[..., None]) * aligned[lower] + w[..., None] * aligned[upper]
-    return mixed * np.exp(-1j * onset[..., None] * omega)
+    factor = -(-hrir_set.n_taps // n_fft)
+    aligned = aligned_spectra(hrir_set, factor * n_fft)
+    return spectra_at(aligned, np.atleast_1d(theta))[..., factor * np.asarray(bins)]
 
 
 def _analysis_layout(fs: float, frame_s: float, center_hz: float, bandwidth_hz: float, max_lag_s):
@@ -322,7 +338,7 @@ def calibrate(
         itd_only_weight=float(itd_only_weight),
     )
     # the same estimator on the expected cross-spectrum of each measured pair
-    measured = hrtf_at_frequencies(hrir_set, hrir_set.azimuths, freqs)
+    measured = hrtf_on_bins(hrir_set, hrir_set.azimuths, n_fft, bins)
     cross = measured[:, 0] * np.conj(measured[:, 1])
     measured_itd, _ = itd_from_cross_spectra(cross / np.maximum(np.abs(cross), _TINY), base)
     grid_itd = _itd_spline(hrir_set.azimuths, measured_itd)(
@@ -333,8 +349,9 @@ def calibrate(
     sine_rms = float(np.sqrt(np.mean(sine_residual**2)))
     radius, woodworth_rms = fit_woodworth_radius(hrir_set.azimuths, measured_itd, sound_speed)
 
-    h = hrtf_at_frequencies(hrir_set, grid, freqs)
+    h = hrtf_on_bins(hrir_set, grid, n_fft, bins)
     power = np.maximum(np.abs(h[:, 0]) ** 2 + np.abs(h[:, 1]) ** 2, _TINY)
+    _refuse_flat_cues(hrir_set, measured_itd, h, power, freqs)
     model = replace(
         base,
         measured_itd_s=measured_itd,
@@ -361,6 +378,27 @@ def calibrate(
     return replace(model, gcc_sharpness=gcc_k, hrtf_sharpness=hrtf_k)
 
 
+def _refuse_flat_cues(hrir_set, measured_itd, h, power, freqs) -> None:
+    """Refuse a set whose ITD and interaural spectra do not change with azimuth in the band."""
+    itd_spread = float(np.ptp(measured_itd))
+    vector = np.concatenate(
+        [
+            np.abs(h[:, 0]) ** 2 / power,
+            np.abs(h[:, 1]) ** 2 / power,
+            np.conj(h[:, 0]) * h[:, 1] / power,
+        ],
+        axis=1,
+    )
+    spectral_spread = float(np.max(np.abs(vector - vector.mean(axis=0))))
+    if itd_spread < FLAT_ITD_S and spectral_spread < FLAT_SPECTRUM:
+        raise HrirFileError(
+            f"{hrir_set.name or 'the HRIR set'}: no direction cues in the band "
+            f"{freqs[0]:.0f}-{freqs[-1]:.0f} Hz (over all azimuths the ITD varies by "
+            f"{itd_spread * 1e6:.2g} us and the interaural spectra by {spectral_spread:.2g}): "
+            "it cannot tell one direction from another"
+        )
+
+
 def simulate_window(
     hrir_set: HrirSet,
     theta: float,
@@ -369,11 +407,14 @@ def simulate_window(
     rng: np.random.Generator,
     center_hz: float = 1000.0,
     bandwidth_hz: float = 1000.0,
+    renderer: Renderer | None = None,
 ) -> np.ndarray:
     """Ear signals of band-passed noise from a static direction, with sensor noise.
 
-    The source signal is convolved with the HRIR pair interpolated at θ (`interpolate_hrir`);
-    the noise power per ear is the mean clean power of the two ears over ``10^(snr/10)``.
+    A still head at the origin hears the source at the measurement distance from azimuth θ,
+    through `binsim_loop.audio.render.Renderer` (the same path as every render); the window
+    starts once the responses have filled. The noise power per ear is the mean clean power of
+    the two ears over ``10^(snr/10)``.
 
     Parameters
     ----------
@@ -384,19 +425,26 @@ def simulate_window(
         ``None`` for no sensor noise.
     rng : numpy.random.Generator
     center_hz, bandwidth_hz : float, Hz
+    renderer : Renderer, optional
+        A renderer of ``hrir_set`` to reuse (built when omitted).
 
     Returns
     -------
     ndarray, shape (2, n_samples)
     """
-    pair = interpolate_hrir(hrir_set, theta)
-    n_ir = pair.shape[-1]
-    source = bandpass_noise(n_samples + n_ir, hrir_set.fs, rng, center_hz, bandwidth_hz)
-    ears = ssig.fftconvolve(source[None, :], pair, axes=-1)[:, n_ir : n_ir + n_samples]
+    renderer = Renderer(hrir_set) if renderer is None else renderer
+    lead = hrir_set.n_taps + DELAY_MARGIN
+    source = bandpass_noise(n_samples + lead, hrir_set.fs, rng, center_hz, bandwidth_hz)
+    r = hrir_set.distance_m
+    at = VirtualSource(np.array([-r * np.sin(theta), r * np.cos(theta)]))  # θ = -atan2(y, z)
+    ears = renderer.render(source, [at], _STILL_HEAD, lead, lead + n_samples)
     if snr_db is None:
         return ears
-    noise_rms = np.sqrt(np.mean(ears**2)) * 10 ** (-snr_db / 20)
-    return ears + noise_rms * rng.standard_normal(ears.shape)
+    return add_sensor_noise(ears, np.sqrt(np.mean(ears**2)) * 10 ** (-snr_db / 20), rng)
+
+
+#: A head at the origin, facing +z, that does not move.
+_STILL_HEAD = PoseTrack.static(np.zeros(3))
 
 
 def _peak_error_and_curvature(score: np.ndarray, theta: float, grid: np.ndarray):
@@ -414,6 +462,8 @@ def _peak_error_and_curvature(score: np.ndarray, theta: float, grid: np.ndarray)
     step = 2 * np.pi / len(grid)
     up, down = np.roll(score, -1), np.roll(score, 1)
     peaks = np.flatnonzero((score > down) & (score >= up))
+    if len(peaks) == 0:  # a flat score: no mode, no curvature
+        return float(np.pi), 0.0
     i = peaks[int(np.argmin(np.abs(wrap_angle(grid[peaks] - theta))))]
     second = up[i] - 2 * score[i] + down[i]
     offset = 0.5 * (down[i] - up[i]) / second if second < 0 else 0.0
@@ -463,10 +513,11 @@ def calibrate_sharpness(
     """
     rng = np.random.default_rng(0) if rng is None else rng
     if simulate is None:
+        renderer = Renderer(hrir_set)
 
         def simulate(theta, n, snr, gen):
             return simulate_window(
-                hrir_set, theta, n, snr, gen, model.center_hz, model.bandwidth_hz
+                hrir_set, theta, n, snr, gen, model.center_hz, model.bandwidth_hz, renderer
             )
 
     n_samples = max(int(round(window_s * model.fs)), model.frame_len)
@@ -478,6 +529,12 @@ def calibrate_sharpness(
         for e, score in enumerate((gcc_scores(spectra, model), hrtf_scores(spectra, model))):
             error, curvature = _peak_error_and_curvature(score, theta, model.grid)
             products[e, i] = error**2 * curvature
-    median = np.maximum(np.median(products, axis=1), _TINY)
+    median = np.median(products, axis=1)
+    if not np.all(median > _TINY):  # most windows found no mode near the truth: no curvature
+        raise HrirFileError(
+            f"{hrir_set.name or 'the HRIR set'}: the pseudo-likelihoods of the band "
+            f"{model.freqs_hz[0]:.0f}-{model.freqs_hz[-1]:.0f} Hz have no mode to calibrate "
+            "(flat scores in most simulated windows)"
+        )
     gcc_k, hrtf_k = CHI2_1_MEDIAN / median
     return float(gcc_k), float(hrtf_k)
