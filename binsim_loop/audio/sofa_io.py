@@ -252,6 +252,8 @@ def _read_file(path: Path) -> tuple[np.ndarray, np.ndarray, float, int | None]:
             delays = None
         else:
             rates = np.atleast_1d(_read_variable(dataset, path, "Data.SamplingRate"))
+            if not np.all(np.isfinite(rates)):
+                raise HrirFileError(f"{path}: Data.SamplingRate holds NaN or infinite values")
             if rates.size == 0 or not np.all(rates == rates.flat[0]):
                 raise HrirFileError(f"{path}: Data.SamplingRate must be one rate")
             fs = float(rates.flat[0])
@@ -301,8 +303,17 @@ def _read_file(path: Path) -> tuple[np.ndarray, np.ndarray, float, int | None]:
 
 def _read_checked(path: Path) -> _Contents:
     """Read and check a SOFA file; the left ear first, decided from the data."""
-    if not path.is_file():
-        raise HrirFileError(f"{path}: no such SOFA file")
+    if not str(path).isprintable():  # a newline would break the one-line message
+        raise HrirFileError(f"{str(path)!r}: a SOFA file's name must not hold control characters")
+    try:
+        if path.is_dir():
+            raise HrirFileError(f"{path}: a folder, not a SOFA file")
+        if path.is_symlink() and not path.exists():
+            raise HrirFileError(f"{path}: a link that leads nowhere (a loop or a missing target)")
+        if not path.is_file():
+            raise HrirFileError(f"{path}: no such SOFA file")
+    except OSError as error:  # a name too long, a loop of links, …
+        raise HrirFileError(f"{path}: not a usable path ({error.strerror})") from None
     ir, positions, fs, position_left = _read_file(path)
     azimuth, elevation = np.deg2rad(positions[:, 0]), np.deg2rad(positions[:, 1])
     evidence = ear_evidence(ir, np.cos(elevation) * np.sin(azimuth), fs)
