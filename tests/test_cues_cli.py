@@ -162,3 +162,67 @@ def test_bad_render_json_is_named(tmp_path, kemar_sofa, kemar, capsys):
         ["cues", str(wav), "--hrir", str(kemar_sofa), "--out", str(tmp_path / "o")], capsys
     )
     assert "render.json: not a usable render.json" in err
+
+
+def test_default_hrir_and_the_truth_of_a_render(tmp_path, kemar, capsys):
+    """``render`` then ``cues`` without --hrir: the shipped set, the render.json's truth."""
+    from binsim_loop import cues
+    from binsim_loop.scenario import shipped_scenario
+
+    out = tmp_path / "r"
+    scenario = str(shipped_scenario("render_circle.toml"))
+    assert main(["render", scenario, "--out", str(out), "--set", "head.duration_s=3"]) == 0
+    assert main(["cues", str(out / "binaural.wav"), "--out", str(tmp_path / "c")]) == 0
+    assert "(true azimuth from render.json)" in capsys.readouterr().out
+    info = json.loads((out / "render.json").read_text())
+    rows = read_rows(tmp_path / "c" / "cues.csv")
+    t = np.array([float(r["t_s"]) for r in rows])
+    itd = np.array([float(r["itd_us"]) for r in rows]) * 1e-6
+    from binsim_loop.cli.cues import read_render_truth, true_azimuth
+
+    truth = true_azimuth(*read_render_truth(out / "render.json"), t)
+    expected = cues.calibrate(kemar, sharpness_snr_db=None).itd(truth)
+    assert info["hrir"].endswith("mit_kemar_normal_pinna.sofa")
+    assert np.median(np.abs(itd - expected)) * 1e6 < ITD_TOL_US
+
+
+@pytest.mark.parametrize(
+    "poses",
+    [
+        # a run's keyframes: each step's move then its still listening, times repeated at jumps
+        {
+            "t_s": [0.0, 0.5, 1.0, 1.0, 1.5],
+            "y": [0, 0, 0, 0, 0],
+            "z": [0, 0, 0, 0, 0],
+            "heading_deg": [0, 0, 0, 0, 0],
+        },
+        [[0.0, 0, 0, 0], [2.0, 0, 0, 0]],  # rows
+        {"t_s": 0.0, "y": 0.0, "z": 0.0, "heading_deg": 0.0},  # one pose, scalars
+    ],
+)
+def test_render_json_variants_are_read(tmp_path, kemar_sofa, kemar, poses, capsys):
+    ears = render_static(kemar, -np.pi / 4, 0.5, None, np.random.default_rng(5))
+    wav = write_wav(tmp_path / "binaural.wav", ears, kemar.fs)
+    document = {"source_position": [1.0, 1.0], "poses": poses, "extra": {"anything": [1, 2]}}
+    (tmp_path / "render.json").write_text(json.dumps(document))
+    assert main(["cues", str(wav), "--out", str(tmp_path / "o")]) == 0
+    assert "(true azimuth from render.json)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "document",
+    [
+        "[1, 2]",
+        '{"source_position": [1, 2], "poses": {"t_s": [0, 1], "y": [0], "z": [0], "heading_deg": [0]}}',
+        '{"source_position": [1, NaN], "poses": [[0, 0, 0, 0]]}',
+        '{"source_position": [1, 2], "poses": [[0, 0, 0]]}',
+        '{"source_position": [1, 2], "poses": []}',
+        "{not json",
+    ],
+)
+def test_unusable_render_json_is_one_line(tmp_path, kemar, document, capsys):
+    ears = render_static(kemar, 0.3, 0.3, None, np.random.default_rng(3))
+    wav = write_wav(tmp_path / "binaural.wav", ears, kemar.fs)
+    (tmp_path / "render.json").write_text(document)
+    err = _error(["cues", str(wav), "--out", str(tmp_path / "o")], capsys)
+    assert "render.json: not a usable render.json" in err

@@ -1,4 +1,6 @@
-"""``binsim-loop cues WAV --hrir SOFA --out DIR``: the binaural cues of a recording, to see.
+"""``binsim-loop cues WAV [--hrir SOFA] --out DIR``: the binaural cues of a recording, to see.
+
+Without ``--hrir`` the cues are calibrated on the MIT KEMAR set shipped with binsim-loop.
 
 Writes into DIR:
 
@@ -10,9 +12,12 @@ Writes into DIR:
 - ``itd.png``: the frame ITDs over time, coloured by confidence;
 - ``likelihood.png``: the pseudo-likelihood as an image, time × azimuth.
 
-When a ``render.json`` (from ``binsim-loop render``) sits beside the WAV, the true azimuth and
-its front/back mirror are overlaid, and the calibrated ITD of the true azimuth is drawn. Each
-file is written under a temporary name and renamed into place.
+When a ``render.json`` (written by ``binsim-loop render`` and ``binsim-loop run``) sits beside
+the WAV, the true azimuth and its front/back mirror are overlaid, and the calibrated ITD of the
+true azimuth is drawn. Of it only ``source_position`` (world ``[y, z]``, m) and ``poses`` (the
+head's keyframes: ``{"t_s", "y", "z", "heading_deg"}`` lists, or rows ``[t_s, y, z,
+heading_deg]``) are read; keyframes at a repeated time keep the last pose (a jump), and other
+keys are ignored. Each file is written under a temporary name and renamed into place.
 """
 
 from __future__ import annotations
@@ -39,7 +44,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "DIR/itd.png and DIR/likelihood.png. A render.json beside the WAV adds the truth.",
     )
     parser.add_argument("wav", help="binaural WAV file, channel 0 = left ear")
-    parser.add_argument("--hrir", required=True, help="SOFA SimpleFreeFieldHRIR file")
+    parser.add_argument(
+        "--hrir",
+        default=None,
+        help="SOFA SimpleFreeFieldHRIR (or HRTF) file to calibrate on (default: the shipped "
+        "MIT KEMAR set)",
+    )
     parser.add_argument("--out", required=True, help="output folder (created)")
     parser.add_argument(
         "--extractor",
@@ -90,13 +100,34 @@ def read_binaural_wav(path: str | Path) -> tuple[np.ndarray, float]:
     return np.ascontiguousarray(data.T), float(fs)
 
 
+def _keyframes(poses) -> np.ndarray:
+    """``poses`` of a render.json as rows ``(t_s, y, z, heading_deg)``, shape (K, 4)."""
+    if isinstance(poses, dict):
+        columns = [np.atleast_1d(np.asarray(poses[k], dtype=float)) for k in _POSE_KEYS]
+        if len({len(c) for c in columns}) != 1:
+            raise ValueError("poses: t_s, y, z and heading_deg differ in length")
+        rows = np.column_stack(columns)
+    else:
+        rows = np.atleast_2d(np.asarray(poses, dtype=float))
+        if rows.ndim != 2 or rows.shape[1] != 4:
+            raise ValueError(f"poses: rows of [t_s, y, z, heading_deg] expected, got {rows.shape}")
+    if len(rows) == 0 or not np.all(np.isfinite(rows)):
+        raise ValueError("poses: empty, or not finite numbers")
+    rows = rows[np.argsort(rows[:, 0], kind="stable")]
+    keep = np.append(np.diff(rows[:, 0]) > 0, True)  # of equal times, the last pose
+    return rows[keep]
+
+
+_POSE_KEYS = ("t_s", "y", "z", "heading_deg")
+
+
 def read_render_truth(path: Path):
     """Source position and head track of a ``render.json``.
 
     Parameters
     ----------
     path : Path
-        The ``render.json`` written by ``binsim-loop render``.
+        The ``render.json`` written by ``binsim-loop render`` or ``run``.
 
     Returns
     -------
@@ -108,27 +139,23 @@ def read_render_truth(path: Path):
     Raises
     ------
     UserError
-        The file is not valid JSON or lacks ``source_position`` / ``poses``.
+        The file is not valid JSON or lacks a usable ``source_position`` / ``poses``.
     """
     from binsim_loop.audio.render import PoseTrack
 
     try:
         info = json.loads(path.read_text(encoding="utf-8"))
+        if not isinstance(info, dict):
+            raise ValueError("not a JSON object")
         source = np.asarray(info["source_position"], dtype=float).reshape(2)
-        poses = info["poses"]
-        track = PoseTrack(
-            np.asarray(poses["t_s"], dtype=float),
-            np.column_stack(
-                [
-                    np.asarray(poses["y"], dtype=float),
-                    np.asarray(poses["z"], dtype=float),
-                    np.deg2rad(np.asarray(poses["heading_deg"], dtype=float)),
-                ]
-            ),
-        )
-    except (OSError, ValueError, KeyError, TypeError) as error:
+        if not np.all(np.isfinite(source)):
+            raise ValueError("source_position: not finite numbers")
+        rows = _keyframes(info["poses"])
+        track = PoseTrack(rows[:, 0], np.column_stack([rows[:, 1:3], np.deg2rad(rows[:, 3])]))
+    except (OSError, ValueError, KeyError, TypeError, IndexError) as error:
+        reason = " ".join(str(error).split())
         raise UserError(
-            f"{path}: not a usable render.json ({type(error).__name__}: {error})"
+            f"{path}: not a usable render.json ({type(error).__name__}: {reason})"
         ) from None
     return source, track
 
@@ -182,6 +209,7 @@ def run(args: argparse.Namespace) -> int:
     from binsim_loop.audio.sofa_io import load_hrir_set
     from binsim_loop.outputs import output_dir
     from binsim_loop.plotting.cues import plot_itd, plot_likelihood
+    from binsim_loop.scenario import default_hrir_path
 
     wav = Path(args.wav)
     ears, fs = read_binaural_wav(wav)
@@ -193,7 +221,8 @@ def run(args: argparse.Namespace) -> int:
         )
     render_json = wav.with_name("render.json")
     truth_source = read_render_truth(render_json) if render_json.is_file() else None
-    hrir_set = load_hrir_set(args.hrir, fs=fs)  # resampled to the WAV's rate
+    hrir_path = default_hrir_path() if args.hrir is None else Path(args.hrir)
+    hrir_set = load_hrir_set(hrir_path, fs=fs)  # resampled to the WAV's rate
     try:
         model = cues.calibrate(
             hrir_set,
