@@ -340,6 +340,13 @@ class CuesConfig:
 
     extractor: str = _key('"hrtf" (Portello et al.) or "gcc"', "hrtf", _choice("hrtf", "gcc"))
     frame_s: float = _key("analysis frame", 0.02, _number(0.002, 1, lo_open=True), "s")
+    hrir: str | None = _key(
+        "the listener's model of its own head: SOFA file the cue extractor is calibrated on and "
+        "the ITD model fitted to, relative to the scenario (default: audio.hrir, the head that "
+        "hears)",
+        None,
+        _optional_path,
+    )
 
 
 @dataclass(frozen=True)
@@ -428,6 +435,11 @@ class Scenario:
         """The SOFA file to use, resolved."""
         return Path(self.audio.hrir) if self.audio.hrir else default_hrir_path()
 
+    @property
+    def cue_hrir_path(self) -> Path:
+        """The SOFA file the cues are calibrated on (``cues.hrir``, default `hrir_path`)."""
+        return Path(self.cues.hrir) if self.cues.hrir else self.hrir_path
+
     def to_dict(self) -> dict:
         """Every key with its resolved value, for ``summary.json`` and ``render.json``."""
         out = {"name": self.name, "seed": self.seed}
@@ -435,6 +447,7 @@ class Scenario:
             value = getattr(self, section)
             out[section] = None if value is None else _plain(dataclasses.asdict(value))
         out["audio"]["hrir"] = str(self.hrir_path)
+        out["cues"]["hrir"] = str(self.cue_hrir_path)
         return out
 
     def replace(self, **changes) -> Scenario:
@@ -511,6 +524,7 @@ def scenario_from_dict(
     sections["source"] = dataclasses.replace(
         sections["source"], file=resolve(sections["source"].file)
     )
+    sections["cues"] = dataclasses.replace(sections["cues"], hrir=resolve(sections["cues"].hrir))
     scenario = Scenario(
         name=values.get("name", default_name),
         seed=values.get("seed", TOP_LEVEL["seed"][1]),

@@ -203,6 +203,22 @@ def render_scenario(scenario: Scenario) -> RenderResult:
 # --------------------------------------------------------------------------- the closed loop
 
 
+# -- which head the listener models (cues.hrir): calibration and ITD fit, not the rendering --
+def load_cue_hrirs(scenario: Scenario) -> HrirSet:
+    """The listener's model of its own head (``cues.hrir``, default ``audio.hrir``) at its rate."""
+    return load_hrir_set(scenario.cue_hrir_path, fs=scenario.audio.fs)
+
+
+def cue_rings(scenario: Scenario):
+    """The elevation rings of the listener's model (a room's calibration renders through them)."""
+    if scenario.cue_hrir_path == scenario.hrir_path:
+        return scenario_rings(scenario)
+    return load_hrir_rings(scenario.cue_hrir_path, fs=scenario.audio.fs)
+
+
+# -- end of cues.hrir --
+
+
 def cue_model(scenario: Scenario, hrir_set: HrirSet):
     """The cue extractor calibrated on the scenario's HRIR set, source band, noise and room.
 
@@ -260,7 +276,7 @@ def room_listening(scenario: Scenario, hrir_set: HrirSet):
     renderer = Renderer(
         hrir_set, block=scenario.audio.block, sound_speed=scenario.planner.sound_speed
     )
-    rings = scenario_rings(scenario)
+    rings = cue_rings(scenario)  # cues.hrir: the listener simulates its own model of its head
     track = PoseTrack.static(pose)
     lead = int(0.3 * hrir_set.fs)
 
@@ -380,12 +396,12 @@ def run_scenario(scenario: Scenario, progress=None) -> RunResult:
             raise ScenarioError('prior.kind: model mode needs a "gaussian" prior')
         cues = None
         if scenario.planner.itd_model != "woodworth":
-            cues = cue_model(scenario, load_scenario_hrirs(scenario))
+            cues = cue_model(scenario, load_cue_hrirs(scenario))  # cues.hrir
         model = itd_model_for(scenario, cues)
         return run_model_loop(settings, model, mean, cov, scenario.seed, **kwargs)
 
     hrir_set = load_scenario_hrirs(scenario)
-    cues = cue_model(scenario, hrir_set)
+    cues = cue_model(scenario, load_cue_hrirs(scenario))  # cues.hrir: the listener's model
     model = itd_model_for(scenario, cues)
     fs = scenario.audio.fs
     t_total = scenario.run.steps * scenario.run.dt + scenario.run.listen_s
