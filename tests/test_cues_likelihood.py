@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from cues_fixtures import *  # noqa: F403  (session fixtures)
@@ -109,8 +111,12 @@ def test_tempering_keeps_modes_one_step_wide(kemar_model):
 
 
 def test_sharpness_matches_error_spread_at_0db(kemar):
-    """Independent check: fresh renderer windows, mixture variances (not the Laplace ones)."""
+    """Independent check: fresh renderer windows, mixture variances (not the Laplace ones).
+
+    κ alone is checked: the floor on mode widths (`MIN_SIGMA_DEG`, for the model's own
+    inaccuracy) is set back to the grid step."""
     model = cues.calibrate(kemar, sharpness_snr_db=0.0, seed=3)
+    model = dataclasses.replace(model, min_sigma_rad=float(np.deg2rad(1.0)))
     rng = np.random.default_rng(21)
     nees = []
     for theta in rng.uniform(-np.pi, np.pi, 92):
@@ -121,3 +127,15 @@ def test_sharpness_matches_error_spread_at_0db(kemar):
             j = int(np.argmin(np.abs(error)))
             nees.append(error[j] ** 2 / mixture.variances[j])
     assert NEES_RANGE[0] <= np.median(nees) <= NEES_RANGE[1]
+
+
+def test_no_mode_narrower_than_the_models_accuracy(kemar_model, kemar_renders_20db):
+    """At 20 dB the calibrated modes would be about 1° wide; none is narrower than 2°."""
+    from binsim_loop.cues.calibration import MIN_SIGMA_DEG
+
+    assert kemar_model.min_sigma_rad == pytest.approx(np.deg2rad(MIN_SIGMA_DEG))
+    for ears in kemar_renders_20db.ears[::9]:
+        mixture = cues.mixture_summary(kemar_model.grid, cues.gcc_likelihood(ears, kemar_model))
+        top = int(np.argmax(mixture.weights))
+        # a Gaussian read on a 1° grid: its variance within a tenth of the floor's
+        assert np.sqrt(mixture.variances[top]) >= 0.9 * np.deg2rad(MIN_SIGMA_DEG)

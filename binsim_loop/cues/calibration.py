@@ -77,6 +77,11 @@ SHARPNESS_SNR_DB = 20.0
 SHARPNESS_WINDOW_S = 0.25
 #: Simulated windows of the Monte Carlo sharpness calibration.
 SHARPNESS_TRIALS = 64
+#: Narrowest azimuth mode of a pseudo-likelihood, deg: how far a listener may trust the model
+#: of its own head. No model is exact (`calibrate` is given the listener's model, the ears hear
+#: the real head); with a 1° floor, a head whose ITDs were 10 % larger than its model's made
+#: the filter lock onto biased bearings within a few steps (README, "HRIRs").
+MIN_SIGMA_DEG = 2.0
 #: A set whose ITD varies less than this over all azimuths (in the band) has no ITD cue, s.
 FLAT_ITD_S = 2e-6
 #: ... and whose normalised interaural transfer vector varies less than this, no spectral cue.
@@ -136,7 +141,8 @@ class CueModel:
     gcc_sharpness, hrtf_sharpness : float
         κ of each pseudo-likelihood, per frame (``log p = κ Σ_frames score``).
     min_sigma_rad : float, rad
-        Narrowest mode a likelihood may have (`temper_to_resolution`); one grid step.
+        Narrowest mode a likelihood may have (`temper_to_resolution`): ``MIN_SIGMA_DEG``, or
+        one grid step if that is wider.
     itd_only_weight : float
         ε of `hrtf_likelihood`: weight of the ITD-only likelihood mixed into the HRTF one.
     """
@@ -167,7 +173,7 @@ class CueModel:
     sound_speed: float = DEFAULT_SOUND_SPEED
     gcc_sharpness: float = 1.0
     hrtf_sharpness: float = 1.0
-    min_sigma_rad: float = np.deg2rad(1.0)
+    min_sigma_rad: float = np.deg2rad(MIN_SIGMA_DEG)
     itd_only_weight: float = ITD_ONLY_WEIGHT
 
     @property
@@ -294,7 +300,8 @@ def calibrate(
     Returns
     -------
     CueModel
-        Its narrowest likelihood mode (``min_sigma_rad``) is one grid step.
+        Its narrowest likelihood mode (``min_sigma_rad``) is `MIN_SIGMA_DEG`, or one grid
+        step if that is wider.
     """
     if not 0.0 <= itd_only_weight <= 1.0:
         raise ValueError(f"itd_only_weight = {itd_only_weight:g} is not in [0, 1]")
@@ -334,7 +341,7 @@ def calibrate(
         woodworth_radius_m=np.nan,
         woodworth_rms_s=np.nan,
         sound_speed=float(sound_speed),
-        min_sigma_rad=float(np.deg2rad(grid_step_deg)),
+        min_sigma_rad=float(np.deg2rad(max(MIN_SIGMA_DEG, grid_step_deg))),
         itd_only_weight=float(itd_only_weight),
     )
     # the same estimator on the expected cross-spectrum of each measured pair
