@@ -338,7 +338,8 @@ def run_audio_loop(
         chunks, see `binsim_loop.audio.render`).
     fs : float, Hz
     listen : callable
-        Ear signals of one listening window, shape (2, m), → `AzimuthMixture`.
+        Ear signals of one listening window, shape (2, m), → ``(AzimuthMixture, likelihood)``
+        (the pseudo-likelihood on the cue grid, recorded step by step).
     prior : Mixture or None
         The initial belief in F_0; None: listen first (``prior.kind = "listen"``) and build
         the mixture from that pseudo-likelihood (`gmukf.initial_mixture`).
@@ -378,23 +379,35 @@ def run_audio_loop(
     t = 0.0
     if prior is None:
         heard = hear(0.0, listen_s)
-        mixture = gmukf.initial_mixture(listen(heard), range_m, n_ranges, settings.mixture)
+        modes, likelihood = listen(heard)
+        mixture = gmukf.initial_mixture(modes, range_m, n_ranges, settings.mixture)
         t = listen_s
         times.append(t)
         poses.append(pose)
     else:
-        mixture = prior
+        mixture, likelihood = prior, None
     decide = _Decider(settings, itd_model, plan_rng)
     log = StepLog(settings.source_world)
     progress(0, settings.steps)
     for k in range(settings.steps + 1):
         mean, cov = gmukf.handoff(mixture, settings.handoff)
         if k == settings.steps:
-            log.add(t, pose, mean, cov, mixture=mixture)
+            log.add(t, pose, mean, cov, mixture=mixture, likelihood=likelihood)
             break
         planned, expected, ms = decide(mean, cov)
         u = kept_on_floor(settings.floor, pose, planned)
-        log.add(t, pose, mean, cov, u, expected, ms, cut=u is not planned, mixture=mixture)
+        log.add(
+            t,
+            pose,
+            mean,
+            cov,
+            u,
+            expected,
+            ms,
+            cut=u is not planned,
+            mixture=mixture,
+            likelihood=likelihood,
+        )
         new_pose = pose_after_control(pose, u)
         move_end = t + max(dt - listen_s, 0.0)
         if move_end > t:
@@ -405,7 +418,8 @@ def run_audio_loop(
         heard = hear(t, t + dt)
         window = heard[:, -int(round(listen_s * fs)) :]
         mixture = gmukf.predict(mixture, u, settings.sqrt_q, settings.params)
-        mixture = gmukf.update(mixture, listen(window), settings.mixture)
+        modes, likelihood = listen(window)
+        mixture = gmukf.update(mixture, modes, settings.mixture)
         pose, t = new_pose, t + dt
         progress(k + 1, settings.steps)
     record = log.build(time.perf_counter() - t_start, {"noise_rms": noise_rms or 0.0})

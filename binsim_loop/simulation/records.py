@@ -158,6 +158,13 @@ def _short(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
+
+
+_MIXTURE_KEYS = ("weights", "means", "covs")
+
 #: Per-step arrays of a record: name → (trailing shape, dtype).
 _ARRAYS = {
     "t_s": ((), float),
@@ -216,6 +223,14 @@ class RunRecord:
     identity : RunIdentity or None
     extra : dict
         Facts of the run worth keeping (cue calibration, sensor noise, WAV gain), JSON types.
+    mixtures : tuple of dict, optional
+        Audio mode: the whole belief at each step, ``{"weights": (m,), "means": (m, 2),
+        "covs": (m, 2, 2)}`` in the world frame (m, m²).
+    likelihood : ndarray, shape (K+1, n_grid), optional
+        Audio mode: the azimuth pseudo-likelihood the belief at k was last updated with (row 0:
+        the first listen of a ``listen`` prior, else NaN); sums to 1 per row.
+    likelihood_grid : ndarray, shape (n_grid,), rad, optional
+        Its azimuths θ (head frame at the time of listening).
     """
 
     t_s: np.ndarray
@@ -235,6 +250,9 @@ class RunRecord:
     wall_s: float = 0.0
     identity: RunIdentity | None = None
     extra: dict = field(default_factory=dict)
+    mixtures: tuple | None = None
+    likelihood: np.ndarray | None = None
+    likelihood_grid: np.ndarray | None = None
 
     def __post_init__(self):
         n = None
@@ -251,6 +269,19 @@ class RunRecord:
             raise RecordError(f"source_world has shape {source.shape}, expected (2,)")
         source.flags.writeable = False
         object.__setattr__(self, "source_world", source)
+        if self.mixtures is not None:
+            mixtures = tuple(
+                {key: _read_only(np.array(m[key], dtype=float)) for key in _MIXTURE_KEYS}
+                for m in self.mixtures
+            )
+            if len(mixtures) != n:
+                raise RecordError(f"mixtures has {len(mixtures)} steps, expected {n}")
+            object.__setattr__(self, "mixtures", mixtures)
+        for name in ("likelihood", "likelihood_grid"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, _read_only(np.array(getattr(self, name), float)))
+        if self.likelihood is not None and len(self.likelihood) != n:
+            raise RecordError(f"likelihood has {len(self.likelihood)} steps, expected {n}")
 
     # -- derived ------------------------------------------------------------------------------
     @property
@@ -350,6 +381,14 @@ class RunRecord:
         out["wall_s"] = float(self.wall_s)
         out["identity"] = None if self.identity is None else self.identity.to_json()
         out["extra"] = self.extra
+        out["mixtures"] = (
+            None
+            if self.mixtures is None
+            else [{key: m[key].tolist() for key in _MIXTURE_KEYS} for m in self.mixtures]
+        )
+        for name in ("likelihood", "likelihood_grid"):
+            value = getattr(self, name)
+            out[name] = None if value is None else value.tolist()
         out["schema"] = SCHEMA
         return out
 
@@ -372,6 +411,9 @@ class RunRecord:
                 wall_s=float(data["wall_s"]),
                 identity=None if identity is None else RunIdentity.from_json(identity),
                 extra=dict(data["extra"]),
+                mixtures=data["mixtures"],
+                likelihood=data["likelihood"],
+                likelihood_grid=data["likelihood_grid"],
             )
         except (KeyError, TypeError, ValueError) as error:
             if isinstance(error, RecordError):
@@ -416,6 +458,9 @@ class StepLog:
     def __init__(self, source_world: np.ndarray):
         self.source_world = np.asarray(source_world, dtype=float)
         self.rows: dict[str, list] = {name: [] for name in _ARRAYS}
+        self.mixtures: list[dict] = []
+        self.likelihoods: list[np.ndarray | None] = []
+        self.has_mixture = False
 
     def add(
         self,
@@ -428,6 +473,7 @@ class StepLog:
         ms: float = float("nan"),
         cut: bool = False,
         mixture=None,
+        likelihood: np.ndarray | None = None,
     ) -> None:
         """Log the state at a step (the belief in the head frame of ``pose``) and its decision.
 
@@ -446,7 +492,9 @@ class StepLog:
         cut : bool
             The control's translation was shortened (a wall).
         mixture : binsim_loop.estimation.gmukf.Mixture, optional
-            The whole belief, for its component count and moment-matched entropy.
+            The whole belief (audio mode): its components, count and moment-matched entropy.
+        likelihood : ndarray, shape (n_grid,), optional
+            The pseudo-likelihood the belief was last updated with (audio mode).
         """
         from binsim_loop.estimation import gmukf
 
@@ -473,12 +521,33 @@ class StepLog:
         }
         for name, value in values.items():
             self.rows[name].append(value)
+        self.has_mixture |= mixture is not None
+        if mixture is None:
+            weights, means, covs = np.ones(1), np.asarray(mean)[None], np.asarray(cov)[None]
+        else:
+            weights, means, covs = mixture.weights, mixture.means, mixture.covs
+        self.mixtures.append(
+            {
+                "weights": np.asarray(weights, dtype=float),
+                "means": head_to_world(means, pose),
+                "covs": rot @ covs @ rot.T,
+            }
+        )
+        self.likelihoods.append(likelihood)
 
     def build(self, wall_s: float, extra: dict | None = None) -> RunRecord:
         """The `RunRecord` of the steps logged."""
+        likelihood = None
+        if self.has_mixture:
+            n_grid = max((len(p) for p in self.likelihoods if p is not None), default=0)
+            likelihood = np.array(
+                [np.full(n_grid, np.nan) if p is None else p for p in self.likelihoods]
+            )
         return RunRecord(
             **{name: np.array(values) for name, values in self.rows.items()},
             source_world=self.source_world,
             wall_s=wall_s,
             extra=dict(extra or {}),
+            mixtures=tuple(self.mixtures) if self.has_mixture else None,
+            likelihood=likelihood,
         )

@@ -454,12 +454,20 @@ def true_source_from_prior(scenario: Scenario) -> np.ndarray:
     return head_to_world(x0, initial_pose(scenario))
 
 
-def listener(scenario: Scenario, cues) -> Callable[[np.ndarray], AzimuthMixture]:
-    """Ear signals of one window → the Gaussian mixture of its azimuth pseudo-likelihood."""
+def listener(scenario: Scenario, cues) -> Callable[[np.ndarray], tuple]:
+    """Ear signals of one window → its azimuth pseudo-likelihood and that one's mixture.
+
+    Returns
+    -------
+    callable
+        ``listen(ears) -> (AzimuthMixture, likelihood)``, the likelihood on ``cues.grid``
+        (shape (n_grid,), summing to 1).
+    """
     likelihood = hrtf_likelihood if scenario.cues.extractor == "hrtf" else gcc_likelihood
 
-    def listen(ears: np.ndarray) -> AzimuthMixture:
-        return mixture_summary(cues.grid, likelihood(ears, cues))
+    def listen(ears: np.ndarray) -> tuple[AzimuthMixture, np.ndarray]:
+        p = likelihood(ears, cues)
+        return mixture_summary(cues.grid, p), p
 
     return listen
 
@@ -534,5 +542,7 @@ def _run(scenario: Scenario, progress, memo: Memo | None) -> RunResult:
         "woodworth_radius_m": cues.woodworth_radius_m,
         "sine_coefficients_s": list(map(float, cues.sine_coefficients)),
     }
-    result.record = result.record.replace(extra={**result.record.extra, "cue_model": cue_facts})
+    result.record = result.record.replace(
+        extra={**result.record.extra, "cue_model": cue_facts}, likelihood_grid=cues.grid
+    )
     return result
