@@ -12,6 +12,7 @@ import importlib
 import logging
 import sys
 
+from binsim_loop._version import __version__
 from binsim_loop.errors import Interrupted, UserError
 from binsim_loop.notices import LOGGER
 
@@ -27,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="binsim-loop",
         description="Active binaural localization in simulation (Bustamante & Danès, IROS 2017).",
     )
+    parser.add_argument("--version", action="version", version=f"binsim-loop {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMANDS:
         try:

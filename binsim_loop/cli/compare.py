@@ -38,12 +38,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument(
         "--strategies",
         default="nstep:1,nstep:3,static,rotate_toward",
-        help="comma-separated: nstep:N, static, random, rotate_toward",
+        help="comma-separated: nstep:N, static, random, rotate_toward "
+        "(default nstep:1,nstep:3,static,rotate_toward)",
     )
     parser.add_argument(
         "--conditions",
         default="auto",
-        help="'auto' (anechoic, plus room if the scenario has one), 'anechoic' or 'room'",
+        help="'auto' (anechoic, plus room if the scenario has one), 'anechoic' or 'room' "
+        "(default auto)",
     )
     parser.set_defaults(func=run)
     return parser
