@@ -17,78 +17,67 @@ ground floor, and the edges (`scenario`, `outputs`, `cli`, `plotting`) around th
 """
 
 from binsim_loop._version import __version__
-from binsim_loop.audio.hrir import HrirSet, interpolate_hrir, nearest_hrir
-from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource
-from binsim_loop.audio.signals import bandpass_noise
-from binsim_loop.audio.sofa_io import load_hrir_set
-from binsim_loop.cues import (
-    AzimuthMixture,
-    CueModel,
-    calibrate,
-    frame_itd,
-    gcc_likelihood,
-    hrtf_likelihood,
-    mixture_summary,
-)
-from binsim_loop.cues.itd_model import ItdModel, sine_series_itd, woodworth_itd
-from binsim_loop.errors import AudioFileError, HrirFileError, ScenarioError, UserError
-from binsim_loop.estimation.gmukf import Mixture, MixtureSettings
-from binsim_loop.estimation.ukf import SquareRootUKF, UnscentedParams
-from binsim_loop.geometry import azimuth, head_to_world, motion, pose_after_control, world_to_head
-from binsim_loop.planning.planner import (
-    Plan,
-    expected_entropy,
-    expected_entropy_and_gradient,
-    plan_controls,
-)
-from binsim_loop.scenario import Scenario, load_scenario
-from binsim_loop.simulation.memo import Memo
-from binsim_loop.simulation.records import RunIdentity, RunRecord
-from binsim_loop.simulation.scene import render_scenario, run_identity, run_scenario
 
-__all__ = [
-    "__version__",
-    "AudioFileError",
-    "AzimuthMixture",
-    "CueModel",
-    "HrirFileError",
-    "HrirSet",
-    "ItdModel",
-    "Memo",
-    "Mixture",
-    "MixtureSettings",
-    "Plan",
-    "PoseTrack",
-    "Renderer",
-    "RunIdentity",
-    "RunRecord",
-    "Scenario",
-    "ScenarioError",
-    "SquareRootUKF",
-    "UnscentedParams",
-    "UserError",
-    "VirtualSource",
-    "azimuth",
-    "bandpass_noise",
-    "calibrate",
-    "expected_entropy",
-    "expected_entropy_and_gradient",
-    "frame_itd",
-    "gcc_likelihood",
-    "head_to_world",
-    "hrtf_likelihood",
-    "interpolate_hrir",
-    "load_hrir_set",
-    "load_scenario",
-    "mixture_summary",
-    "motion",
-    "nearest_hrir",
-    "plan_controls",
-    "pose_after_control",
-    "render_scenario",
-    "run_identity",
-    "run_scenario",
-    "sine_series_itd",
-    "woodworth_itd",
-    "world_to_head",
-]
+#: Public name → the module that defines it (imported on first use, so that `binsim_loop.cli`
+#: starts fast and importing the package costs nothing until a name is used).
+_EXPORTS = {
+    "AudioFileError": "binsim_loop.errors",
+    "AzimuthMixture": "binsim_loop.cues",
+    "CueModel": "binsim_loop.cues",
+    "HrirFileError": "binsim_loop.errors",
+    "HrirSet": "binsim_loop.audio.hrir",
+    "ItdModel": "binsim_loop.cues.itd_model",
+    "Memo": "binsim_loop.simulation.memo",
+    "Mixture": "binsim_loop.estimation.gmukf",
+    "MixtureSettings": "binsim_loop.estimation.gmukf",
+    "Plan": "binsim_loop.planning.planner",
+    "PoseTrack": "binsim_loop.audio.render",
+    "Renderer": "binsim_loop.audio.render",
+    "RunIdentity": "binsim_loop.simulation.records",
+    "RunRecord": "binsim_loop.simulation.records",
+    "Scenario": "binsim_loop.scenario",
+    "ScenarioError": "binsim_loop.errors",
+    "SquareRootUKF": "binsim_loop.estimation.ukf",
+    "UnscentedParams": "binsim_loop.estimation.ukf",
+    "UserError": "binsim_loop.errors",
+    "VirtualSource": "binsim_loop.audio.render",
+    "azimuth": "binsim_loop.geometry",
+    "bandpass_noise": "binsim_loop.audio.signals",
+    "calibrate": "binsim_loop.cues",
+    "expected_entropy": "binsim_loop.planning.planner",
+    "expected_entropy_and_gradient": "binsim_loop.planning.planner",
+    "frame_itd": "binsim_loop.cues",
+    "gcc_likelihood": "binsim_loop.cues",
+    "head_to_world": "binsim_loop.geometry",
+    "hrtf_likelihood": "binsim_loop.cues",
+    "interpolate_hrir": "binsim_loop.audio.hrir",
+    "load_hrir_set": "binsim_loop.audio.sofa_io",
+    "load_scenario": "binsim_loop.scenario",
+    "mixture_summary": "binsim_loop.cues",
+    "motion": "binsim_loop.geometry",
+    "nearest_hrir": "binsim_loop.audio.hrir",
+    "plan_controls": "binsim_loop.planning.planner",
+    "pose_after_control": "binsim_loop.geometry",
+    "render_scenario": "binsim_loop.simulation.scene",
+    "run_identity": "binsim_loop.simulation.scene",
+    "run_scenario": "binsim_loop.simulation.scene",
+    "sine_series_itd": "binsim_loop.cues.itd_model",
+    "woodworth_itd": "binsim_loop.cues.itd_model",
+    "world_to_head": "binsim_loop.geometry",
+}
+
+__all__ = ["__version__", *sorted(_EXPORTS)]
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        import importlib
+
+        value = getattr(importlib.import_module(_EXPORTS[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'binsim_loop' has no attribute {name!r}")
+
+
+def __dir__():
+    return __all__

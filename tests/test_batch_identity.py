@@ -156,5 +156,7 @@ def test_stale_runs_name_the_first_key_that_differs(tmp_path):
     with ThreadPoolExecutor(1) as pool:
         run_batch([BatchJob(str(FIG3), FAST, 1, "t")], tmp_path, pool)
         changed = (*FAST, "filter.q_std_m=0.01")
-        with pytest.raises(StaleRuns, match="scenario.filter.q_std_m: 0.0 in the saved run, 0.01 now"):
+        with pytest.raises(
+            StaleRuns, match="scenario.filter.q_std_m: 0.0 in the saved run, 0.01 now"
+        ):
             run_batch([BatchJob(str(FIG3), changed, 1, "t")], tmp_path, pool)

@@ -131,3 +131,6 @@ def test_figures_command_writes_every_figure_and_its_data(tmp_path, capsys):
     )
     figures = json.loads((out / "figures.json").read_text())
     assert set(figures["timings_s"]) == {"fig2_s", "fig3_s"}
+    # a resume that finds every run saved keeps the computation's timings
+    assert main(["figures", "--out", str(out), "--runs", "3", "--jobs", "2", "--quiet"]) == 0
+    assert json.loads((out / "figures.json").read_text())["timings_s"] == figures["timings_s"]

@@ -68,6 +68,14 @@ def _show_notes(command: str) -> logging.Handler:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # before a command started (while its modules were imported)
+        print("binsim-loop: interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     handler = _show_notes(args.command)

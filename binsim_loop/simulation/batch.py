@@ -138,12 +138,14 @@ def local_executor(jobs: int):
 
 def _stop_now(pool: Executor) -> None:
     """Cancel what has not started and end the running work of a local pool at once."""
+    # ProcessPoolExecutor has no public way to stop a running task: end its processes (taken
+    # before the shutdown, which forgets them)
+    processes = list((getattr(pool, "_processes", None) or {}).values())
     try:
         pool.shutdown(wait=False, cancel_futures=True)
     except TypeError:  # an executor without cancel_futures (Dask's): its cluster goes on
         pool.shutdown(wait=False)
-    # ProcessPoolExecutor has no public way to stop a running task: end its processes
-    for process in list((getattr(pool, "_processes", None) or {}).values()):
+    for process in processes:
         process.terminate()
 
 
