@@ -77,9 +77,14 @@ def azimuth(e_y, e_z):
     Returns
     -------
     float or ndarray, rad
-        Positive to the right, 0 in front, in (-π, π].
+        Positive to the right, 0 in front, in (-π, π] (straight behind is +π).
     """
-    return -np.arctan2(e_y, e_z)
+    theta = -np.arctan2(e_y, e_z)
+    return (
+        np.where(theta == -np.pi, np.pi, theta)
+        if np.ndim(theta)
+        else (np.pi if theta == -np.pi else float(theta))
+    )
 
 
 def motion(x, u):
