@@ -117,6 +117,13 @@ def folder_lock(folder: Path) -> Iterator[None]:
         handle.close()
 
 
+def _umask() -> int:
+    """The process's file-creation mask (read by setting it and setting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 @contextmanager
 def replacing(path: str | Path) -> Iterator[Path]:
     """A unique temporary path beside ``path``, renamed to ``path`` when the block succeeds.

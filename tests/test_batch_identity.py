@@ -113,6 +113,7 @@ def test_compare_with_a_changed_set_is_refused(tmp_path, capsys):
     assert "planner.itd_noise_us" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_run_alone_equals_run_in_a_batch_on_a_reused_local_worker(tmp_path):
     """One worker process serves a batch of another source position first."""
     from binsim_loop.scenario import load_scenario
@@ -126,6 +127,7 @@ def test_run_alone_equals_run_in_a_batch_on_a_reused_local_worker(tmp_path):
     assert same_steps(batch[0], alone)
 
 
+@pytest.mark.slow
 def test_run_alone_equals_run_in_a_batch_on_a_reused_dask_worker(tmp_path):
     distributed = pytest.importorskip("distributed")
     from binsim_loop.scenario import load_scenario

@@ -112,6 +112,7 @@ def test_compare_bad_strategy(tmp_path, capsys):
     assert "--strategies" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_figures_command_writes_every_figure_and_its_data(tmp_path, capsys):
     out = tmp_path / "figs"
     assert main(["figures", "--out", str(out), "--runs", "3", "--jobs", "2"]) == 0

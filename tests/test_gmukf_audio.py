@@ -84,6 +84,7 @@ def source_at(theta_deg, r):
     return np.array([-r * np.sin(t), r * np.cos(t)])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("extractor", "runs"), [("hrtf", 200), ("gcc", 100)])
 def test_turning_head_resolves_front_back(pipeline, extractor, runs):
     """Source at 150 deg (behind, right), 2 m; the head turns by phi_max per step, 10 steps."""

@@ -12,6 +12,7 @@ ROOT = Path(__file__).resolve().parents[1]
 OFFICE = ROOT / "scenarios" / "room_office.toml"
 
 
+@pytest.mark.slow
 def test_office_loop_closes_in_on_the_source():
     scenario = load_scenario(OFFICE, ["run.steps=8", "planner.horizon=2"])
     result = run_scenario(scenario)
@@ -32,6 +33,7 @@ def test_room_false_is_free_field():
     assert np.mean(room.ears[:, :n] ** 2) > 1.1 * np.mean(free.ears[:, :n] ** 2)
 
 
+@pytest.mark.slow
 def test_cues_are_calibrated_for_the_room():
     """Reflections make the azimuth errors larger: the room's pseudo-likelihood is broader."""
     from binsim_loop.simulation.scene import cue_model, load_scenario_hrirs
