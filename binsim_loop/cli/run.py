@@ -18,7 +18,6 @@ from binsim_loop.outputs import (
 )
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario
-from binsim_loop.simulation.records import STEP_COLUMNS
 from binsim_loop.simulation.scene import run_scenario
 
 __all__ = ["add_parser", "run"]
@@ -90,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
                 result.track,
             )
             write_json_atomic(out / "render.json", truth)
-        write_csv_atomic(out / "steps.csv", STEP_COLUMNS, record.step_rows())
+        write_csv_atomic(out / "steps.csv", record.step_columns, record.step_rows())
         ax = plot_trajectory(record, label=scenario.name)
         ax.legend(loc="best", fontsize=8)
         ax.set_title("head path (heading marks), 99 % belief ellipses, source (star)")

@@ -231,6 +231,10 @@ class RunRecord:
         the first listen of a ``listen`` prior, else NaN); sums to 1 per row.
     likelihood_grid : ndarray, shape (n_grid,), rad, optional
         Its azimuths θ (head frame at the time of listening).
+    goal_world : ndarray, shape (2,), m, optional
+        The position the head was asked to reach (``planner.goal``), world frame.
+    goal_tolerance_m : float, m
+        Within this distance of the goal counts as reached.
     """
 
     t_s: np.ndarray
@@ -253,6 +257,8 @@ class RunRecord:
     mixtures: tuple | None = None
     likelihood: np.ndarray | None = None
     likelihood_grid: np.ndarray | None = None
+    goal_world: np.ndarray | None = None
+    goal_tolerance_m: float = 0.1
 
     def __post_init__(self):
         n = None
@@ -277,7 +283,7 @@ class RunRecord:
             if len(mixtures) != n:
                 raise RecordError(f"mixtures has {len(mixtures)} steps, expected {n}")
             object.__setattr__(self, "mixtures", mixtures)
-        for name in ("likelihood", "likelihood_grid"):
+        for name in ("likelihood", "likelihood_grid", "goal_world"):
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, _read_only(np.array(getattr(self, name), float)))
         if self.likelihood is not None and len(self.likelihood) != n:
@@ -326,13 +332,34 @@ class RunRecord:
         """How many steps were shortened to keep the head off a wall."""
         return int(np.count_nonzero(self.step_cut))
 
+    @property
+    def goal_distance_m(self) -> np.ndarray | None:
+        """Distance from the head to the goal at each step, m (None without a goal)."""
+        if self.goal_world is None:
+            return None
+        return np.hypot(*(self.pose[:, :2] - self.goal_world).T)
+
+    @property
+    def goal_reached_step(self) -> int | None:
+        """The first step at which the head was within ``goal_tolerance_m`` of the goal."""
+        distance = self.goal_distance_m
+        if distance is None or not np.any(distance <= self.goal_tolerance_m):
+            return None
+        return int(np.argmax(distance <= self.goal_tolerance_m))
+
     def replace(self, **changes) -> RunRecord:
         """A copy with fields replaced (e.g. ``identity``, ``wall_s``)."""
         return dataclasses.replace(self, **changes)
 
     # -- views ----------------------------------------------------------------------------------
+    @property
+    def step_columns(self) -> list[str]:
+        """The columns of `step_rows`: `STEP_COLUMNS`, and the goal's distance with a goal."""
+        return STEP_COLUMNS + (["goal_distance_m"] if self.goal_world is not None else [])
+
     def step_rows(self) -> list[list]:
-        """The rows of ``steps.csv`` (`STEP_COLUMNS`), degrees at the edge."""
+        """The rows of ``steps.csv`` (`step_columns`), degrees at the edge."""
+        goal = self.goal_distance_m
         rows = []
         for k in range(len(self.t_s)):
             rows.append(
@@ -355,6 +382,7 @@ class RunRecord:
                     float(self.mixture_entropy[k]),
                     int(self.step_cut[k]),
                 ]
+                + ([] if goal is None else [float(goal[k])])
             )
         return rows
 
@@ -371,6 +399,18 @@ class RunRecord:
             "planner_ms_median": self.planner_ms_median,
             "steps_cut": self.steps_cut,
             "wall_s": self.wall_s,
+            **self._goal_summary(),
+        }
+
+    def _goal_summary(self) -> dict:
+        if self.goal_world is None:
+            return {}
+        step = self.goal_reached_step
+        return {
+            "goal_world": self.goal_world.tolist(),
+            "goal_distance_final_m": float(self.goal_distance_m[-1]),
+            "goal_reached_step": step,
+            "goal_reached_t_s": None if step is None else float(self.t_s[step]),
         }
 
     # -- serialisation --------------------------------------------------------------------------
@@ -386,9 +426,10 @@ class RunRecord:
             if self.mixtures is None
             else [{key: m[key].tolist() for key in _MIXTURE_KEYS} for m in self.mixtures]
         )
-        for name in ("likelihood", "likelihood_grid"):
+        for name in ("likelihood", "likelihood_grid", "goal_world"):
             value = getattr(self, name)
             out[name] = None if value is None else value.tolist()
+        out["goal_tolerance_m"] = float(self.goal_tolerance_m)
         out["schema"] = SCHEMA
         return out
 
@@ -414,6 +455,8 @@ class RunRecord:
                 mixtures=data["mixtures"],
                 likelihood=data["likelihood"],
                 likelihood_grid=data["likelihood_grid"],
+                goal_world=data["goal_world"],
+                goal_tolerance_m=float(data["goal_tolerance_m"]),
             )
         except (KeyError, TypeError, ValueError) as error:
             if isinstance(error, RecordError):
