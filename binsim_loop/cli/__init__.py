@@ -19,7 +19,7 @@ from binsim_loop.notices import LOGGER
 __all__ = ["main"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMANDS = ["render", "run", "cues", "plan", "figures", "montecarlo", "compare"]
+COMMANDS = ["render", "run", "cues", "plan", "figures", "montecarlo", "compare", "sweep"]
 
 
 def build_parser() -> argparse.ArgumentParser:

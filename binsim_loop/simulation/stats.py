@@ -4,7 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["QUANTILES", "entropy_quantiles", "run_rows", "summary_statistics"]
+__all__ = [
+    "QUANTILES",
+    "comparison_markdown",
+    "comparison_rows",
+    "entropy_quantiles",
+    "goal_sweep_markdown",
+    "goal_sweep_rows",
+    "run_rows",
+    "strategy_overrides",
+    "summary_statistics",
+]
 
 #: Quantiles reported per step.
 QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
@@ -144,3 +154,73 @@ def comparison_markdown(columns: list[str], rows: list[list], title: str) -> str
         "",
     ]
     return "\n".join(lines)
+
+
+def goal_sweep_rows(groups: dict[float, list]) -> tuple[list[str], list[list]]:
+    """One row per goal weight λ: how soon the goal was reached, and how well the source was found.
+
+    Steps to the goal are counted over the runs that reached it (the first step within the
+    tolerance); the reach rate says how many did.
+
+    Parameters
+    ----------
+    groups : dict
+        λ (nats/m) → the `RunRecord` of each seed.
+
+    Returns
+    -------
+    columns, rows
+    """
+    columns = [
+        "goal_weight",
+        "runs",
+        "reached_rate",
+        "steps_to_goal_median",
+        "steps_to_goal_mean",
+        "final_error_m_median",
+        "final_error_m_q90",
+        "front_back_success_rate",
+        "final_entropy_nats_mean",
+        "goal_distance_final_m_median",
+    ]
+    rows = []
+    for weight, records in groups.items():
+        steps = np.array([r.goal_reached_step for r in records if r.goal_reached_step is not None])
+        s = summary_statistics(records)
+        rows.append(
+            [
+                float(weight),
+                len(records),
+                len(steps) / len(records),
+                float(np.median(steps)) if len(steps) else float("nan"),
+                float(np.mean(steps)) if len(steps) else float("nan"),
+                s["final_error_m_median"],
+                s["final_error_m_q90"],
+                s["front_back_success_rate"],
+                s["final_entropy_nats_mean"],
+                float(np.median([r.goal_distance_m[-1] for r in records])),
+            ]
+        )
+    return columns, rows
+
+
+def goal_sweep_markdown(columns: list[str], rows: list[list], title: str) -> str:
+    """The goal sweep as a Markdown table."""
+    head = [
+        "λ (nats/m)",
+        "runs",
+        "goal reached",
+        "steps to goal (median)",
+        "median final error",
+        "90 % below",
+        "front/back right",
+        "final entropy",
+    ]
+    lines = [f"# {title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for w, n, rate, med, _mean, err, q90, fb, h, _dist in rows:
+        steps = "—" if not np.isfinite(med) else f"{med:.0f}"
+        lines.append(
+            f"| {w:g} | {n} | {rate * 100:.0f} % | {steps} | {err * 100:.1f} cm | "
+            f"{q90 * 100:.1f} cm | {fb * 100:.0f} % | {h:.2f} nats |"
+        )
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,47 @@
+"""The goal sweep's picture: localization against reaching the goal, one point per weight λ."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from binsim_loop.plotting.base import new_axes, save_figure
+
+__all__ = ["plot_goal_sweep", "save_figure"]
+
+
+def plot_goal_sweep(columns: list[str], rows: list[list], title: str = ""):
+    """Two panels: final error, and final entropy, against the steps taken to the goal.
+
+    Parameters
+    ----------
+    columns, rows
+        `binsim_loop.simulation.stats.goal_sweep_rows`.
+    title : str
+
+    Returns
+    -------
+    matplotlib Axes
+        The first panel (its figure holds both).
+    """
+    table = {
+        name: np.array([row[i] for row in rows], dtype=float) for i, name in enumerate(columns)
+    }
+    ax1, ax2 = new_axes((10, 4), ncols=2)
+    steps = table["steps_to_goal_median"]
+    for ax, key, scale, label in (
+        (ax1, "final_error_m_median", 100.0, "median final error (cm)"),
+        (ax2, "final_entropy_nats_mean", 1.0, "mean final entropy (nats)"),
+    ):
+        y = table[key] * scale
+        ax.plot(steps, y, "-o", color="C0")
+        for x, v, w, rate in zip(
+            steps, y, table["goal_weight"], table["reached_rate"], strict=True
+        ):
+            note = f"λ = {w:g}" + ("" if rate == 1 else f" ({rate * 100:.0f} % reached)")
+            ax.annotate(note, (x, v), textcoords="offset points", xytext=(5, 5), fontsize=8)
+        ax.set_xlabel("steps to reach the goal (median over the runs that reached it)")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    ax1.set_title(f"{title}: localization against reaching the goal")
+    ax2.set_title("more weight: the goal sooner, the source less well")
+    return ax1
