@@ -3,6 +3,7 @@
 import csv
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -71,12 +72,12 @@ def test_run_bad_input_exit_2(tmp_path, capsys, args, message):
 def test_fig3_tables_against_numpy():
     rng = np.random.default_rng(0)
     by_label = {
-        f"fig3_{k}": [{"seed": s, "entropy_nats": list(rng.normal(size=8))} for s in range(9)]
+        f"fig3_{k}": [SimpleNamespace(seed=s, entropy=rng.normal(size=8)) for s in range(9)]
         for k in FIG3_CONFIGS
     }
     (_, run_rows), (_, stat_rows) = fig3_tables(by_label)
     assert len(run_rows) == 27
-    h = np.array([r["entropy_nats"] for r in by_label["fig3_N2"]])
+    h = np.array([r.entropy for r in by_label["fig3_N2"]])
     row = next(r for r in stat_rows if r[0] == "fig3_N2" and r[1] == 5)
     assert row[2] == pytest.approx(h[:, 5].mean()) and row[5] == pytest.approx(np.median(h[:, 5]))
 
@@ -111,6 +112,7 @@ def test_compare_bad_strategy(tmp_path, capsys):
     assert "--strategies" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_figures_command_writes_every_figure_and_its_data(tmp_path, capsys):
     out = tmp_path / "figs"
     assert main(["figures", "--out", str(out), "--runs", "3", "--jobs", "2"]) == 0
@@ -130,3 +132,6 @@ def test_figures_command_writes_every_figure_and_its_data(tmp_path, capsys):
     )
     figures = json.loads((out / "figures.json").read_text())
     assert set(figures["timings_s"]) == {"fig2_s", "fig3_s"}
+    # a resume that finds every run saved keeps the computation's timings
+    assert main(["figures", "--out", str(out), "--runs", "3", "--jobs", "2", "--quiet"]) == 0
+    assert json.loads((out / "figures.json").read_text())["timings_s"] == figures["timings_s"]

@@ -12,13 +12,14 @@ import importlib
 import logging
 import sys
 
-from binsim_loop.errors import UserError
+from binsim_loop._version import __version__
+from binsim_loop.errors import Interrupted, UserError
 from binsim_loop.notices import LOGGER
 
 __all__ = ["main"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMANDS = ["render", "run", "cues", "plan", "figures", "montecarlo", "compare"]
+COMMANDS = ["render", "run", "cues", "plan", "figures", "montecarlo", "compare", "sweep"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -27,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="binsim-loop",
         description="Active binaural localization in simulation (Bustamante & Danès, IROS 2017).",
     )
+    parser.add_argument("--version", action="version", version=f"binsim-loop {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMANDS:
         try:
@@ -66,6 +68,14 @@ def _show_notes(command: str) -> logging.Handler:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # before a command started (while its modules were imported)
+        print("binsim-loop: interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     handler = _show_notes(args.command)
@@ -74,6 +84,9 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as error:
         print(f"binsim-loop {args.command}: error: {error}", file=sys.stderr)
         return 2
+    except Interrupted as stop:
+        print(f"binsim-loop {args.command}: {stop}", file=sys.stderr)
+        return 130
     except KeyboardInterrupt:
         print(f"binsim-loop {args.command}: interrupted", file=sys.stderr)
         return 130

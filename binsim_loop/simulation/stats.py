@@ -1,26 +1,36 @@
-"""Statistics of a batch of runs (pure numerics over the records of `binsim_loop.simulation.batch`)."""
+"""Statistics of a batch of runs: pure numerics over `binsim_loop.simulation.records.RunRecord`."""
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["QUANTILES", "entropy_quantiles", "run_rows", "summary_statistics"]
+__all__ = [
+    "QUANTILES",
+    "comparison_markdown",
+    "comparison_rows",
+    "entropy_quantiles",
+    "goal_sweep_markdown",
+    "goal_sweep_rows",
+    "run_rows",
+    "strategy_overrides",
+    "summary_statistics",
+]
 
 #: Quantiles reported per step.
 QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
 
 
-def entropy_quantiles(records: list[dict]) -> tuple[list[str], list[list]]:
+def entropy_quantiles(records: list) -> tuple[list[str], list[list]]:
     """Per-step entropy statistics: columns and rows ``k, t_s, mean, q05 … q95, runs``."""
-    h = np.array([r["entropy_nats"] for r in records])
-    t = np.array(records[0]["t_s"])
+    h = np.array([r.entropy for r in records])
+    t = records[0].t_s
     q = np.quantile(h, QUANTILES, axis=0)
     columns = ["k", "t_s", "mean_nats", *[f"q{int(p * 100):02d}_nats" for p in QUANTILES], "runs"]
     rows = [[k, t[k], h[:, k].mean(), *q[:, k], len(h)] for k in range(h.shape[1])]
     return columns, rows
 
 
-def run_rows(records: list[dict]) -> tuple[list[str], list[list]]:
+def run_rows(records: list) -> tuple[list[str], list[list]]:
     """One row per run: ``label, seed, final_error_m, final_entropy_nats, front_back_correct``."""
     columns = [
         "label",
@@ -32,24 +42,24 @@ def run_rows(records: list[dict]) -> tuple[list[str], list[list]]:
     ]
     rows = [
         [
-            r.get("label", ""),
-            r["seed"],
-            r["final_error_m"],
-            r["final_entropy_nats"],
-            int(r["front_back_correct"]),
-            r["planner_ms_median"] if r["planner_ms_median"] is not None else float("nan"),
+            r.label,
+            r.seed,
+            r.final_error_m,
+            r.final_entropy,
+            int(r.front_back_correct),
+            r.planner_ms_median if r.planner_ms_median is not None else float("nan"),
         ]
         for r in records
     ]
     return columns, rows
 
 
-def summary_statistics(records: list[dict]) -> dict:
+def summary_statistics(records: list) -> dict:
     """Final error, front/back success, final entropy and planner time over the runs."""
-    err = np.array([r["final_error_m"] for r in records])
-    ent = np.array([r["final_entropy_nats"] for r in records])
-    fb = np.array([r["front_back_correct"] for r in records], dtype=float)
-    ms = np.array([r["planner_ms_median"] for r in records if r["planner_ms_median"] is not None])
+    err = np.array([r.final_error_m for r in records])
+    ent = np.array([r.final_entropy for r in records])
+    fb = np.array([r.front_back_correct for r in records], dtype=float)
+    ms = np.array([r.planner_ms_median for r in records if r.planner_ms_median is not None])
     return {
         "runs": len(records),
         "final_error_m_median": float(np.median(err)),
@@ -86,7 +96,7 @@ def strategy_overrides(spec: str) -> tuple[str, ...]:
     raise ValueError(f"{spec!r}: strategies are nstep:N, static, random, rotate_toward")
 
 
-def comparison_rows(groups: dict[tuple[str, str], list[dict]]) -> tuple[list[str], list[list]]:
+def comparison_rows(groups: dict[tuple[str, str], list]) -> tuple[list[str], list[list]]:
     """One row per (condition, strategy): median final error, front/back rate, entropy, time."""
     columns = [
         "condition",
@@ -144,3 +154,73 @@ def comparison_markdown(columns: list[str], rows: list[list], title: str) -> str
         "",
     ]
     return "\n".join(lines)
+
+
+def goal_sweep_rows(groups: dict[float, list]) -> tuple[list[str], list[list]]:
+    """One row per goal weight λ: how soon the goal was reached, and how well the source was found.
+
+    Steps to the goal are counted over the runs that reached it (the first step within the
+    tolerance); the reach rate says how many did.
+
+    Parameters
+    ----------
+    groups : dict
+        λ (nats/m) → the `RunRecord` of each seed.
+
+    Returns
+    -------
+    columns, rows
+    """
+    columns = [
+        "goal_weight",
+        "runs",
+        "reached_rate",
+        "steps_to_goal_median",
+        "steps_to_goal_mean",
+        "final_error_m_median",
+        "final_error_m_q90",
+        "front_back_success_rate",
+        "final_entropy_nats_mean",
+        "goal_distance_final_m_median",
+    ]
+    rows = []
+    for weight, records in groups.items():
+        steps = np.array([r.goal_reached_step for r in records if r.goal_reached_step is not None])
+        s = summary_statistics(records)
+        rows.append(
+            [
+                float(weight),
+                len(records),
+                len(steps) / len(records),
+                float(np.median(steps)) if len(steps) else float("nan"),
+                float(np.mean(steps)) if len(steps) else float("nan"),
+                s["final_error_m_median"],
+                s["final_error_m_q90"],
+                s["front_back_success_rate"],
+                s["final_entropy_nats_mean"],
+                float(np.median([r.goal_distance_m[-1] for r in records])),
+            ]
+        )
+    return columns, rows
+
+
+def goal_sweep_markdown(columns: list[str], rows: list[list], title: str) -> str:
+    """The goal sweep as a Markdown table."""
+    head = [
+        "λ (nats/m)",
+        "runs",
+        "goal reached",
+        "steps to goal (median)",
+        "median final error",
+        "90 % below",
+        "front/back right",
+        "final entropy",
+    ]
+    lines = [f"# {title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for w, n, rate, med, _mean, err, q90, fb, h, _dist in rows:
+        steps = "—" if not np.isfinite(med) else f"{med:.0f}"
+        lines.append(
+            f"| {w:g} | {n} | {rate * 100:.0f} % | {steps} | {err * 100:.1f} cm | "
+            f"{q90 * 100:.1f} cm | {fb * 100:.0f} % | {h:.2f} nats |"
+        )
+    return "\n".join(lines) + "\n"
