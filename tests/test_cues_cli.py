@@ -226,3 +226,18 @@ def test_unusable_render_json_is_one_line(tmp_path, kemar, document, capsys):
     (tmp_path / "render.json").write_text(document)
     err = _error(["cues", str(wav), "--out", str(tmp_path / "o")], capsys)
     assert "render.json: not a usable render.json" in err
+
+
+def test_the_truth_of_a_run(tmp_path, capsys):
+    """``run`` writes render.json too: ``cues`` overlays the truth on a run's WAV."""
+    from binsim_loop.scenario import shipped_scenario
+
+    out = tmp_path / "run"
+    scenario = str(shipped_scenario("paper_fig2.toml"))
+    assert main(["run", scenario, "--out", str(out), "--quiet", "--set", "run.steps=2"]) == 0
+    assert main(["cues", str(out / "binaural.wav"), "--out", str(tmp_path / "c")]) == 0
+    assert "(true azimuth from render.json)" in capsys.readouterr().out
+    rows = read_rows(tmp_path / "c" / "cues.csv")
+    best = np.array([float(r["best_azimuth_deg"]) for r in rows])
+    # the source at (1.5, 1.5) m is 45° to the left at the start; the head turns towards it
+    assert -50 < np.median(best[:10]) < -40

@@ -37,7 +37,7 @@ def test_the_cues_are_calibrated_on_the_model_and_the_ears_hear_audio_hrir(synth
     assert load_cue_hrirs(scenario).name == str(synthetic_sofa)
     assert load_scenario_hrirs(scenario).name == str(scenario.hrir_path)
     result = run_scenario(scenario)
-    assert result.extra["cue_model"]["woodworth_radius_m"] == pytest.approx(
+    assert result.record.extra["cue_model"]["woodworth_radius_m"] == pytest.approx(
         SYNTH_RADIUS_M, rel=1e-3
     )
 
