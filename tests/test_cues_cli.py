@@ -241,3 +241,18 @@ def test_the_truth_of_a_run(tmp_path, capsys):
     best = np.array([float(r["best_azimuth_deg"]) for r in rows])
     # the source at (1.5, 1.5) m is 45° to the left at the start; the head turns towards it
     assert -50 < np.median(best[:10]) < -40
+
+
+@pytest.mark.parametrize(
+    ("samples", "message"),
+    [
+        (lambda n: np.full((n, 2), np.nan), "NaN or infinite"),
+        (lambda n: np.zeros((n, 2)), "left and right channel(s) are silent"),
+        (lambda n: np.column_stack([np.ones(n) * 0.1, np.zeros(n)]), "right channel(s) are silent"),
+    ],
+)
+def test_wav_samples_are_checked(tmp_path, samples, message, capsys):
+    wav = tmp_path / "bad.wav"
+    soundfile.write(str(wav), samples(4410), 44100, subtype="FLOAT")
+    err = _error(["cues", str(wav), "--out", str(tmp_path / "o")], capsys)
+    assert "bad.wav" in err and message in err

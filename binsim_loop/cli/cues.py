@@ -81,7 +81,7 @@ def read_binaural_wav(path: str | Path) -> tuple[np.ndarray, float]:
     Raises
     ------
     AudioFileError
-        Missing, unreadable, not two channels, or empty.
+        Missing, unreadable, not two channels, empty, not finite, or a channel all zero.
     """
     import soundfile
 
@@ -97,6 +97,13 @@ def read_binaural_wav(path: str | Path) -> tuple[np.ndarray, float]:
         raise AudioFileError(f"{path}: {data.shape[1]} channel(s), expected 2 (left, right)")
     if data.shape[0] == 0:
         raise AudioFileError(f"{path}: the file holds no samples")
+    if not np.all(np.isfinite(data)):
+        raise AudioFileError(f"{path}: the samples hold NaN or infinite values")
+    silent = [
+        ear for ear, channel in zip(("left", "right"), data.T, strict=True) if not channel.any()
+    ]
+    if silent:
+        raise AudioFileError(f"{path}: the {' and '.join(silent)} channel(s) are silent (all zero)")
     return np.ascontiguousarray(data.T), float(fs)
 
 

@@ -302,6 +302,13 @@ def calibrate(
     CueModel
         Its narrowest likelihood mode (``min_sigma_rad``) is `MIN_SIGMA_DEG`, or one grid
         step if that is wider.
+
+    Raises
+    ------
+    ValueError
+        Settings that do not fit (band, frames, ``itd_only_weight``).
+    HrirFileError
+        The set's cues do not change with azimuth in the band (one line naming the set).
     """
     if not 0.0 <= itd_only_weight <= 1.0:
         raise ValueError(f"itd_only_weight = {itd_only_weight:g} is not in [0, 1]")
