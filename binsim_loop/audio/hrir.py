@@ -10,6 +10,10 @@ aligned by removing it (an exact phase ramp on an FFT grid), the aligned spectra
 delays are interpolated linearly in θ between the two neighbouring measurements, and the delay
 is put back as a phase ramp, i.e. a fractional delay. At a measured direction this gives back
 the measured HRIR exactly.
+
+Two helpers of the SOFA reader live here too, as pure numerics: `ear_evidence` (which
+receiver the responses say is the left ear) and `delayed_responses` (SOFA's ``Data.Delay``
+put into the responses).
 """
 
 from __future__ import annotations
