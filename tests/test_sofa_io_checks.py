@@ -89,3 +89,22 @@ def test_no_horizontal_ring(tmp_path):
 def test_rate_that_cannot_be_resampled(synthetic_sofa):
     with pytest.raises(HrirFileError, match="cannot resample"):
         load_hrir_set(synthetic_sofa, fs=44100.123)
+
+
+def test_a_fill_value_that_is_a_sample_does_not_mask_it(tmp_path, synthetic):
+    """Some writers declare ``_FillValue = 0``: the zeros of the responses are samples."""
+    import netCDF4
+    from conftest import SOFA_1_0_ATTRIBUTES, SYNTH_FS, synthetic_hrirs
+
+    azimuth, ir = synthetic_hrirs()
+    path = tmp_path / "fill0.sofa"
+    with netCDF4.Dataset(str(path), "w") as dataset:
+        for key, value in SOFA_1_0_ATTRIBUTES.items():
+            dataset.setncattr(key, value)
+        for dim, size in {"M": len(azimuth), "R": 2, "N": ir.shape[-1], "C": 3, "I": 1}.items():
+            dataset.createDimension(dim, size)
+        dataset.createVariable("Data.IR", "f8", ("M", "R", "N"), fill_value=0.0)[:] = ir
+        dataset.createVariable("Data.SamplingRate", "f8", ("I",))[:] = [SYNTH_FS]
+        positions = np.column_stack([azimuth, np.zeros_like(azimuth), np.full_like(azimuth, 1.0)])
+        dataset.createVariable("SourcePosition", "f8", ("M", "C"))[:] = positions
+    np.testing.assert_array_equal(load_hrir_set(path).hrirs, synthetic.hrirs)

@@ -147,7 +147,11 @@ CASES = {
     "NaN in Data.IR": (scale_ir(lambda ir: np.where(ir == ir.max(), np.nan, ir)), "NaN"),
     "inf in Data.IR": (
         scale_ir(lambda ir: np.where(ir == ir.max(), np.inf, ir)),
-        "NaN or infinite",
+        "NaN, infinite or missing",
+    ),
+    "unwritten Data.IR (fill values)": (
+        scale_ir(lambda ir: np.full_like(ir, 9.969209968386869e36)),
+        "missing values",
     ),
     "NaN in SourcePosition": (
         set_var("SourcePosition", ("M", "C"), np.full((36, 3), np.nan)),

@@ -67,6 +67,8 @@ MAX_SAMPLE_RATE_HZ = 384000.0
 MAX_RESPONSE_S = 0.25
 #: Most samples of a data array read at all (2^26 doubles, 512 MiB), checked before reading.
 MAX_DATA_SAMPLES = 2**26
+#: Magnitudes from this up are read as missing data (netCDF fills unwritten values with 9.97e36).
+MISSING_ABOVE = 1e30
 #: Peak magnitude at or below which a response counts as all zero.
 SILENT_PEAK = 1e-30
 
@@ -95,15 +97,18 @@ def _read_variable(dataset, path: Path, name: str, required: bool = True):
             f"{MAX_DATA_SAMPLES} samples accepted"
         )
     try:
+        variable.set_auto_mask(False)  # a _FillValue that is a valid sample must not mask it
         values = variable[:]
     except Exception as error:  # a damaged file: netCDF4/HDF5 raise RuntimeError, OSError, …
         reason = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise HrirFileError(f"{path}: {name} cannot be read ({reason})") from None
     try:
-        values = np.ma.filled(np.ma.asarray(values, dtype=float), np.nan)
+        values = np.array(values, dtype=float)
     except (TypeError, ValueError):
         raise HrirFileError(f"{path}: {name} does not hold numbers") from None
-    return np.asarray(values, dtype=float)
+    # never written: netCDF's default fill value (9.97e36) stands there; read it as missing
+    values[np.abs(values) >= MISSING_ABOVE] = np.nan
+    return values
 
 
 def _attribute(dataset, name: str, default: str = "") -> str:
@@ -185,7 +190,7 @@ def _impulse_responses_from_spectra(dataset, path: Path) -> tuple[np.ndarray, fl
             "the uniform grid 0, df, ..., fs/2 can become impulse responses"
         )
     if not (np.all(np.isfinite(real)) and np.all(np.isfinite(imag))):
-        raise HrirFileError(f"{path}: Data.Real or Data.Imag holds NaN or infinite values")
+        raise HrirFileError(f"{path}: Data.Real or Data.Imag holds NaN, infinite or missing values")
     fs = 2.0 * float(freqs[-1])
     _check_rate(fs, path, f"(twice the highest frequency of N, {freqs[-1]:g} Hz)")
     n_taps = 2 * (freqs.size - 1)
@@ -222,7 +227,7 @@ def _delays(dataset, path: Path, n_directions: int) -> np.ndarray | None:
             f"{path}: Data.Delay has shape {delays.shape}, expected (1, 2) or ({n_directions}, 2)"
         )
     if not np.all(np.isfinite(delays)):
-        raise HrirFileError(f"{path}: Data.Delay holds NaN or infinite values")
+        raise HrirFileError(f"{path}: Data.Delay holds NaN, infinite or missing values")
     if np.any(delays < 0):
         raise HrirFileError(f"{path}: Data.Delay holds negative delays ({delays.min():g} samples)")
     return delays if np.any(delays) else None
@@ -240,7 +245,6 @@ def _read_file(path: Path) -> tuple[np.ndarray, np.ndarray, float, int | None]:
         reason = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise HrirFileError(f"{path}: not a readable SOFA file ({reason})") from None
     with dataset:
-        dataset.set_auto_mask(True)
         convention = _attribute(dataset, "SOFAConventions")
         if convention not in CONVENTIONS:
             raise HrirFileError(
@@ -253,7 +257,9 @@ def _read_file(path: Path) -> tuple[np.ndarray, np.ndarray, float, int | None]:
         else:
             rates = np.atleast_1d(_read_variable(dataset, path, "Data.SamplingRate"))
             if not np.all(np.isfinite(rates)):
-                raise HrirFileError(f"{path}: Data.SamplingRate holds NaN or infinite values")
+                raise HrirFileError(
+                    f"{path}: Data.SamplingRate holds NaN, infinite or missing values"
+                )
             if rates.size == 0 or not np.all(rates == rates.flat[0]):
                 raise HrirFileError(f"{path}: Data.SamplingRate must be one rate")
             fs = float(rates.flat[0])
@@ -289,9 +295,9 @@ def _read_file(path: Path) -> tuple[np.ndarray, np.ndarray, float, int | None]:
         )
         position_left = _receiver_left(dataset, path)
     if not np.all(np.isfinite(ir)):
-        raise HrirFileError(f"{path}: the responses hold NaN or infinite values")
+        raise HrirFileError(f"{path}: the responses hold NaN, infinite or missing values")
     if not np.all(np.isfinite(positions)):
-        raise HrirFileError(f"{path}: SourcePosition holds NaN or infinite values")
+        raise HrirFileError(f"{path}: SourcePosition holds NaN, infinite or missing values")
     if np.max(np.abs(ir)) <= SILENT_PEAK:
         raise HrirFileError(f"{path}: every response is zero")
     if delays is not None:
