@@ -160,7 +160,10 @@ CASES = {
     "all-zero responses": (scale_ir(np.zeros_like), "every response is zero"),
     "one zero response in the ring": (scale_ir(first_response_zero), "is all zero"),
     "1e-300 responses": (scale_ir(lambda ir: ir * 1e-300), "every response is zero"),
-    "same response everywhere (Pulse.sofa)": (scale_ir(identical_everywhere), "no direction cues"),
+    "same response everywhere (Pulse.sofa)": (
+        scale_ir(identical_everywhere),
+        "no direction cues in the source band 500-1500 Hz",
+    ),
     "a 1-direction ring": (ring(360), "fewer than 4"),
     "a 3-direction ring": (ring(120), "fewer than 4"),
     "a ring with a 45 deg gap": (ring(45), "gap of 45 deg"),

@@ -344,7 +344,7 @@ def _check_no_silent_response(hrirs: np.ndarray, theta: np.ndarray, path: Path) 
         i, ear = np.argwhere(silent)[0]
         raise HrirFileError(
             f"{path}: the {('left', 'right')[ear]} ear's response at azimuth "
-            f"{np.rad2deg(-theta[i]):g} deg (SOFA) is all zero"
+            f"{np.mod(np.rad2deg(-theta[i]), 360) + 0.0:g} deg (SOFA) is all zero"
         )
 
 

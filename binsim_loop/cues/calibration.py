@@ -365,7 +365,7 @@ def calibrate(
 
     h = hrtf_on_bins(hrir_set, grid, n_fft, bins)
     power = np.maximum(np.abs(h[:, 0]) ** 2 + np.abs(h[:, 1]) ** 2, _TINY)
-    _refuse_flat_cues(hrir_set, measured_itd, h, power, freqs)
+    _refuse_flat_cues(hrir_set, measured_itd, h, power, center_hz, bandwidth_hz)
     model = replace(
         base,
         measured_itd_s=measured_itd,
@@ -392,7 +392,7 @@ def calibrate(
     return replace(model, gcc_sharpness=gcc_k, hrtf_sharpness=hrtf_k)
 
 
-def _refuse_flat_cues(hrir_set, measured_itd, h, power, freqs) -> None:
+def _refuse_flat_cues(hrir_set, measured_itd, h, power, center_hz, bandwidth_hz) -> None:
     """Refuse a set whose ITD and interaural spectra do not change with azimuth in the band."""
     itd_spread = float(np.ptp(measured_itd))
     vector = np.concatenate(
@@ -406,8 +406,9 @@ def _refuse_flat_cues(hrir_set, measured_itd, h, power, freqs) -> None:
     spectral_spread = float(np.max(np.abs(vector - vector.mean(axis=0))))
     if itd_spread < FLAT_ITD_S and spectral_spread < FLAT_SPECTRUM:
         raise HrirFileError(
-            f"{hrir_set.name or 'the HRIR set'}: no direction cues in the band "
-            f"{freqs[0]:.0f}-{freqs[-1]:.0f} Hz (over all azimuths the ITD varies by "
+            f"{hrir_set.name or 'the HRIR set'}: no direction cues in the source band "
+            f"{center_hz - bandwidth_hz / 2:g}-{center_hz + bandwidth_hz / 2:g} Hz (over all "
+            "azimuths the ITD varies by "
             f"{itd_spread * 1e6:.2g} us and the interaural spectra by {spectral_spread:.2g}): "
             "it cannot tell one direction from another"
         )
@@ -547,7 +548,8 @@ def calibrate_sharpness(
     if not np.all(median > _TINY):  # most windows found no mode near the truth: no curvature
         raise HrirFileError(
             f"{hrir_set.name or 'the HRIR set'}: the pseudo-likelihoods of the band "
-            f"{model.freqs_hz[0]:.0f}-{model.freqs_hz[-1]:.0f} Hz have no mode to calibrate "
+            f"{model.center_hz - model.bandwidth_hz / 2:g}-"
+            f"{model.center_hz + model.bandwidth_hz / 2:g} Hz have no mode to calibrate "
             "(flat scores in most simulated windows)"
         )
     gcc_k, hrtf_k = CHI2_1_MEDIAN / median
