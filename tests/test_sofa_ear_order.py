@@ -21,7 +21,7 @@ from conftest import (
     write_raw_sofa,
 )
 
-from binsim_loop.audio.hrir import ear_evidence
+from binsim_loop.audio.hrir import delayed_responses, ear_evidence, onset_delays
 from binsim_loop.audio.sofa_io import load_hrir_set
 from binsim_loop.cli import main
 
@@ -136,3 +136,35 @@ def test_near_ear_louder_and_leading_in_the_wav_and_the_cues(tmp_path, name, cap
             with open(cues_out / "cues.csv", newline="") as f:
                 itd = np.array([float(r["itd_us"]) for r in csv.DictReader(f)])
             assert np.all(np.sign(itd) == np.sign(theta_deg))  # ITD > 0: the right ear leads
+
+
+def test_level_and_onset_contradicting_each_other_say_nothing():
+    """Receiver 0 louder on the left but later there: no decision (the positions break it)."""
+    azimuth, ir = kemar_ring_raw()
+    lateral = np.sin(np.deg2rad(azimuth))
+    base = np.broadcast_to(ir[18, 0], (len(azimuth), 2, ir.shape[-1]))  # one response
+    delays = np.column_stack([10 + 10 * lateral, np.full_like(lateral, 10)])  # r0 later on the left
+    pairs = delayed_responses(base, delays)
+    pairs[:, 0] *= 10 ** (lateral[:, None] / 2)  # ... and louder there (+10 dB at 90°)
+    evidence = ear_evidence(pairs, lateral, 44100)
+    assert evidence.level_db > 1 and evidence.onset_s < -20e-6
+    assert evidence.left is None
+
+
+def test_the_onsets_of_data_delay_count(tmp_path, caplog):
+    """Identical responses, the ITD only in Data.Delay (right ear first): the delays decide."""
+    azimuth, ir = kemar_ring_raw()
+    same = np.stack([ir[:, 0, :], ir[:, 0, :]], axis=1)
+    same[:, :, :] = ir[36, 0]  # one response everywhere, both ears: no level cue at all
+    itd = 30 * np.sin(np.deg2rad(azimuth))  # samples, the left ear leading on the left
+    delays = np.column_stack([30 - itd / 2, 30 + itd / 2])[:, ::-1]  # stored right ear first
+    variables = sofa_variables(azimuth, same, receivers=LEFT_AT_0, delay=delays)
+    path = write_raw_sofa(tmp_path / "delays.sofa", variables, SOFA_1_0_ATTRIBUTES)
+    with caplog.at_level(logging.WARNING, logger="binsim_loop"):
+        hrir_set = load_hrir_set(path)
+    assert (
+        len(caplog.records) == 1 and "receiver 1 is louder (0 dB)" in caplog.records[0].getMessage()
+    )
+    onsets = onset_delays(hrir_set.hrirs)
+    right = int(np.argmin(np.abs(hrir_set.azimuths - np.pi / 2)))
+    assert onsets[right, 1] < onsets[right, 0] - 20
