@@ -143,7 +143,7 @@ def _stop_now(pool: Executor) -> None:
     processes = list((getattr(pool, "_processes", None) or {}).values())
     try:
         pool.shutdown(wait=False, cancel_futures=True)
-    except TypeError:  # an executor without cancel_futures (Dask's): its cluster goes on
+    except TypeError:  # Dask's executor: shutdown(wait=False) cancels its futures
         pool.shutdown(wait=False)
     for process in processes:
         process.terminate()
@@ -287,14 +287,13 @@ def run_batch(
     if progress:
         progress(0, total, reused=done)
     t0 = time.perf_counter()
-    futures = {}
     try:
-        futures = {executor.submit(run_one, job): job for job in todo}
+        futures = {executor.submit(run_one, job): i for i, job in enumerate(todo)}
         pending = set(futures)
         while pending:
             finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-            for future in finished:
-                job = futures[future]
+            for future in sorted(finished, key=futures.get):  # in the order of the jobs
+                job = todo[futures[future]]
                 record = future.result()
                 path = runs / job.filename
                 try:
@@ -309,8 +308,8 @@ def run_batch(
                 if progress:
                     progress(done, total)
     except KeyboardInterrupt:
-        for future in futures:
-            future.cancel()
+        # the executor cancels what has not started (cancelling futures here as well races
+        # with a process pool's own bookkeeping)
         _stop_now(executor)
         raise Interrupted(
             f"interrupted: {done} of {total} runs are saved in {runs}; "
