@@ -91,9 +91,8 @@ def run(args: argparse.Namespace) -> int:
             )
             write_json_atomic(out / "render.json", truth)
         write_csv_atomic(out / "steps.csv", STEP_COLUMNS, record.step_rows())
-        ax = plot_trajectory(record, label=scenario.name)
-        ax.legend(loc="best", fontsize=8)
-        ax.set_title("head path (heading marks), 99 % belief ellipses, source (star)")
+        ax = plot_trajectory(record)
+        ax.set_title(f"{scenario.name}: the run seen from above")
         save_figure(ax, out / "trajectory.png")
         lead = (
             scenario.planner.horizon * scenario.run.dt

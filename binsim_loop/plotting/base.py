@@ -12,7 +12,7 @@ from pathlib import Path
 __all__ = ["new_axes", "save_figure"]
 
 
-def new_axes(figsize: tuple[float, float], ncols: int = 1, **kwargs):
+def new_axes(figsize: tuple[float, float], ncols: int = 1, nrows: int = 1, **kwargs):
     """Axes of a new figure on the Agg canvas.
 
     Parameters
@@ -20,19 +20,21 @@ def new_axes(figsize: tuple[float, float], ncols: int = 1, **kwargs):
     figsize : (float, float), inches
     ncols : int
         Panels side by side.
+    nrows : int
+        Panels one above the other.
     **kwargs
-        Passed to `matplotlib.figure.Figure.subplots` (e.g. ``width_ratios``).
+        Passed to `matplotlib.figure.Figure.subplots` (e.g. ``width_ratios``, ``sharex``).
 
     Returns
     -------
-    matplotlib Axes, or an array of them when ``ncols > 1``
+    matplotlib Axes, or an array of them when there are several panels
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     figure = Figure(figsize=figsize, layout="constrained")
     FigureCanvasAgg(figure)
-    return figure.subplots(1, ncols, **kwargs)
+    return figure.subplots(nrows, ncols, **kwargs)
 
 
 def save_figure(ax, path: str | Path, dpi: int = 130) -> None:

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from binsim_loop.plotting.base import new_axes, save_figure
 
-__all__ = ["plot_batch", "plot_entropy_band", "save_figure"]
+__all__ = ["plot_batch", "plot_comparison", "plot_entropy_band", "save_figure"]
 
 
 def plot_entropy_band(records, ax=None, label=None, color=None):
@@ -52,6 +53,7 @@ def plot_batch(records, title=""):
     ax2.hist(err, bins=30, color="0.4")
     ax2.set_xlabel("final error (cm)")
     ax2.set_ylabel("runs")
+    ax2.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts: whole runs
     fb = np.mean([r.front_back_correct for r in records]) * 100
     ax2.set_title(f"final error (median {np.median(err):.1f} cm), front/back right {fb:.0f} %")
     return ax1
@@ -59,6 +61,10 @@ def plot_batch(records, title=""):
 
 def plot_comparison(grouped: dict):
     """Final errors (box plots) and mean entropy over time, per (condition, strategy).
+
+    Each strategy keeps one colour in both panels and every condition (its boxes and lines);
+    a condition is told by its line style (solid, dashed, dotted in the order given) and its
+    boxes' hatching. Every run's final error is drawn as a dot over its box.
 
     Parameters
     ----------
@@ -71,20 +77,34 @@ def plot_comparison(grouped: dict):
         The first panel.
     """
     ax1, ax2 = new_axes((11, 4.2), ncols=2)
+    strategies = list(dict.fromkeys(strategy for _, strategy in grouped))
+    conditions = list(dict.fromkeys(condition for condition, _ in grouped))
+    color = {strategy: f"C{i % 10}" for i, strategy in enumerate(strategies)}
+    style = {c: ("-", "--", ":", "-.")[i % 4] for i, c in enumerate(conditions)}
+    hatch = {c: ("", "//", "..", "xx")[i % 4] for i, c in enumerate(conditions)}
     labels = [f"{c}\n{s}" for c, s in grouped]
     errors = [np.array([r.final_error_m for r in recs]) for recs in grouped.values()]
-    ax1.boxplot(errors, whis=(5, 95), showfliers=True)
+    boxes = ax1.boxplot(
+        errors, whis=(5, 95), showfliers=False, patch_artist=True, medianprops={"color": "k"}
+    )
+    for i, (box, (condition, strategy)) in enumerate(zip(boxes["boxes"], grouped, strict=True)):
+        box.set(facecolor=color[strategy], alpha=0.5, hatch=hatch[condition])
+        # every run as a dot (spread sideways by rank, no randomness), so a few runs show too
+        spread = np.linspace(-0.12, 0.12, len(errors[i])) if len(errors[i]) > 1 else [0.0]
+        x = i + 1 + np.asarray(spread)[np.argsort(np.argsort(errors[i]))]
+        ax1.plot(x, errors[i], ".", color=color[strategy], ms=7, alpha=0.8, mec="k", mew=0.4)
     ax1.set_xticks(np.arange(1, len(labels) + 1), labels, fontsize=7)
     ax1.set_ylabel("final error (m)")
     ax1.set_yscale("log")
     ax1.grid(True, axis="y", alpha=0.3)
-    ax1.set_title("final localization error (boxes 25-75 %, whiskers 5-95 %)")
+    ax1.set_title("final error (boxes 25-75 %, whiskers 5-95 %, dots: runs)")
     for (condition, strategy), recs in grouped.items():
         h = np.array([r.entropy for r in recs])
         ax2.plot(
             recs[0].t_s,
             h.mean(axis=0),
-            ls="-" if condition == "room" else "--",
+            ls=style[condition],
+            color=color[strategy],
             label=f"{strategy} ({condition})",
         )
     ax2.set_xlabel("time (s)")

@@ -25,8 +25,15 @@ def plot_itd(
     confidence: np.ndarray | None = None,
     true_itd_s: np.ndarray | None = None,
     ax=None,
+    error_ax=None,
+    confidence_ax=None,
 ):
-    """ITD of every frame over time.
+    """ITD of every frame over time; below it, its error and its confidence.
+
+    The confidence of a clean recording stays close to 1 (0.8-1 for a 40 dB SNR render), so
+    it is not drawn as a colour on a 0-1 scale (all one colour) but in its own panel with its
+    own range, where its dips stand out; the error panel shows how far each frame's ITD is
+    from the calibrated ITD of the true azimuth.
 
     Parameters
     ----------
@@ -35,36 +42,68 @@ def plot_itd(
     itd_s : ndarray, shape (n_frames,), s
         Positive when the right ear leads.
     confidence : ndarray, shape (n_frames,), optional
-        In [0, 1]; used as the colour of each point.
+        In [0, 1] (normalised correlation of the ears at the frame's ITD).
     true_itd_s : ndarray, shape (n_frames,), optional, s
         The calibrated ITD of the true azimuth, drawn as a line.
     ax : matplotlib Axes, optional
+        For the ITD. When None, a new figure holds the ITD and, below it, the error (when
+        ``true_itd_s`` is given) and the confidence (when ``confidence`` is given).
+    error_ax, confidence_ax : matplotlib Axes, optional
+        Where to draw the error and the confidence when ``ax`` is given (not drawn if None).
 
     Returns
     -------
     matplotlib Axes
+        The ITD's.
     """
-    ax = new_axes((8, 3.5)) if ax is None else ax
-    if confidence is None:
-        ax.plot(times_s, itd_s * 1e6, ".", ms=3, label="frame ITD")
-    else:
-        points = ax.scatter(
-            times_s,
-            itd_s * 1e6,
-            c=confidence,
-            s=6,
-            cmap="viridis",
-            vmin=0,
-            vmax=1,
-            label="frame ITD",
+    if ax is None:
+        rows = (
+            ["itd"]
+            + ["error"] * (true_itd_s is not None)
+            + ["confidence"] * (confidence is not None)
         )
-        ax.figure.colorbar(points, ax=ax, label="confidence")
+        axes = new_axes(
+            (8, 2.5 + 1.4 * len(rows)),
+            nrows=len(rows),
+            sharex=True,
+            squeeze=False,
+            height_ratios=[3] + [1.3] * (len(rows) - 1),
+        )[:, 0]
+        panels = dict(zip(rows, axes, strict=True))
+        ax = panels["itd"]
+        error_ax, confidence_ax = panels.get("error"), panels.get("confidence")
+    ax.plot(times_s, itd_s * 1e6, ".", ms=3, color="C0", label="frame ITD")
     if true_itd_s is not None:
         ax.plot(times_s, true_itd_s * 1e6, "r-", lw=1, label="calibrated ITD of the true azimuth")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("ITD (µs), > 0: right ear leads")
+    ax.set_ylabel("ITD (µs),\n> 0: right ear leads")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize="small")
+    last = ax
+    if true_itd_s is not None and error_ax is not None:
+        error_us = (itd_s - true_itd_s) * 1e6
+        error_ax.axhline(0, color="r", lw=1)
+        error_ax.plot(times_s, error_us, ".", ms=2.5, color="C0")
+        rms = float(np.sqrt(np.mean(error_us**2)))
+        error_ax.set_ylabel("error (µs)")
+        error_ax.grid(True, alpha=0.3)
+        error_ax.text(
+            0.01, 0.95, f"RMS {rms:.1f} µs", transform=error_ax.transAxes, va="top", fontsize=8
+        )
+        last = error_ax
+    if confidence is not None and confidence_ax is not None:
+        confidence_ax.plot(times_s, confidence, ".", ms=2.5, color="0.3")
+        confidence_ax.set_ylabel("confidence")
+        confidence_ax.grid(True, alpha=0.3)
+        confidence_ax.text(
+            0.01,
+            0.05,
+            "normalised correlation of the ears at the frame's ITD (1: one clean source)",
+            transform=confidence_ax.transAxes,
+            fontsize=7,
+            color="0.3",
+        )
+        last = confidence_ax
+    last.set_xlabel("time (s)")
     return ax
 
 
@@ -122,14 +161,24 @@ def plot_likelihood(
     )
     ax.figure.colorbar(shown, ax=ax, label="pseudo-likelihood / its maximum")
     if true_azimuth is not None:
+        from matplotlib import patheffects
+
+        # a light line in a dark outline: visible on the black background and on the bright
+        # bands it runs along; the legend goes under the axes, where it covers nothing
+        outline = [patheffects.withStroke(linewidth=2.0, foreground="black")]
         mirror = np.angle(-np.exp(-1j * np.asarray(true_azimuth)))  # π - θ, wrapped
         for angle, style, label in (
             (true_azimuth, "-", "true azimuth"),
-            (mirror, "--", "front/back mirror"),
+            (mirror, (0, (3, 2)), "its front/back mirror π - θ"),
         ):
             t, a = _wrapped_line(times_s, np.rad2deg(angle))
-            ax.plot(t, a, style, color="cyan", lw=0.8, alpha=0.6, label=label)
-        ax.legend(loc="upper right", fontsize="small")
+            ax.plot(t, a, ls=style, color="#3cf0ff", lw=0.7, label=label, path_effects=outline)
+        ax.legend(
+            loc="upper center",
+            bbox_to_anchor=(0.5, -0.11),
+            ncols=2,
+            fontsize="small",
+        )
     ax.set_xlabel("time (s)")
     ax.set_ylabel("azimuth θ (deg), > 0: right")
     ax.set_yticks(np.arange(-180, 181, 45))

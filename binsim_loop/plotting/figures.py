@@ -5,13 +5,21 @@ from __future__ import annotations
 import numpy as np
 
 from binsim_loop.plotting.base import new_axes
-from binsim_loop.plotting.run import draw_path, world_axes_ellipse
+from binsim_loop.plotting.run import (
+    draw_path,
+    ellipse_handle,
+    head_handle,
+    legend_outside,
+    world_axes_ellipse,
+)
 
 __all__ = ["plot_fig2a", "plot_fig2b", "plot_fig3"]
 
 
 def plot_fig2a(records, horizons, source_world, ax=None):
     """Fig. 2a: head trajectories for each horizon, the source, the initial 99 % ellipse.
+
+    The legend sits beside the axes, so it covers no path.
 
     Parameters
     ----------
@@ -26,30 +34,30 @@ def plot_fig2a(records, horizons, source_world, ax=None):
     matplotlib Axes
     """
     if ax is None:
-        ax = new_axes((6.5, 5.5))
+        ax = new_axes((8, 5.5))
+    handles, labels = [], []
     for n, rec in zip(horizons, records, strict=True):
-        label = f"{n} step{'s' if n > 1 else ''}"
-        color = draw_path(ax, rec.pose, label=label, marker="", heading_m=0.05)
+        color = draw_path(ax, rec.pose, marker="", heading_m=0.05)
         ax.add_patch(world_axes_ellipse(rec.estimate_world[-1], rec.cov_world[-1], ec=color, lw=1))
+        handles.append(head_handle(color, dot=False))
+        labels.append(f"N = {n} step{'s' if n > 1 else ''}")
     first = records[0]
-    ax.add_patch(
-        world_axes_ellipse(
-            first.estimate_world[0],
-            first.cov_world[0],
-            ec="0.3",
-            ls="--",
-            lw=1,
-            label="initial belief (99 %)",
-        )
-    )
-    ax.plot(source_world[1], source_world[0], "k*", ms=13, label="source")
-    ax.plot(0, 0, "ks", ms=5)
+    initial = {"ec": "0.3", "ls": "--", "lw": 1}
+    ax.add_patch(world_axes_ellipse(first.estimate_world[0], first.cov_world[0], **initial))
+    handles.append(ellipse_handle(ec="0.3", lw=1))
+    labels.append("final belief (99 %),\nin its path's colour")
+    handles.append(ellipse_handle(**initial))
+    labels.append("initial belief (99 %)")
+    handles.append(ax.plot(source_world[1], source_world[0], "k*", ms=13)[0])
+    labels.append("source")
+    handles.append(ax.plot(0, 0, "ks", ms=5)[0])
+    labels.append("start of every path (k = 0)")
     ax.set_xlabel("z₀ (m): front of the head at k = 0")
     ax.set_ylabel("y₀ (m): left of the head at k = 0")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
-    ax.set_title("Fig. 2a: head trajectories (final 99 % ellipses)")
+    legend_outside(ax, handles, labels, title="heading marks: the head's front")
+    ax.set_title("Fig. 2a: head trajectories")
     return ax
 
 
@@ -120,7 +128,9 @@ def plot_fig3(by_label: dict, names: dict | None = None, ax=None):
         )
     ax.plot([], [], "k.", label="mean")
     ax.set_xticks(np.arange(1, n_steps))
-    ax.set_xlabel("k")
+    t = by_label[labels[0]][0].t_s
+    dt = f"{t[1] - t[0]:g} s" if len(t) > 1 else "dt"
+    ax.set_xlabel(f"control step k (after k motions and measurements; t = k·dt, dt = {dt})")
     ax.set_ylabel("entropy of the filtered belief (nats)")
     ax.grid(True, axis="y", alpha=0.3)
     ax.legend(fontsize=8)

@@ -3,11 +3,24 @@
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.legend_handler import HandlerBase, HandlerPatch
+from matplotlib.lines import Line2D
 from matplotlib.patches import Ellipse
 
 from binsim_loop.plotting.base import new_axes, save_figure
 
-__all__ = ["draw_path", "plot_entropy", "plot_trajectory", "save_figure", "world_axes_ellipse"]
+__all__ = [
+    "LEGEND_HANDLERS",
+    "HeadMark",
+    "draw_path",
+    "ellipse_handle",
+    "head_handle",
+    "legend_outside",
+    "plot_entropy",
+    "plot_trajectory",
+    "save_figure",
+    "world_axes_ellipse",
+]
 
 #: χ²₂ quantile of a 99 % confidence ellipse.
 CHI2_99 = 9.2103
@@ -24,6 +37,78 @@ def world_axes_ellipse(mean, cov, prob_scale=CHI2_99, **kwargs) -> Ellipse:
     angle = np.degrees(np.arctan2(vectors[1, -1], vectors[0, -1]))
     w, h = 2 * np.sqrt(prob_scale * values[::-1])
     return Ellipse((mean[1], mean[0]), w, h, angle=angle, fill=False, **kwargs)
+
+
+# -- legend entries ---------------------------------------------------------------------------
+class HeadMark:
+    """A legend entry for the head's pose marks: a dot with its heading stick (see `draw_path`).
+
+    Parameters
+    ----------
+    color : matplotlib colour
+    dot : bool
+        Draw the dot (False: the stick alone).
+    """
+
+    def __init__(self, color, dot: bool = True):
+        self.color = color
+        self.dot = dot
+
+
+class _HeadMarkHandler(HandlerBase):
+    """Draws a `HeadMark` as a short path with a dot and a stick towards the front (up)."""
+
+    def create_artists(
+        self, legend, orig_handle, xdescent, ydescent, width, height, fontsize, trans
+    ):
+        y0 = -ydescent + 0.2 * height
+        x = -xdescent + width / 2
+        artists = [
+            Line2D([x, x], [y0, -ydescent + 1.1 * height], color=orig_handle.color, lw=0.8),
+            Line2D([-xdescent, -xdescent + width], [y0, y0], color=orig_handle.color, lw=1.5),
+        ]
+        if orig_handle.dot:
+            artists.append(Line2D([x], [y0], marker="o", ms=3, color=orig_handle.color, lw=0))
+        for artist in artists:
+            artist.set_transform(trans)
+        return artists
+
+
+def _legend_ellipse(legend, orig_handle, xdescent, ydescent, width, height, fontsize):
+    return Ellipse(
+        (width / 2 - xdescent, height / 2 - ydescent), 0.9 * width, 1.1 * height, angle=0
+    )
+
+
+#: ``handler_map`` for legends holding `head_handle` and `ellipse_handle` entries.
+LEGEND_HANDLERS = {HeadMark: _HeadMarkHandler(), Ellipse: HandlerPatch(patch_func=_legend_ellipse)}
+
+
+def head_handle(color, dot: bool = True) -> HeadMark:
+    """A legend proxy for the head's path with its pose dots and heading sticks."""
+    return HeadMark(color, dot)
+
+
+def ellipse_handle(**kwargs) -> Ellipse:
+    """A legend proxy drawn as an unfilled ellipse (``ec``, ``ls``, ``lw`` as for the plot)."""
+    return Ellipse((0, 0), 1, 1, fill=False, **kwargs)
+
+
+def legend_outside(ax, handles, labels, ncols: int = 1, loc: str = "right", **kwargs):
+    """A legend beside the axes (``loc="right"``) or under them (``"below"``): it covers no data.
+
+    The figure's constrained layout makes room for it.
+
+    Returns
+    -------
+    matplotlib Legend
+    """
+    if loc == "right":
+        place = {"loc": "upper left", "bbox_to_anchor": (1.02, 1.0)}
+    else:
+        place = {"loc": "upper center", "bbox_to_anchor": (0.5, -0.14)}
+    options = {"fontsize": 8, "title_fontsize": 8, "borderaxespad": 0.0, **place, **kwargs}
+    return ax.legend(handles, labels, ncols=ncols, handler_map=LEGEND_HANDLERS, **options)
 
 
 def draw_path(ax, poses, color=None, label=None, marker="o", heading_m=0.06, heading_every=1):
@@ -46,13 +131,16 @@ def draw_path(ax, poses, color=None, label=None, marker="o", heading_m=0.06, hea
     str
         The colour used.
     """
+    from matplotlib.collections import LineCollection
+
     poses = np.asarray(poses, dtype=float)
     style = f"-{marker}" if marker else "-"
     line = ax.plot(poses[:, 1], poses[:, 0], style, ms=2.5, lw=1.5, color=color, label=label)[0]
     color = line.get_color()
     front = np.stack([-np.sin(poses[:, 2]), np.cos(poses[:, 2])], axis=1) * heading_m
-    for p, f in list(zip(poses, front, strict=True))[::heading_every]:
-        ax.plot([p[1], p[1] + f[1]], [p[0], p[0] + f[0]], color=color, lw=0.8)
+    p, f = poses[::heading_every, :2], front[::heading_every]
+    sticks = np.stack([p[:, ::-1], (p + f)[:, ::-1]], axis=1)  # (n, 2 ends, (z, y))
+    ax.add_collection(LineCollection(sticks, colors=color, linewidths=0.8), autolim=True)
     return color
 
 
@@ -64,6 +152,7 @@ def plot_trajectory(
     ellipses_every=5,
     initial_ellipse=True,
     heading_every=1,
+    legend=True,
 ):
     """Head path with heading marks, the true source and 99 % belief ellipses (world frame).
 
@@ -72,38 +161,46 @@ def plot_trajectory(
     record : RunRecord
     ax : matplotlib Axes, optional
     label : str, optional
+        The path's legend entry (default: "head path: a dot per step, its heading").
     color : optional
     ellipses_every : int
         Draw the belief's ellipse every this many steps (0: none but the initial one).
     initial_ellipse : bool
     heading_every : int
+    legend : bool
+        Add a legend beside the axes explaining every mark.
 
     Returns
     -------
     matplotlib Axes
     """
     if ax is None:
-        ax = new_axes((6, 5))
-    color = draw_path(ax, record.pose, color, label, heading_every=heading_every)
+        ax = new_axes((7.5, 5))
+    color = draw_path(ax, record.pose, color, heading_every=heading_every)
+    handles = [head_handle(color)]
+    labels = [label or "head path: a dot per step,\nstick towards its front (heading)"]
     if initial_ellipse:
-        ax.add_patch(
-            world_axes_ellipse(
-                record.estimate_world[0], record.cov_world[0], ec="0.4", ls="--", lw=1
-            )
-        )
-    if ellipses_every:
-        for k in range(ellipses_every, len(record.t_s), ellipses_every):
-            ax.add_patch(
-                world_axes_ellipse(
-                    record.estimate_world[k], record.cov_world[k], ec=color, lw=0.8, alpha=0.8
-                )
-            )
+        style = {"ec": "0.4", "ls": "--", "lw": 1}
+        ax.add_patch(world_axes_ellipse(record.estimate_world[0], record.cov_world[0], **style))
+        handles.append(ellipse_handle(**style))
+        labels.append("initial belief (99 %)")
+    steps = range(ellipses_every, len(record.t_s), ellipses_every) if ellipses_every else ()
+    style = {"ec": color, "lw": 0.8, "alpha": 0.8}
+    for k in steps:
+        ax.add_patch(world_axes_ellipse(record.estimate_world[k], record.cov_world[k], **style))
+    if len(steps):
+        handles.append(ellipse_handle(**style))
+        dt = record.t_s[1] - record.t_s[0]
+        labels.append(f"belief (99 %) every {ellipses_every} steps ({ellipses_every * dt:g} s)")
     source = record.source_world
-    ax.plot(source[1], source[0], "k*", ms=12, label="source" if label is None else None)
+    handles.append(ax.plot(source[1], source[0], "k*", ms=12)[0])
+    labels.append("source (truth)")
     ax.set_xlabel("z (m), front at k = 0")
     ax.set_ylabel("y (m), left at k = 0")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
+    if legend:
+        legend_outside(ax, handles, labels)
     return ax
 
 
@@ -121,7 +218,8 @@ def plot_entropy(record, ax=None, label=None, color=None, expected_lead_s=None):
     color : optional
     expected_lead_s : float, optional
         Also draw the planner's expected entropy ``J_N``, at the time it is about: ``N·dt``
-        after the step where it was computed.
+        after the step where it was computed. Only the predictions about times within the run
+        are drawn (those of the last N steps are about the state after its end).
 
     Returns
     -------
@@ -141,10 +239,11 @@ def plot_entropy(record, ax=None, label=None, color=None, expected_lead_s=None):
             label="whole mixture (moment-matched)",
         )
     if expected_lead_s is not None:
-        j = record.expected_entropy
+        about = t + expected_lead_s
+        inside = about <= t[-1] + 1e-9 * max(1.0, abs(t[-1]))
         ax.plot(
-            t + expected_lead_s,
-            j,
+            about[inside],
+            record.expected_entropy[inside],
             ":",
             color=line.get_color(),
             lw=1,
