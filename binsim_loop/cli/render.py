@@ -13,6 +13,7 @@ from binsim_loop.outputs import (
     render_truth,
     write_json_atomic,
 )
+from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario
 from binsim_loop.simulation.scene import render_scenario
 
@@ -25,24 +26,50 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "render",
         help="render a scenario's scripted head motion to DIR/binaural.wav",
         description="Render the source of SCENARIO as heard by the head moving along "
-        "[head].waypoints; write DIR/binaural.wav (left first, peak -1 dBFS) and DIR/render.json.",
+        "[head].waypoints; write DIR/binaural.wav (left first, peak -1 dBFS) and DIR/render.json "
+        "(and DIR/run.mp4 with --video).",
     )
     add_scenario_arguments(parser)
+    parser.add_argument(
+        "--video",
+        action="store_true",
+        help="also write DIR/run.mp4: the head's motion seen from above, the source's azimuth "
+        "and the ear levels, binaural.wav as its soundtrack (needs the [video] extra)",
+    )
     parser.set_defaults(func=run)
     return parser
 
 
 def run(args: argparse.Namespace) -> int:
     """Render and write the WAV and its description."""
+    if args.video:
+        from binsim_loop.plotting.video import require_video, room_walls, write_video
+
+        require_video()
     scenario = load_scenario(args.scenario, args.set)
     out = output_dir(args.out)
+    writes = {"binaural.wav", "render.json"} | ({"run.mp4"} if args.video else set())
     with folder_lock(out):
-        clear_outputs(out, {"binaural.wav", "render.json"})
+        clear_outputs(out, writes)
         result = render_scenario(scenario)
         gain = write_binaural_wav(out / "binaural.wav", result.ears, result.fs)
         n = result.ears.shape[1]
         truth = render_truth(scenario, result.fs, gain, n, result.noise_rms, result.track)
         write_json_atomic(out / "render.json", truth)
+        if args.video:
+            video = write_video(
+                out / "run.mp4",
+                result.track,
+                result.ears,
+                result.fs,
+                gain,
+                scenario.source.position,
+                walls=room_walls(scenario.room),
+                title=f"{scenario.name}: the scripted head motion, heard",
+                progress=ProgressBar("run.mp4"),
+            )
     seconds = result.ears.shape[1] / result.fs
     print(f"wrote {out / 'binaural.wav'} ({seconds:.1f} s, gain {gain:.3g}) and render.json")
+    if args.video:
+        print(f"wrote {out / 'run.mp4'} ({video.frames} frames, made in {video.wall_s:.1f} s)")
     return 0

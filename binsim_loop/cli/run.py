@@ -7,6 +7,7 @@ import time
 
 from binsim_loop.audio.wav import write_binaural_wav
 from binsim_loop.cli.options import add_scenario_arguments
+from binsim_loop.errors import UserError
 from binsim_loop.outputs import (
     clear_outputs,
     folder_lock,
@@ -30,10 +31,17 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "run",
         help="run a scenario's closed loop (plan, move, listen, update)",
         description="Run the closed loop of SCENARIO and write DIR/binaural.wav and "
-        "render.json (audio mode), steps.csv, summary.json, trajectory.png and entropy.png.",
+        "render.json (audio mode), steps.csv, summary.json, trajectory.png and entropy.png "
+        "(and run.mp4 with --video).",
     )
     add_scenario_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    parser.add_argument(
+        "--video",
+        action="store_true",
+        help="also write DIR/run.mp4 (audio mode): the run seen from above with its belief, "
+        "entropy and pseudo-likelihood, binaural.wav as its soundtrack (needs the [video] extra)",
+    )
     parser.set_defaults(func=run)
     return parser
 
@@ -58,16 +66,36 @@ def _paragraph(summary: dict, scenario, steps: int, out) -> str:
     )
 
 
+def _video_title(scenario) -> str:
+    """The video's headline: the scenario, the strategy and the rhythm of a step."""
+    p, r = scenario.planner, scenario.run
+    strategy = f"{p.strategy} (N = {p.horizon})" if p.strategy == "nstep" else p.strategy
+    move = max(r.dt - r.listen_s, 0.0)
+    return (
+        f"{scenario.name}: {strategy} strategy, {r.steps} steps of {r.dt:g} s "
+        f"(move {move:g} s, then listen {r.listen_s:g} s)"
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the loop and write its outputs."""
     from binsim_loop.plotting.run import plot_entropy, plot_trajectory, save_figure
+    from binsim_loop.plotting.video import require_video, room_walls, write_video
 
+    if args.video:
+        require_video()
     scenario = load_scenario(args.scenario, args.set)
-    out = output_dir(args.out)
     audio = scenario.run.measurement == "audio"
+    if args.video and not audio:
+        raise UserError(
+            '--video: model mode has no sound to put in a video; use run.measurement = "audio"'
+        )
+    out = output_dir(args.out)
     writes = {"steps.csv", "summary.json", "trajectory.png", "entropy.png"}
     if audio:
         writes |= {"binaural.wav", "render.json"}
+    if args.video:
+        writes |= {"run.mp4"}
     with folder_lock(out):
         clear_outputs(out, writes)
         bar = ProgressBar(f"{scenario.name}", enabled=not args.quiet)
@@ -105,7 +133,25 @@ def run(args: argparse.Namespace) -> int:
         ax.legend(loc="best", fontsize=8)
         ax.set_title(f"{scenario.name}: entropy of the belief")
         save_figure(ax, out / "entropy.png")
+        if args.video:
+            video = write_video(
+                out / "run.mp4",
+                result.track,
+                result.ears,
+                result.fs,
+                gain,
+                record.source_world,
+                record,
+                walls=room_walls(scenario.room),
+                title=_video_title(scenario),
+                progress=ProgressBar("run.mp4", enabled=not args.quiet),
+            )
         write_json_atomic(out / "summary.json", summary)  # last: its presence marks a whole run
     if not args.quiet:
         print(_paragraph(summary, scenario, scenario.run.steps, out))
+        if args.video:
+            print(
+                f"run.mp4: {video.duration_s:.1f} s, {video.frames} frames at {video.fps} "
+                f"frames/s, made in {video.wall_s:.1f} s."
+            )
     return 0
