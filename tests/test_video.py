@@ -220,7 +220,8 @@ def test_video_without_pyav_says_how_to_install_before_any_work(tmp_path, monkey
         assert main([command, scenario, "--out", str(out), "--video"]) == 2
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1
-        assert 'pip install "binsim-loop[video]"' in err and "--video" in err
+        assert 'pip install -e ".[video]"' in err and 'pip install "av>=14"' in err
+        assert err.startswith(f"binsim-loop {command}: error: --video: needs PyAV")
         assert not out.exists()
 
 

@@ -55,8 +55,8 @@ __all__ = [
     "write_video",
 ]
 
-#: What to type to get the encoder.
-INSTALL_HINT = 'pip install "binsim-loop[video]"'
+#: What to type to get the encoder (the extra from a checkout, or PyAV alone).
+INSTALL_HINT = 'pip install -e ".[video]" in binsim-loop\'s folder, or pip install "av>=14"'
 
 #: Head radius drawn (m): KEMAR's, about that of the Woodworth model.
 HEAD_RADIUS_M = 0.0875
@@ -80,7 +80,7 @@ def require_video() -> None:
         import av  # noqa: F401
     except ImportError:
         raise UserError(
-            f"--video: needs PyAV (an MP4 encoder), which is not installed; {INSTALL_HINT}"
+            f"--video: needs PyAV (an MP4 encoder), which is not installed: {INSTALL_HINT}"
         ) from None
 
 
@@ -232,13 +232,21 @@ class RunFrames:
         ax = self.world_ax
         f = self._font
         points = np.concatenate([self.track.poses[:, :2], self.source[None, :]])
-        lo, hi = points.min(axis=0), points.max(axis=0)
+        scene_lo, scene_hi = points.min(axis=0), points.max(axis=0)
+        # the belief's 99 % boxes and the walls too, but no more than 1.5 m beyond the scene
+        # (a wide first belief or a large hall's far walls would make the head a dot)
+        extra = []
         if self.record is not None:
-            # the belief's 99 % boxes too, but no more than 1.5 m beyond the scene
             rec = self.record
             reach = np.sqrt(CHI2_99 * np.diagonal(rec.cov_world, axis1=1, axis2=2))
-            lo = np.maximum(np.minimum(lo, (rec.estimate_world - reach).min(axis=0)), lo - 1.5)
-            hi = np.minimum(np.maximum(hi, (rec.estimate_world + reach).max(axis=0)), hi + 1.5)
+            extra += [rec.estimate_world - reach, rec.estimate_world + reach]
+        if walls is not None:
+            extra.append(np.asarray(walls, dtype=float))
+        lo, hi = scene_lo, scene_hi
+        if extra:
+            extra = np.concatenate(extra)
+            lo = np.maximum(np.minimum(lo, extra.min(axis=0)), scene_lo - 1.5)
+            hi = np.minimum(np.maximum(hi, extra.max(axis=0)), scene_hi + 1.5)
         centre, half = (lo + hi) / 2, max((hi - lo).max() / 2 + 0.35, 0.6)
         ax.set_xlim(centre[1] - half, centre[1] + half)
         ax.set_ylim(centre[0] - half, centre[0] + half)
@@ -291,6 +299,9 @@ class RunFrames:
             Line2D([], [], color="0.35", lw=1.2),
         ]
         labels = ["source", "head (nose: front)", "left ear", "right ear", "path so far"]
+        if walls is not None:
+            handles.append(Line2D([], [], color="0.2", lw=2.5))
+            labels.append("walls")
         if self.record is not None:
             from binsim_loop.plotting.run import ellipse_handle
 
