@@ -113,6 +113,7 @@ def test_compare_with_a_changed_set_is_refused(tmp_path, capsys):
     assert "planner.itd_noise_us" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_run_alone_equals_run_in_a_batch_on_a_reused_local_worker(tmp_path):
     """One worker process serves a batch of another source position first."""
     from binsim_loop.scenario import load_scenario
@@ -126,6 +127,7 @@ def test_run_alone_equals_run_in_a_batch_on_a_reused_local_worker(tmp_path):
     assert same_steps(batch[0], alone)
 
 
+@pytest.mark.slow
 def test_run_alone_equals_run_in_a_batch_on_a_reused_dask_worker(tmp_path):
     distributed = pytest.importorskip("distributed")
     from binsim_loop.scenario import load_scenario
@@ -156,5 +158,7 @@ def test_stale_runs_name_the_first_key_that_differs(tmp_path):
     with ThreadPoolExecutor(1) as pool:
         run_batch([BatchJob(str(FIG3), FAST, 1, "t")], tmp_path, pool)
         changed = (*FAST, "filter.q_std_m=0.01")
-        with pytest.raises(StaleRuns, match="scenario.filter.q_std_m: 0.0 in the saved run, 0.01 now"):
+        with pytest.raises(
+            StaleRuns, match="scenario.filter.q_std_m: 0.0 in the saved run, 0.01 now"
+        ):
             run_batch([BatchJob(str(FIG3), changed, 1, "t")], tmp_path, pool)

@@ -112,6 +112,7 @@ def test_compare_bad_strategy(tmp_path, capsys):
     assert "--strategies" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_figures_command_writes_every_figure_and_its_data(tmp_path, capsys):
     out = tmp_path / "figs"
     assert main(["figures", "--out", str(out), "--runs", "3", "--jobs", "2"]) == 0
@@ -131,3 +132,6 @@ def test_figures_command_writes_every_figure_and_its_data(tmp_path, capsys):
     )
     figures = json.loads((out / "figures.json").read_text())
     assert set(figures["timings_s"]) == {"fig2_s", "fig3_s"}
+    # a resume that finds every run saved keeps the computation's timings
+    assert main(["figures", "--out", str(out), "--runs", "3", "--jobs", "2", "--quiet"]) == 0
+    assert json.loads((out / "figures.json").read_text())["timings_s"] == figures["timings_s"]

@@ -19,7 +19,6 @@ from binsim_loop.outputs import (
 )
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario
-from binsim_loop.simulation.records import STEP_COLUMNS
 from binsim_loop.simulation.scene import run_scenario
 
 __all__ = ["add_parser", "run"]
@@ -118,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
                 result.track,
             )
             write_json_atomic(out / "render.json", truth)
-        write_csv_atomic(out / "steps.csv", STEP_COLUMNS, record.step_rows())
+        write_csv_atomic(out / "steps.csv", record.step_columns, record.step_rows())
         ax = plot_trajectory(record)
         ax.set_title(f"{scenario.name}: the run seen from above")
         save_figure(ax, out / "trajectory.png")
