@@ -232,3 +232,34 @@ def test_video_of_a_model_run_is_refused_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and 'run.measurement = "audio"' in err
     assert not out.exists()
+
+
+def test_ear_levels_of_sines_are_their_rms_in_db():
+    from binsim_loop.plotting.video import ear_levels
+
+    fs = 8000.0
+    t = np.arange(int(fs)) / fs
+    ears = np.stack([0.5 * np.sin(2 * np.pi * 100 * t), 0.05 * np.sin(2 * np.pi * 100 * t)])
+    times, db = ear_levels(ears, fs, window_s=0.1)  # 10 periods per window
+    np.testing.assert_allclose(times, np.arange(10) * 0.1 + 0.05)
+    np.testing.assert_allclose(db[0], 20 * np.log10(0.5 / np.sqrt(2)), atol=1e-9)
+    np.testing.assert_allclose(db[1], 20 * np.log10(0.05 / np.sqrt(2)), atol=1e-9)
+
+
+def test_room_walls_enclose_the_scene_with_the_room_s_edges():
+    from binsim_loop.plotting.video import room_walls
+    from binsim_loop.scenario import load_scenario
+
+    office = load_scenario(ROOT / "scenarios" / "room_office.toml")
+    walls = room_walls(office.room)
+    length, width, _ = office.room.dimensions_m
+    edges = np.linalg.norm(np.diff(np.vstack([walls, walls[:1]]), axis=0), axis=1)
+    np.testing.assert_allclose(edges, [length, width, length, width], atol=1e-12)
+
+    def inside(point):  # on the same side of every edge of the (convex) floor plan
+        a, b = walls, np.roll(walls, -1, axis=0)
+        cross = (b - a)[:, 0] * (point - a)[:, 1] - (b - a)[:, 1] * (point - a)[:, 0]
+        return bool(np.all(cross > 0) or np.all(cross < 0))
+
+    assert inside(np.zeros(2)) and inside(np.array(office.source.position))
+    assert room_walls(None) is None

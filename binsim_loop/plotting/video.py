@@ -214,6 +214,7 @@ class RunFrames:
         self._static = None  # the canvas without either
         self._background = None  # the static canvas with the step's artists
         self._step = None
+        self.cursors = []  # the time cursors of the panels beside the world view
         self._setup_world(walls)
         if record is not None:
             self._setup_entropy()
@@ -352,8 +353,8 @@ class RunFrames:
             )[0]
             self._per_step.append(self.mixture_line)
         ax.legend(loc="upper right", fontsize=f * 0.85)
-        self.cursors = [ax.axvline(0, color="0.5", lw=1)]
-        self._animated += self.cursors
+        self.cursors.append(ax.axvline(0, color="0.5", lw=1))
+        self._animated.append(self.cursors[-1])
 
     def _setup_likelihood(self) -> None:
         ax, f = self.bottom_ax, self._font
@@ -422,8 +423,8 @@ class RunFrames:
         ax.set_ylabel("θ (deg), > 0: right", fontsize=f)
         ax.set_title("the source's azimuth seen from the head", fontsize=f * 1.15)
         self.azimuth_dot = ax.plot([], [], "o", color="C0", ms=6)[0]
-        self.cursors = [ax.axvline(0, color="0.5", lw=1)]
-        self._animated += [self.azimuth_dot, *self.cursors]
+        self.cursors.append(ax.axvline(0, color="0.5", lw=1))
+        self._animated += [self.azimuth_dot, self.cursors[-1]]
 
     def _setup_levels(self, levels) -> None:
         ax, f = self.bottom_ax, self._font
