@@ -64,6 +64,8 @@ __all__ = [
 def scenario_files(scenario: Scenario) -> dict[str, Path]:
     """Every file a run of ``scenario`` reads, by the key that names it."""
     files = {"audio.hrir": scenario.hrir_path}
+    if scenario.cue_hrir_path != scenario.hrir_path:  # cues.hrir: the listener's model
+        files["cues.hrir"] = scenario.cue_hrir_path
     if scenario.source.signal == "file":
         files["source.file"] = Path(scenario.source.file)
     return files
@@ -256,6 +258,26 @@ def render_scenario(scenario: Scenario) -> RenderResult:
 # --------------------------------------------------------------------------- the closed loop
 
 
+# -- which head the listener models (cues.hrir): calibration and ITD fit, not the rendering --
+def load_cue_hrirs(scenario: Scenario, memo: Memo | None = None) -> HrirSet:
+    """The listener's model of its own head (``cues.hrir``, default ``audio.hrir``) at its rate."""
+    path, fs = scenario.cue_hrir_path, scenario.audio.fs
+    if memo is None:
+        return load_hrir_set(path, fs=fs)
+    return memo.get(("hrir_set", file_sha256(path), fs), lambda: load_hrir_set(path, fs=fs))
+
+
+def cue_rings(scenario: Scenario, memo: Memo | None = None):
+    """The elevation rings of the listener's model (a room's calibration renders through them)."""
+    path, fs = scenario.cue_hrir_path, scenario.audio.fs
+    if memo is None:
+        return load_hrir_rings(path, fs=fs)
+    return memo.get(("hrir_rings", file_sha256(path), fs), lambda: load_hrir_rings(path, fs=fs))
+
+
+# -- end of cues.hrir --
+
+
 @dataclass(frozen=True)
 class CueCalibrationInputs:
     """Everything the cue calibration of a scenario reads (its memo key).
@@ -297,7 +319,7 @@ class CueCalibrationInputs:
         """The inputs of ``scenario``'s calibration (the room's only in a room)."""
         room = scenario.room
         return cls(
-            hrir_sha256=file_sha256(scenario.hrir_path),
+            hrir_sha256=file_sha256(scenario.cue_hrir_path),  # cues.hrir: the listener's model
             fs=scenario.audio.fs,
             center_hz=scenario.source.center_hz,
             bandwidth_hz=scenario.source.bandwidth_hz,
@@ -359,7 +381,7 @@ def cue_model(scenario: Scenario, hrir_set: HrirSet, memo: Memo | None = None):
     The memo's key is `CueCalibrationInputs`: everything the calibration reads.
     """
     inputs = CueCalibrationInputs.of(scenario)
-    rings = scenario_rings(scenario, memo) if scenario.room is not None else None
+    rings = cue_rings(scenario, memo) if scenario.room is not None else None  # cues.hrir
     if memo is None:
         return calibrate_cues(inputs, hrir_set, rings)
     return memo.get(("cue_model", inputs), lambda: calibrate_cues(inputs, hrir_set, rings))
@@ -457,12 +479,20 @@ def true_source_from_prior(scenario: Scenario) -> np.ndarray:
     return head_to_world(x0, initial_pose(scenario))
 
 
-def listener(scenario: Scenario, cues) -> Callable[[np.ndarray], AzimuthMixture]:
-    """Ear signals of one window → the Gaussian mixture of its azimuth pseudo-likelihood."""
+def listener(scenario: Scenario, cues) -> Callable[[np.ndarray], tuple]:
+    """Ear signals of one window → its azimuth pseudo-likelihood and that one's mixture.
+
+    Returns
+    -------
+    callable
+        ``listen(ears) -> (AzimuthMixture, likelihood)``, the likelihood on ``cues.grid``
+        (shape (n_grid,), summing to 1).
+    """
     likelihood = hrtf_likelihood if scenario.cues.extractor == "hrtf" else gcc_likelihood
 
-    def listen(ears: np.ndarray) -> AzimuthMixture:
-        return mixture_summary(cues.grid, likelihood(ears, cues))
+    def listen(ears: np.ndarray) -> tuple[AzimuthMixture, np.ndarray]:
+        p = likelihood(ears, cues)
+        return mixture_summary(cues.grid, p), p
 
     return listen
 
@@ -507,12 +537,12 @@ def _run(scenario: Scenario, progress, memo: Memo | None) -> RunResult:
             raise ScenarioError('prior.kind: model mode needs a "gaussian" prior')
         cues = None
         if scenario.planner.itd_model != "woodworth":
-            cues = cue_model(scenario, load_scenario_hrirs(scenario, memo), memo)
+            cues = cue_model(scenario, load_cue_hrirs(scenario, memo), memo)  # cues.hrir
         model = itd_model_for(scenario, cues)
         return run_model_loop(settings, model, mean, cov, scenario.seed, memo=memo, **kwargs)
 
     hrir_set = load_scenario_hrirs(scenario, memo)
-    cues = cue_model(scenario, hrir_set, memo)
+    cues = cue_model(scenario, load_cue_hrirs(scenario, memo), memo)  # cues.hrir: the model
     model = itd_model_for(scenario, cues)
     fs = scenario.audio.fs
     t_total = scenario.run.steps * scenario.run.dt + scenario.run.listen_s
@@ -537,5 +567,7 @@ def _run(scenario: Scenario, progress, memo: Memo | None) -> RunResult:
         "woodworth_radius_m": cues.woodworth_radius_m,
         "sine_coefficients_s": list(map(float, cues.sine_coefficients)),
     }
-    result.record = result.record.replace(extra={**result.record.extra, "cue_model": cue_facts})
+    result.record = result.record.replace(
+        extra={**result.record.extra, "cue_model": cue_facts}, likelihood_grid=cues.grid
+    )
     return result
