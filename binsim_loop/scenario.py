@@ -347,6 +347,13 @@ class CuesConfig:
         None,
         _optional_path,
     )
+    min_sigma_deg: float | None = _key(
+        "narrowest azimuth mode of the pseudo-likelihood, how far the listener trusts its model; "
+        "default 1 when cues.hrir is the head that hears, else 2",
+        None,
+        _number(1, 45, optional=True),
+        "deg",
+    )
 
 
 @dataclass(frozen=True)

@@ -25,8 +25,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "source_behind.toml"
 #: Sources (θ deg, positive to the right; range m), head at the origin facing +z. The floor on
-#: the pseudo-likelihood's mode widths (`binsim_loop.cues.calibration.MIN_SIGMA_DEG`) was
-#: chosen on the first six ("development"); the other six ("held-out") were drawn after.
+#: the pseudo-likelihood's mode widths for a listener whose model is of another head
+#: (`binsim_loop.cues.calibration.MIN_SIGMA_MODEL_DEG`, the default of `cues.min_sigma_deg`
+#: then) was chosen on the first six ("development"); the other six ("held-out") were drawn
+#: after.
 SOURCES = {
     "development": [(-120.0, 1.5), (60.0, 2.5), (-30.0, 1.2), (170.0, 3.0), (100.0, 1.8),
                     (-150.0, 2.2)],

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from cues_fixtures import *  # noqa: F403  (session fixtures)
@@ -113,8 +115,7 @@ def test_tempering_keeps_modes_one_step_wide(kemar_model):
 def test_sharpness_matches_error_spread_at_0db(kemar):
     """Independent check: fresh renderer windows, mixture variances (not the Laplace ones).
 
-    κ alone is checked: the floor on mode widths (`MIN_SIGMA_DEG`, for the model's own
-    inaccuracy) is set back to the grid step."""
+    κ alone is checked: the floor on mode widths is the grid step (`MIN_SIGMA_EXACT_DEG`)."""
     model = cues.calibrate(kemar, sharpness_snr_db=0.0, seed=3)
     model = dataclasses.replace(model, min_sigma_rad=float(np.deg2rad(1.0)))
     rng = np.random.default_rng(21)
@@ -129,13 +130,39 @@ def test_sharpness_matches_error_spread_at_0db(kemar):
     assert NEES_RANGE[0] <= np.median(nees) <= NEES_RANGE[1]
 
 
-def test_no_mode_narrower_than_the_models_accuracy(kemar_model, kemar_renders_20db):
-    """At 20 dB the calibrated modes would be about 1° wide; none is narrower than 2°."""
-    from binsim_loop.cues.calibration import MIN_SIGMA_DEG
+def test_no_mode_narrower_than_the_models_accuracy(kemar, kemar_renders_20db):
+    """At 20 dB the calibrated modes would be about 1° wide; a listener whose model is of
+    another head (`MIN_SIGMA_MODEL_DEG`) makes none narrower than 2°."""
+    from binsim_loop.cues.calibration import MIN_SIGMA_MODEL_DEG
 
-    assert kemar_model.min_sigma_rad == pytest.approx(np.deg2rad(MIN_SIGMA_DEG))
+    model = cues.calibrate(kemar, min_sigma_deg=MIN_SIGMA_MODEL_DEG)
+    assert model.min_sigma_rad == pytest.approx(np.deg2rad(MIN_SIGMA_MODEL_DEG))
     for ears in kemar_renders_20db.ears[::9]:
-        mixture = cues.mixture_summary(kemar_model.grid, cues.gcc_likelihood(ears, kemar_model))
+        mixture = cues.mixture_summary(model.grid, cues.gcc_likelihood(ears, model))
         top = int(np.argmax(mixture.weights))
         # a Gaussian read on a 1° grid: its variance within a tenth of the floor's
-        assert np.sqrt(mixture.variances[top]) >= 0.9 * np.deg2rad(MIN_SIGMA_DEG)
+        assert np.sqrt(mixture.variances[top]) >= 0.9 * np.deg2rad(MIN_SIGMA_MODEL_DEG)
+
+
+def test_the_floor_follows_the_listeners_model(tmp_path):
+    """``cues.min_sigma_deg`` left out: 1° when cues.hrir is the head that hears, 2° otherwise."""
+    import shutil
+
+    from binsim_loop.scenario import load_scenario
+    from binsim_loop.simulation.scene import CueCalibrationInputs
+
+    root = Path(__file__).resolve().parents[1]
+    fig2 = root / "scenarios" / "paper_fig2.toml"
+    copy = tmp_path / "same_head.sofa"
+    shutil.copy(root / "hrir" / "mit_kemar_normal_pinna.sofa", copy)
+    other = root / "hrir" / "kemar_mismatched_head.sofa"
+    floors = [
+        CueCalibrationInputs.of(load_scenario(fig2, sets)).min_sigma_deg
+        for sets in (
+            [],
+            [f"cues.hrir='{copy}'"],  # the same content under another name: still exact
+            [f"cues.hrir='{other}'"],
+            [f"cues.hrir='{other}'", "cues.min_sigma_deg=3"],
+        )
+    ]
+    assert floors == [1.0, 1.0, 2.0, 3.0]

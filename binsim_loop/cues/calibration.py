@@ -77,11 +77,13 @@ SHARPNESS_SNR_DB = 20.0
 SHARPNESS_WINDOW_S = 0.25
 #: Simulated windows of the Monte Carlo sharpness calibration.
 SHARPNESS_TRIALS = 64
-#: Narrowest azimuth mode of a pseudo-likelihood, deg: how far a listener may trust the model
-#: of its own head. No model is exact (`calibrate` is given the listener's model, the ears hear
-#: the real head); with a 1° floor, a head whose ITDs were 10 % larger than its model's made
-#: the filter lock onto biased bearings within a few steps (README, "HRIRs").
-MIN_SIGMA_DEG = 2.0
+#: Narrowest azimuth mode of a pseudo-likelihood when the listener's model is the very head that
+#: hears (the simulation's exact case), deg: one step of the 1° grid.
+MIN_SIGMA_EXACT_DEG = 1.0
+#: ... and when it is a model of another head, deg: how far a listener may trust the model of its
+#: own head. With a 1° floor, a head whose ITDs were 10 % larger than its model's made the filter
+#: lock onto biased bearings within a few steps (README, "HRIRs").
+MIN_SIGMA_MODEL_DEG = 2.0
 #: A set whose ITD varies less than this over all azimuths (in the band) has no ITD cue, s.
 FLAT_ITD_S = 2e-6
 #: ... and whose normalised interaural transfer vector varies less than this, no spectral cue.
@@ -141,7 +143,7 @@ class CueModel:
     gcc_sharpness, hrtf_sharpness : float
         κ of each pseudo-likelihood, per frame (``log p = κ Σ_frames score``).
     min_sigma_rad : float, rad
-        Narrowest mode a likelihood may have (`temper_to_resolution`): ``MIN_SIGMA_DEG``, or
+        Narrowest mode a likelihood may have (`temper_to_resolution`): ``min_sigma_deg``, or
         one grid step if that is wider.
     itd_only_weight : float
         ε of `hrtf_likelihood`: weight of the ITD-only likelihood mixed into the HRTF one.
@@ -173,7 +175,7 @@ class CueModel:
     sound_speed: float = DEFAULT_SOUND_SPEED
     gcc_sharpness: float = 1.0
     hrtf_sharpness: float = 1.0
-    min_sigma_rad: float = np.deg2rad(MIN_SIGMA_DEG)
+    min_sigma_rad: float = np.deg2rad(MIN_SIGMA_EXACT_DEG)
     itd_only_weight: float = ITD_ONLY_WEIGHT
 
     @property
@@ -268,6 +270,7 @@ def calibrate(
     sharpness_trials: int = SHARPNESS_TRIALS,
     seed: int = 0,
     itd_only_weight: float = ITD_ONLY_WEIGHT,
+    min_sigma_deg: float = MIN_SIGMA_EXACT_DEG,
 ) -> CueModel:
     """Build the cue model of an HRIR set and a source band: calibrated ITD(θ), h̄ fits, sharpness.
 
@@ -296,11 +299,14 @@ def calibrate(
         Seed of the Monte Carlo calibration.
     itd_only_weight : float
         ε of `hrtf_likelihood`, in [0, 1].
+    min_sigma_deg : float, deg
+        Narrowest mode of a likelihood: `MIN_SIGMA_EXACT_DEG` when the ears are those of
+        ``hrir_set``, `MIN_SIGMA_MODEL_DEG` for a listener whose model is of another head.
 
     Returns
     -------
     CueModel
-        Its narrowest likelihood mode (``min_sigma_rad``) is `MIN_SIGMA_DEG`, or one grid
+        Its narrowest likelihood mode (``min_sigma_rad``) is ``min_sigma_deg``, or one grid
         step if that is wider.
 
     Raises
@@ -348,7 +354,7 @@ def calibrate(
         woodworth_radius_m=np.nan,
         woodworth_rms_s=np.nan,
         sound_speed=float(sound_speed),
-        min_sigma_rad=float(np.deg2rad(max(MIN_SIGMA_DEG, grid_step_deg))),
+        min_sigma_rad=float(np.deg2rad(max(min_sigma_deg, grid_step_deg))),
         itd_only_weight=float(itd_only_weight),
     )
     # the same estimator on the expected cross-spectrum of each measured pair

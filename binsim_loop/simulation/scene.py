@@ -27,6 +27,7 @@ from binsim_loop.cues import (
     hrtf_likelihood,
     mixture_summary,
 )
+from binsim_loop.cues.calibration import MIN_SIGMA_EXACT_DEG, MIN_SIGMA_MODEL_DEG
 from binsim_loop.cues.itd_model import ItdModel
 from binsim_loop.errors import ScenarioError
 from binsim_loop.estimation.gmukf import MixtureSettings, mixture_from_gaussian
@@ -299,6 +300,8 @@ class CueCalibrationInputs:
         In a room: the head's start ``(y, z, heading rad)``.
     block : int or None, samples
         In a room: the renderer's block.
+    min_sigma_deg : float, deg
+        Narrowest mode of the pseudo-likelihood (``cues.min_sigma_deg``, resolved).
     """
 
     hrir_sha256: str
@@ -312,13 +315,19 @@ class CueCalibrationInputs:
     source_position: tuple | None = None
     head_pose: tuple | None = None
     block: int | None = None
+    min_sigma_deg: float = MIN_SIGMA_EXACT_DEG
 
     @classmethod
     def of(cls, scenario: Scenario) -> CueCalibrationInputs:
         """The inputs of ``scenario``'s calibration (the room's only in a room)."""
         room = scenario.room
+        model_sha256 = file_sha256(scenario.cue_hrir_path)
+        min_sigma = scenario.cues.min_sigma_deg
+        if min_sigma is None:  # exact when the listener's model is the head that hears
+            exact = model_sha256 == file_sha256(scenario.hrir_path)
+            min_sigma = MIN_SIGMA_EXACT_DEG if exact else MIN_SIGMA_MODEL_DEG
         return cls(
-            hrir_sha256=file_sha256(scenario.cue_hrir_path),  # cues.hrir: the listener's model
+            hrir_sha256=model_sha256,  # cues.hrir: the listener's model
             fs=scenario.audio.fs,
             center_hz=scenario.source.center_hz,
             bandwidth_hz=scenario.source.bandwidth_hz,
@@ -329,6 +338,7 @@ class CueCalibrationInputs:
             source_position=None if room is None else tuple(scenario.source.position),
             head_pose=None if room is None else tuple(initial_pose(scenario).tolist()),
             block=None if room is None else scenario.audio.block,
+            min_sigma_deg=float(min_sigma),
         )
 
 
@@ -361,6 +371,7 @@ def calibrate_cues(inputs: CueCalibrationInputs, hrir_set: HrirSet, rings=None):
         sound_speed=inputs.sound_speed,
         sharpness_snr_db=None if inputs.room is not None else sharpness_snr,
         seed=0,
+        min_sigma_deg=inputs.min_sigma_deg,
     )
     if inputs.room is None:
         return model
