@@ -136,6 +136,15 @@ def _vector(n, lo=-np.inf, hi=np.inf):
     return check
 
 
+def _optional_vector(n, lo=-np.inf, hi=np.inf):
+    vector = _vector(n, lo, hi)
+
+    def check(value, key):
+        return None if value is None else vector(value, key)
+
+    return check
+
+
 def _covariance(value, key):
     ok = isinstance(value, list | tuple) and len(value) == 2
     ok = ok and all(isinstance(row, list | tuple) and len(row) == 2 for row in value)
@@ -332,6 +341,28 @@ class PlannerConfig:
         "(the components' rewards weight-averaged; measured better on listen priors)",
         "mixture",
         _choice("handoff", "mixture"),
+    )
+    goal: tuple | None = _key(
+        "a position to reach on the way, (y, z) in the world frame F_0 (omit for none)",
+        None,
+        _optional_vector(2, -1000, 1000),
+        "m",
+    )
+    goal_weight: float = _key(
+        "lambda: weight of the distance left to the goal after the N steps, against the "
+        "expected entropy (0: localize only)",
+        0.0,
+        _number(0, 1000),
+        "nats/m",
+    )
+    goal_tolerance_m: float = _key(
+        "within this distance the goal counts as reached", 0.1, _number(0.001, 100), "m"
+    )
+    walls: bool = _key(
+        "in a room, plan every step to keep the head 0.1 m from the walls (false: the loop "
+        "shortens a step that would come closer)",
+        True,
+        _boolean,
     )
 
 

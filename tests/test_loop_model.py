@@ -104,11 +104,13 @@ def test_the_head_stays_on_the_floor():
 
     _, wandering = poses(free)
     assert not square.contains(wandering[:, :2]).all()  # without a floor the head leaves it
-    record, kept = poses(replace(free, floor=square))
+    record, kept = poses(replace(free, floor=square, plan_walls=False))
     assert square.contains(kept[:, :2], tol=1e-12).all()
     local = kept[:, :2] - square.corner
     assert np.any(np.isclose(local, 0.0, atol=1e-12) | np.isclose(local, 0.5, atol=1e-12))
-    assert record.steps_cut > 0 and not record.step_cut[-1]
+    assert record.steps_cut > 0 and not record.step_cut[-1]  # a planner blind to the floor
+    planned, inside = poses(replace(free, floor=square))  # one that knows it: no step cut
+    assert square.contains(inside[:, :2], tol=1e-9).all() and planned.steps_cut == 0
     # the recorded controls are the motions that happened (the filter was told those)
     for k in range(record.steps):
         np.testing.assert_allclose(

@@ -27,8 +27,8 @@ def test_receding_horizon_warm_start_is_the_shifted_previous_plan(monkeypatch):
     seen = []
     real = loop.choose_controls
 
-    def spy(settings, itd_model, mean, cov, rng, previous=None, mixture=None):
-        out = real(settings, itd_model, mean, cov, rng, previous, mixture)
+    def spy(settings, itd_model, mean, cov, rng, previous=None, mixture=None, pose=None):
+        out = real(settings, itd_model, mean, cov, rng, previous, mixture, pose)
         seen.append((None if previous is None else previous.copy(), out[0].copy()))
         return out
 

@@ -39,9 +39,11 @@ from typing import Any
 
 import numpy as np
 
+from binsim_loop import dual
 from binsim_loop.estimation.gmukf import Mixture
 from binsim_loop.estimation.ukf import DEFAULT_PARAMS, UnscentedParams, entropy
 from binsim_loop.geometry import motion
+from binsim_loop.planning.goal import Goal, goal_cost
 from binsim_loop.planning.measurement import MeasurementModel
 from binsim_loop.planning.rewards import (
     Reward,
@@ -49,6 +51,7 @@ from binsim_loop.planning.rewards import (
     reward_function,
     value_and_gradient,
 )
+from binsim_loop.planning.walls import FloorInFrame, project_on_floor, stays_on_floor
 
 __all__ = [
     "ControlLimits",
@@ -71,16 +74,53 @@ expected_entropy_and_gradient = value_and_gradient
 class ControlLimits:
     """The admissible set of eq. (14): ``|T| ≤ r_max``, ``|φ| ≤ phi_max`` per step.
 
+    In a room, also: every step keeps the head on the floor (`binsim_loop.planning.walls`).
+
     Parameters
     ----------
     r_max : float, m
         Largest translation per step (paper: 0.1 m).
     phi_max : float, rad
         Largest rotation per step (paper: 15°).
+    floor : FloorInFrame, optional
+        Where the head's centre may go, in the head frame the plan starts from; None: the
+        plane is unbounded.
     """
 
     r_max: float = 0.1
     phi_max: float = float(np.deg2rad(15.0))
+    floor: FloorInFrame | None = None
+
+    def project(self, controls: np.ndarray) -> np.ndarray:
+        """The projection of eq. (14) onto this set (composed along the horizon with walls).
+
+        Parameters
+        ----------
+        controls : ndarray, shape (..., N, 3)
+            m, m, rad.
+
+        Returns
+        -------
+        ndarray, shape (..., N, 3)
+        """
+        if self.floor is None:
+            return project_controls(controls, self.r_max, self.phi_max)
+        return project_on_floor(controls, self.r_max, self.phi_max, self.floor)
+
+    def project_scaled(self, v: np.ndarray) -> np.ndarray:
+        """`project` in the scaled variables ``v = u / (r_max, r_max, φ_max)`` of the descent.
+
+        Without walls in reach it is eq. (14)'s projection onto the unit disc × [-1, 1],
+        computed in those variables (bit for bit the plane's).
+        """
+        plain = project_controls(v, 1.0, 1.0)
+        if self.floor is None:
+            return plain
+        on_floor = stays_on_floor(plain * self.scale, self.floor)
+        if np.all(on_floor):
+            return plain
+        walls = project_on_floor(v * self.scale, self.r_max, self.phi_max, self.floor)
+        return np.where(on_floor[..., None, None], plain, walls / self.scale)
 
     def __post_init__(self) -> None:
         for name in ("r_max", "phi_max"):
@@ -173,6 +213,9 @@ class Plan:
         Control sequences whose value alone was computed (screen, line searches, polish).
     gradient_evaluations : int
         Control sequences whose value and gradient were computed.
+    goal_cost : float, nats
+        The goal's share of the cost minimised (0 without a goal); ``expected_entropy`` is the
+        reward alone.
     """
 
     controls: np.ndarray
@@ -184,6 +227,7 @@ class Plan:
     reward: str = "paper"
     value_evaluations: int = 0
     gradient_evaluations: int = 0
+    goal_cost: float = 0.0
 
 
 def project_controls(controls: np.ndarray, r_max: float, phi_max: float) -> np.ndarray:
@@ -261,12 +305,14 @@ def _starts(
     rng: np.random.Generator,
     objective: Any,
     extra: np.ndarray | None = None,
+    project: Any = None,
 ) -> tuple[np.ndarray, float]:
     """Starting sequences: the warm start, then the best of a screen (one batched float pass).
 
     The screen holds the zero sequence, towards the belief, ± full rotation at every step and
-    ``n_screen`` seeded random admissible sequences; the ``n_starts`` lowest of them are
-    started from, after ``extra`` (e.g. the previous plan shifted), which always is.
+    ``n_screen`` seeded random admissible sequences (projected by ``project``, if given: the
+    walls); the ``n_starts`` lowest of them are started from, after ``extra`` (e.g. the
+    previous plan shifted), which always is.
 
     Returns
     -------
@@ -284,6 +330,8 @@ def _starts(
             random_admissible_controls(rng, (n_screen, horizon), r_max, phi_max),
         ]
     )
+    if project is not None:  # walls: the screen's sequences kept on the floor
+        pool = project(pool)
     j_pool = np.asarray(objective(pool))
     order = np.argsort(j_pool, kind="stable")[: max(1, n_starts)]
     starts = pool[order]
@@ -363,6 +411,7 @@ def _minimise(
     settings: OptimiserSettings,
     n_stall: int,
     trace: list | None = None,
+    project: Any = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Projected quasi-Newton descent in scaled variables, several starts in lockstep.
 
@@ -401,6 +450,8 @@ def _minimise(
         Window of the stopping rule, iterations.
     trace : list, optional
         If given, the best value of every start is appended after each iteration.
+    project : callable, optional
+        The projection in scaled variables; default eq. (14)'s onto the unit disc × [-1, 1].
 
     Returns
     -------
@@ -412,7 +463,12 @@ def _minimise(
     iterations : ndarray, shape (B,)
     """
     s = settings
-    v = project_controls(v, 1.0, 1.0)
+    if project is None:
+
+        def project(x):
+            return project_controls(x, 1.0, 1.0)
+
+    v = project(v)
     n_starts, horizon = v.shape[:2]
     n = 3 * horizon
     active = np.ones(n_starts, dtype=bool)
@@ -440,7 +496,7 @@ def _minimise(
         g_free = _reduced_gradient(v[idx], g)
         newton = -np.einsum("bij,bj->bi", h_inv[idx], g_free.reshape(-1, n)).reshape(g.shape)
         gradient_step = -step[idx, None, None] * g
-        trial = project_controls(v[idx, None] + np.stack([newton, gradient_step], 1), 1.0, 1.0)
+        trial = project(v[idx, None] + np.stack([newton, gradient_step], 1))
         j_trial, g_trial = objective_and_gradient(trial * scale)  # (b, 2), (b, 2, N, 3)
         g_trial = g_trial * scale
         reference = history[idx].max(axis=1)
@@ -461,7 +517,7 @@ def _minimise(
                 ],
                 axis=1,
             )
-            shorter = project_controls(v[idx[bad], None] + arcs, 1.0, 1.0)  # (b', 2K, N, 3)
+            shorter = project(v[idx[bad], None] + arcs)  # (b', 2K, N, 3)
             j_short = np.asarray(objective(shorter * scale))
             dec = np.sum(g[bad, None] * (v[idx[bad], None] - shorter), axis=(-2, -1))
             ok2 = (j_short <= reference[bad, None] - s.armijo * dec) & (dec > 0)
@@ -542,7 +598,7 @@ POLISH_RADII = (0.3, 0.1, 0.03, 0.01)
 POLISH_ROUNDS = 2
 
 
-def _polish(controls, j_best, scale, objective, rng, r_max, phi_max, n_samples):
+def _polish(controls, j_best, scale, objective, rng, project, n_samples):
     """Batched random search around the gradient's answer, in shrinking neighbourhoods.
 
     Where sigma points cross the Woodworth kink (lateral beliefs) J_N is a landscape of creases
@@ -560,12 +616,12 @@ def _polish(controls, j_best, scale, objective, rng, r_max, phi_max, n_samples):
     for radius in POLISH_RADII:
         for _ in range(POLISH_ROUNDS):
             cand = v + radius * rng.standard_normal((n_samples,) + v.shape)
-            cand = project_controls(cand * scale, r_max, phi_max)
+            cand = project(cand * scale)
             j = np.asarray(objective(cand))
             i = int(np.argmin(j))
             if j[i] < j_best:
                 v, j_best = cand[i] / scale, float(j[i])
-    return project_controls(v * scale, r_max, phi_max), j_best
+    return project(v * scale), j_best
 
 
 def _reward_name(reward: str | Reward) -> str:
@@ -573,12 +629,13 @@ def _reward_name(reward: str | Reward) -> str:
 
 
 class _Objective:
-    """The weight-averaged reward of a set of Gaussians, counting its evaluations."""
+    """The weight-averaged reward of a set of Gaussians plus the goal's cost, counted."""
 
-    def __init__(self, weights, means, sqrt_covs, measurement, params, reward):
+    def __init__(self, weights, means, sqrt_covs, measurement, params, reward, goal=None):
         self.parts = list(zip(weights, means, sqrt_covs, strict=True))
         self.measurement, self.params = measurement, params
         self.reward = reward_function(reward)
+        self.goal = goal if goal is not None and goal.weight > 0 else None
         self.n_values = 0
         self.n_gradients = 0
 
@@ -589,6 +646,8 @@ class _Objective:
             total = total + w * np.asarray(
                 self.reward(controls, m, s, self.measurement, self.params)
             )
+        if self.goal is not None:
+            total = total + goal_cost(np.asarray(controls, dtype=float), self.goal)
         return np.asarray(total)
 
     def with_gradient(self, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -597,7 +656,16 @@ class _Objective:
         for w, m, s in self.parts:
             j, g = value_and_gradient(controls, m, s, self.measurement, self.params, self.reward)
             j_total, g_total = j_total + w * j, g_total + w * g
+        if self.goal is not None:  # the same forward-mode duals as the reward's
+            controls = np.asarray(controls, dtype=float)
+            cost = goal_cost(dual.seed(controls, batch_ndim=controls.ndim - 2), self.goal)
+            j_total = j_total + cost.value
+            g_total = g_total + cost.deriv.reshape(controls.shape)
         return np.asarray(j_total), np.asarray(g_total)
+
+    def goal_part(self, controls: np.ndarray) -> float:
+        """The goal's share of the value at one sequence (0 without a goal), nats."""
+        return 0.0 if self.goal is None else float(goal_cost(controls, self.goal))
 
 
 def plan_controls(
@@ -612,6 +680,7 @@ def plan_controls(
     settings: OptimiserSettings = OptimiserSettings(),
     seed: int | np.random.Generator | None = 0,
     initial_controls: np.ndarray | None = None,
+    goal: Goal | None = None,
 ) -> Plan:
     """The admissible sequence minimising the expected entropy after N steps, eqs. (13)-(14).
 
@@ -640,6 +709,10 @@ def plan_controls(
     initial_controls : ndarray, shape (N, 3), optional
         A warm start (e.g. the previous plan shifted by one step), m, m, rad; projected onto
         the admissible set.
+    goal : Goal, optional
+        A position to reach (head frame) and its weight λ: the cost minimised becomes the
+        reward plus ``λ d_ε(p_N, g)`` (`binsim_loop.planning.goal`). None, or λ = 0: the
+        reward alone, exactly.
 
     Returns
     -------
@@ -660,6 +733,7 @@ def plan_controls(
         settings,
         seed,
         initial_controls,
+        goal,
     )
 
 
@@ -674,6 +748,7 @@ def plan_controls_mixture(
     settings: OptimiserSettings = OptimiserSettings(),
     seed: int | np.random.Generator | None = 0,
     initial_controls: np.ndarray | None = None,
+    goal: Goal | None = None,
 ) -> Plan:
     """Planning on a whole Gaussian mixture: minimise ``Σ_c w_c J(ū; x̂_c, P_c)``.
 
@@ -702,6 +777,7 @@ def plan_controls_mixture(
         settings,
         seed,
         initial_controls,
+        goal,
     )
 
 
@@ -717,6 +793,7 @@ def _plan(
     settings,
     seed,
     initial_controls,
+    goal=None,
 ) -> Plan:
     t0 = time.perf_counter()
     if horizon < 1:
@@ -724,7 +801,8 @@ def _plan(
     measurement = MeasurementModel.default() if measurement is None else measurement
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     r_max, phi_max, scale = limits.r_max, limits.phi_max, limits.scale
-    objective = _Objective(weights, means, sqrt_covs, measurement, params, reward)
+    objective = _Objective(weights, means, sqrt_covs, measurement, params, reward, goal)
+
     s = settings
     n_stall = (2 if horizon == 1 else 3) if s.n_stall is None else s.n_stall
     n_screen = s.n_screen
@@ -734,24 +812,29 @@ def _plan(
         n_screen = SCREEN_N2 if horizon == 2 else min(64, max(32, 4096 // horizon**3))
     extra = None
     if initial_controls is not None:
-        extra = project_controls(
-            np.asarray(initial_controls, float).reshape(horizon, 3), r_max, phi_max
-        )
+        extra = limits.project(np.asarray(initial_controls, float).reshape(horizon, 3))
     aim = np.einsum("c,ci->i", weights, means)
+    walls = None if limits.floor is None else limits.project
     starts, j_zero = _starts(
-        aim, horizon, r_max, phi_max, s.n_starts, n_screen, rng, objective, extra
+        aim, horizon, r_max, phi_max, s.n_starts, n_screen, rng, objective, extra, walls
     )
 
     v, j_val, grad, iterations = _minimise(
-        starts / scale, scale, objective, objective.with_gradient, s, n_stall
+        starts / scale,
+        scale,
+        objective,
+        objective.with_gradient,
+        s,
+        n_stall,
+        project=limits.project_scaled,
     )
     best = int(np.argmin(j_val))
-    controls = project_controls(v[best] * scale, r_max, phi_max)
+    controls = limits.project(v[best] * scale)
     j_best, g_best, it_best = float(j_val[best]), grad[best] / scale, int(iterations[best])
     n_polish = (POLISH_SAMPLES if horizon == 2 else 0) if s.n_polish is None else s.n_polish
     if n_polish:
         polished, j_polished = _polish(
-            controls, j_best, scale, objective, rng, r_max, phi_max, n_polish
+            controls, j_best, scale, objective, rng, limits.project, n_polish
         )
         if j_polished < j_best:
             j_new, g_new = objective.with_gradient(polished)
@@ -762,9 +845,10 @@ def _plan(
         j0, g0 = objective.with_gradient(controls)
         j_best, g_best, it_best = float(j0), g0, 0
     prior_entropy = float(np.sum(weights * np.asarray(entropy(sqrt_covs))))
+    goal_part = objective.goal_part(controls)
     return Plan(
         controls=controls,
-        expected_entropy=j_best,
+        expected_entropy=j_best - goal_part,
         entropy=prior_entropy,
         iterations=it_best,
         ms=1e3 * (time.perf_counter() - t0),
@@ -772,4 +856,5 @@ def _plan(
         reward=_reward_name(reward),
         value_evaluations=objective.n_values,
         gradient_evaluations=objective.n_gradients,
+        goal_cost=goal_part,
     )

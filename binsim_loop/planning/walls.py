@@ -18,7 +18,7 @@ import numpy as np
 
 from binsim_loop.geometry import Rectangle
 
-__all__ = ["FloorInFrame", "project_box_disc", "project_on_floor"]
+__all__ = ["FloorInFrame", "project_box_disc", "project_on_floor", "stays_on_floor"]
 
 
 def _clip_to_box(y: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -86,7 +86,7 @@ def project_box_disc(
     return np.where(np.isfinite(distance.min(axis=-1))[..., None], out, 0.0 * y + center)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FloorInFrame:
     """The floor's rectangle in the head frame F_k where a plan starts.
 
@@ -135,9 +135,48 @@ def project_on_floor(
     ndarray, shape (..., N, 3)
         Each ``T_i`` the nearest point of the disc ``|T| ≤ r_max`` that keeps the head on the
         floor from the pose the projected ``T_0 … T_{i-1}``, ``φ_0 … φ_{i-1}`` lead to; each
-        ``φ_i`` clipped to ``[-φ_max, φ_max]``.
+        ``φ_i`` clipped to ``[-φ_max, φ_max]``. A sequence whose disc × interval projection
+        (eq. (14)) already keeps the head on the floor is that projection, bit for bit (then
+        it is also the nearest point of the smaller set): far from the walls, plans are those
+        of the plane.
     """
-    controls = np.array(controls, dtype=float)
+    from binsim_loop.planning.planner import project_controls
+
+    plain = project_controls(controls, r_max, phi_max)
+    on_floor = stays_on_floor(plain, floor)
+    if np.all(on_floor):
+        return plain
+    out = _project_step_by_step(np.asarray(controls, dtype=float), r_max, phi_max, floor)
+    return np.where(on_floor[..., None, None], plain, out)
+
+
+def stays_on_floor(controls: np.ndarray, floor: FloorInFrame, tol: float = 1e-12) -> np.ndarray:
+    """Whether each sequence keeps the head's centre on the floor at every step.
+
+    Parameters
+    ----------
+    controls : ndarray, shape (..., N, 3)
+        m, m, rad.
+    floor : FloorInFrame
+    tol : float, m
+
+    Returns
+    -------
+    ndarray of bool, shape (...)
+    """
+    from binsim_loop.planning.goal import head_position_after
+
+    inside = np.ones(controls.shape[:-2], dtype=bool)
+    for i in range(1, controls.shape[-2] + 1):
+        local = (head_position_after(controls[..., :i, :]) - floor.corner) @ floor.axes.T
+        inside &= np.all((local >= -tol) & (local <= floor.extent + tol), axis=-1)
+    return inside
+
+
+def _project_step_by_step(
+    controls: np.ndarray, r_max: float, phi_max: float, floor: FloorInFrame
+) -> np.ndarray:
+    """`project_on_floor`'s sequential projection, for every sequence."""
     out = np.empty_like(controls)
     batch = controls.shape[:-2]
     position = np.zeros(batch + (2,))

@@ -37,6 +37,7 @@ from binsim_loop.geometry import (
     pose_after_control,
     world_to_head,
 )
+from binsim_loop.planning.goal import Goal
 from binsim_loop.planning.measurement import MeasurementModel
 from binsim_loop.planning.planner import (
     ControlLimits,
@@ -45,6 +46,7 @@ from binsim_loop.planning.planner import (
     plan_controls_mixture,
     random_admissible_controls,
 )
+from binsim_loop.planning.walls import FloorInFrame
 from binsim_loop.simulation.memo import Memo
 from binsim_loop.simulation.records import RunRecord, StepLog
 
@@ -99,6 +101,18 @@ class LoopSettings:
         Gaussian, so both are the same there).
     optimiser : OptimiserSettings
         How the planner searches (``planner.random_starts`` is its ``n_starts``).
+    goal_world : ndarray, shape (2,), m, optional
+        A position to reach on the way (``planner.goal``), world frame.
+    goal_weight : float, nats/m
+        λ of the goal's term in the planner's cost (`binsim_loop.planning.goal`).
+    goal_tolerance_m : float, m
+        Within this distance the goal counts as reached.
+    plan_walls : bool
+        Whether the planner knows the floor (``planner.walls``); the loop's cut stays either
+        way, as a last guard.
+
+    In a room the planner knows the walls (``floor``): each step of a plan keeps the head on
+    the floor (`binsim_loop.planning.walls`), so a plan is not spoilt by the loop's cut.
     """
 
     steps: int
@@ -120,11 +134,23 @@ class LoopSettings:
     reward: str = "paper"
     belief: str = "mixture"
     optimiser: OptimiserSettings = OptimiserSettings()
+    goal_world: np.ndarray | None = None
+    goal_weight: float = 0.0
+    goal_tolerance_m: float = 0.1
+    plan_walls: bool = True
 
-    @property
-    def limits(self) -> ControlLimits:
-        """The planner's admissible set (eq. (14))."""
-        return ControlLimits(self.r_max, self.phi_max)
+    def limits(self, pose: np.ndarray | None = None) -> ControlLimits:
+        """The planner's admissible set (eq. (14)) at ``pose``, the walls included."""
+        floor = None
+        if self.floor is not None and self.plan_walls and pose is not None:
+            floor = FloorInFrame.of(self.floor, pose)
+        return ControlLimits(self.r_max, self.phi_max, floor)
+
+    def goal(self, pose: np.ndarray | None) -> Goal | None:
+        """The goal seen from the head at ``pose`` (None without one, or with λ = 0)."""
+        if self.goal_world is None or self.goal_weight == 0 or pose is None:
+            return None
+        return Goal(world_to_head(self.goal_world, pose), self.goal_weight)
 
     def measurement(self, itd_model: ItdModel) -> MeasurementModel:
         """The planner's h and R of eq. (2): ``itd_model`` with ``R = itd_noise_s²``."""
@@ -164,6 +190,7 @@ def choose_controls(
     rng: np.random.Generator,
     previous: np.ndarray | None = None,
     mixture: Mixture | None = None,
+    pose: np.ndarray | None = None,
 ) -> tuple[np.ndarray, float, float]:
     """The strategy's controls from the hand-off Gaussian ``N(mean, cov)`` (head frame).
 
@@ -179,6 +206,8 @@ def choose_controls(
         The previous plan, shifted by one step, as a warm start of ``nstep``.
     mixture : Mixture, optional
         The whole belief; ``nstep`` plans on it when ``settings.belief == "mixture"``.
+    pose : ndarray, shape (3,), optional
+        The head's pose in F_0 ``(y, z, heading)``: where the walls and the goal are seen from.
 
     Returns
     -------
@@ -193,12 +222,13 @@ def choose_controls(
     if settings.strategy == "nstep":
         common = dict(
             measurement=settings.measurement(itd_model),
-            limits=settings.limits,
+            limits=settings.limits(pose),
             params=settings.params,
             reward=settings.reward,
             settings=settings.optimiser,
             seed=int(rng.integers(2**31)),
             initial_controls=previous,
+            goal=settings.goal(pose),
         )
         if settings.belief == "mixture" and mixture is not None and len(mixture) > 1:
             plan = plan_controls_mixture(mixture, settings.horizon, **common)
@@ -217,11 +247,12 @@ def choose_controls(
     return u, float("nan"), (time.perf_counter() - t0) * 1e3
 
 
-def _plan_key(settings: LoopSettings, itd_model: ItdModel, mean, cov, warm, mixture, seed):
+def _plan_key(settings: LoopSettings, itd_model: ItdModel, mean, cov, warm, mixture, seed, pose):
     """Everything a plan of ``nstep`` reads: the memo key of `_Decider`'s first plan.
 
     The belief (mean, covariance, mixture), the warm start, every planner setting, the model
-    (its function by qualified name and its parameters) and the seed of the random starts.
+    (its function by qualified name and its parameters), the seed of the random starts, and
+    where the walls and the goal are from the head's pose.
     """
     fn = itd_model.function
     model = (fn.__module__, fn.__qualname__, tuple(sorted(itd_model.parameters.items())))
@@ -233,7 +264,18 @@ def _plan_key(settings: LoopSettings, itd_model: ItdModel, mean, cov, warm, mixt
         )
     planner = (settings.strategy, settings.horizon, settings.r_max, settings.phi_max,
                settings.itd_noise_s, settings.params, settings.reward, settings.belief,
-               settings.optimiser)  # fmt: skip
+               settings.optimiser, settings.goal_weight)  # fmt: skip
+    where = tuple(
+        None if a is None else np.asarray(a, float).tobytes()
+        for a in (
+            pose if (settings.floor is not None or settings.goal_world is not None) else None,
+            np.array(settings.plan_walls),
+            settings.goal_world,
+            None if settings.floor is None else settings.floor.corner,
+            None if settings.floor is None else settings.floor.axes,
+            None if settings.floor is None else settings.floor.extent,
+        )
+    )
     return (
         "first_plan",
         np.asarray(mean, float).tobytes(),
@@ -243,6 +285,7 @@ def _plan_key(settings: LoopSettings, itd_model: ItdModel, mean, cov, warm, mixt
         planner,
         model,
         seed,
+        where,
     )
 
 
@@ -273,7 +316,11 @@ class _Decider:
         self.k = 0
 
     def __call__(
-        self, mean: np.ndarray, cov: np.ndarray, mixture: Mixture | None = None
+        self,
+        mean: np.ndarray,
+        cov: np.ndarray,
+        mixture: Mixture | None = None,
+        pose: np.ndarray | None = None,
     ) -> tuple[np.ndarray, float, float]:
         """The control of this step, its plan's expected entropy and the planning time (ms)."""
         s = self.settings
@@ -291,14 +338,21 @@ class _Decider:
 
             def plan() -> tuple[np.ndarray, float]:
                 controls, expected, _ = choose_controls(
-                    s, self.itd_model, mean, cov, np.random.default_rng(self.k), warm, mixture
+                    s,
+                    self.itd_model,
+                    mean,
+                    cov,
+                    np.random.default_rng(self.k),
+                    warm,
+                    mixture,
+                    pose,
                 )
                 controls.flags.writeable = False  # shared through the memo: never written
                 return controls, expected
 
             if self.memo is not None and self.k == 1:
                 seed = int(np.random.default_rng(self.k).integers(2**31))  # choose_controls'
-                key = _plan_key(s, self.itd_model, mean, cov, warm, mixture, seed)
+                key = _plan_key(s, self.itd_model, mean, cov, warm, mixture, seed, pose)
                 controls, expected = self.memo.get(key, plan)
             else:
                 controls, expected = plan()
@@ -308,6 +362,10 @@ class _Decider:
             controls, expected, ms = choose_controls(s, self.itd_model, mean, cov, self.rng)
         self.queue, self.expected = controls[1:], expected
         return controls[0], expected, ms
+
+
+#: A step ending this close outside the floor (rounding of a plan that ends on its edge) is kept.
+FLOOR_TOLERANCE_M = 1e-9
 
 
 def kept_on_floor(floor: Rectangle | None, pose: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -330,7 +388,10 @@ def kept_on_floor(floor: Rectangle | None, pose: np.ndarray, u: np.ndarray) -> n
     """
     if floor is None:
         return u
-    t = floor.reach(pose[:2], pose_after_control(pose, u)[:2])
+    end = pose_after_control(pose, u)[:2]
+    if floor.contains(end, tol=FLOOR_TOLERANCE_M):  # a planned step ending on the edge
+        return u
+    t = floor.reach(pose[:2], end)
     if t >= 1.0:
         return u
     return np.array([t * u[0], t * u[1], u[2]])
@@ -384,7 +445,7 @@ def run_model_loop(
         if k == settings.steps:
             log.add(k * settings.dt, pose, mean, cov)
             break
-        planned, expected, ms = decide(mean, cov)
+        planned, expected, ms = decide(mean, cov, pose=pose)
         u = kept_on_floor(settings.floor, pose, planned)
         log.add(k * settings.dt, pose, mean, cov, u, expected, ms, cut=u is not planned)
         pose = pose_after_control(pose, u)
@@ -478,7 +539,7 @@ def run_audio_loop(
         if k == settings.steps:
             log.add(t, pose, mean, cov, mixture=mixture, likelihood=likelihood)
             break
-        planned, expected, ms = decide(mean, cov, mixture)
+        planned, expected, ms = decide(mean, cov, mixture, pose)
         u = kept_on_floor(settings.floor, pose, planned)
         log.add(
             t,

@@ -469,6 +469,10 @@ def loop_settings(scenario: Scenario) -> LoopSettings:
         reward=p.reward,
         belief=p.belief,
         optimiser=OptimiserSettings(n_starts=p.random_starts),
+        goal_world=None if p.goal is None else np.array(p.goal, dtype=float),
+        goal_weight=p.goal_weight,
+        goal_tolerance_m=p.goal_tolerance_m,
+        plan_walls=p.walls,
     )
 
 
@@ -531,7 +535,12 @@ def run_scenario(
     """
     identity = run_identity(scenario, job)
     result = _run(scenario, progress, memo)
-    result.record = result.record.replace(identity=identity)
+    goal = scenario.planner.goal
+    result.record = result.record.replace(
+        identity=identity,
+        goal_world=None if goal is None else np.array(goal, dtype=float),
+        goal_tolerance_m=scenario.planner.goal_tolerance_m,
+    )
     return result
 
 
