@@ -10,6 +10,7 @@ import pytest
 
 from binsim_loop.cli import main
 from binsim_loop.simulation.figures import FIG3_CONFIGS, fig3_tables
+from binsim_loop.simulation.records import load_saved
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG2 = str(ROOT / "scenarios" / "paper_fig2.toml")
@@ -69,6 +70,20 @@ def test_run_bad_input_exit_2(tmp_path, capsys, args, message):
     assert not (tmp_path / "o" / "summary.json").exists()
 
 
+def test_paired_differences_against_numpy():
+    from binsim_loop.simulation.figures import paired_differences
+
+    rng = np.random.default_rng(3)
+    a = [SimpleNamespace(seed=s, entropy=rng.normal(size=8)) for s in range(50)]
+    b = [SimpleNamespace(seed=s, entropy=rng.normal(size=8)) for s in range(50)]
+    d = np.array([x.entropy[7] - y.entropy[7] for x, y in zip(a, b, strict=True)])
+    got = paired_differences(a, b, 7)
+    assert got["mean_nats"] == pytest.approx(d.mean())
+    assert got["ci95_nats"] == pytest.approx(1.959964 * d.std(ddof=1) / np.sqrt(50), rel=1e-6)
+    with pytest.raises(ValueError, match="same seeds"):
+        paired_differences(a, b[::-1], 7)
+
+
 def test_fig3_tables_against_numpy():
     rng = np.random.default_rng(0)
     by_label = {
@@ -120,11 +135,24 @@ def test_figures_command_writes_every_figure_and_its_data(tmp_path, capsys):
     for name in ("fig2a_trajectories", "fig2b_entropy", "fig3_entropy_boxplots"):
         assert (out / f"{name}.png").is_file()
     runs = list(csv.DictReader((out / "fig3_entropy_runs.csv").read_text().splitlines()))
-    assert len(runs) == 9
+    assert len(runs) == 18  # 3 runs, 3 horizons, 2 rewards
     # k = 1: no spread within a horizon (the first control ignores the measurements)
-    for config in ("fig3_N1", "fig3_N2", "fig3_N7_open_loop"):
-        k1 = {r["entropy_k1_nats"] for r in runs if r["config"] == config}
-        assert len(k1) == 1
+    for reward in ("paper", "filter"):
+        for config in ("N1", "N2", "N7_open_loop"):
+            k1 = {r["entropy_k1_nats"] for r in runs if r["config"] == f"fig3_{reward}_{config}"}
+            assert len(k1) == 1
+    # the N = 7 plan's predicted J_7, recomputed from the prior, is what the planner promised
+    saved = [load_saved(p) for p in sorted((out / "runs").glob("fig3_*_N7_open_loop_*.json"))]
+    predictions = list(csv.DictReader((out / "fig3_predictions.csv").read_text().splitlines()))
+    for row in (r for r in predictions if r["k"] == "7"):
+        promised = {
+            rec.expected_entropy[0] for rec in saved if rec.label.split("_")[1] == row["reward"]
+        }
+        assert len(promised) == 1 and float(row["predicted_nats"]) == pytest.approx(
+            promised.pop(), abs=1e-9
+        )
+    pairs = list(csv.DictReader((out / "fig3_paired_differences.csv").read_text().splitlines()))
+    assert {p["pair"] for p in pairs} >= {"N7_open_loop - N1", "N2 - N1"}
     entropy = list(csv.DictReader((out / "fig2b_entropy.csv").read_text().splitlines()))
     assert (
         len(entropy) == 26
@@ -132,6 +160,7 @@ def test_figures_command_writes_every_figure_and_its_data(tmp_path, capsys):
     )
     figures = json.loads((out / "figures.json").read_text())
     assert set(figures["timings_s"]) == {"fig2_s", "fig3_s"}
+    assert figures["fig3_protocol"] == "the source drawn from the prior for every run"
     # a resume that finds every run saved keeps the computation's timings
     assert main(["figures", "--out", str(out), "--runs", "3", "--jobs", "2", "--quiet"]) == 0
     assert json.loads((out / "figures.json").read_text())["timings_s"] == figures["timings_s"]

@@ -8,6 +8,7 @@ import json
 import numpy as np
 
 from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments, batch_executor
+from binsim_loop.errors import UserError
 from binsim_loop.outputs import folder_lock, output_dir, write_csv_atomic, write_json_atomic
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario, shipped_scenario
@@ -15,18 +16,28 @@ from binsim_loop.simulation.batch import run_batch
 from binsim_loop.simulation.figures import (
     FIG2_HORIZONS,
     FIG3_CONFIGS,
+    FIG3_REWARDS,
     fig2_jobs,
     fig2_tables,
+    fig3_by_label,
     fig3_jobs,
+    fig3_label,
     fig3_tables,
+    paired_differences,
+    prediction_rows,
 )
 
 __all__ = ["add_parser", "run"]
 
 FIG3_NAMES = {
-    "fig3_N1": "N = 1 (receding)",
-    "fig3_N2": "N = 2 (receding)",
-    "fig3_N7_open_loop": "N = 7 (planned once, open loop)",
+    "N1": "N = 1 (receding)",
+    "N2": "N = 2 (receding)",
+    "N7_open_loop": "N = 7 (planned once, open loop)",
+}
+#: The caption's protocol for each ``--fig3-truth``.
+PROTOCOLS = {
+    "prior": "the source drawn from the prior for every run",
+    "source": "the source fixed at (1.5, 1.5) m",
 }
 
 
@@ -36,11 +47,24 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "figures",
         help="the paper's Fig. 2a, 2b and 3 from scratch, with the data behind each as CSV",
         description="Run the simulations behind the paper's figures and plot them: Fig. 2 "
-        "(audio mode, N = 1, 2, 3, 5) and Fig. 3 (model mode, --runs runs for N = 1, 2 and 7). "
-        "Runs are saved in DIR/runs/ as they finish; running again resumes.",
+        "(audio mode, N = 1, 2, 3, 5) and Fig. 3 (model mode, --runs runs for N = 1, 2 and 7, "
+        "under each reward), with the N = 7 plan's predictions against what it reached. Runs "
+        "are saved in DIR/runs/ as they finish; running again resumes.",
     )
     add_scenario_arguments(parser, scenario=False)
-    add_batch_arguments(parser, 1000, "Monte Carlo runs of Fig. 3 per horizon")
+    add_batch_arguments(parser, 1000, "Monte Carlo runs of Fig. 3 per horizon and reward")
+    parser.add_argument(
+        "--rewards",
+        default="paper,filter",
+        help="Fig. 3 under these planner rewards (default paper,filter)",
+    )
+    parser.add_argument(
+        "--fig3-truth",
+        default="prior",
+        metavar="prior|source",
+        help="Fig. 3's source: drawn from the prior for every run, or fixed at the scenario's "
+        "position (default prior)",
+    )
     parser.set_defaults(func=run)
     return parser
 
@@ -65,16 +89,68 @@ def _previous_timings(path, runs: int) -> dict:
     return {"fig3_s": 0.0, "fig2_s": 0.0}
 
 
+def _predictor(truth: str):
+    """``predict(controls, reward)``: the reward of a control sequence from the Fig. 3 prior."""
+    from binsim_loop.planning.rewards import expected_entropy
+    from binsim_loop.simulation.scene import itd_model_for, loop_settings, prior_in_head_frame
+
+    scenario = load_scenario(shipped_scenario("paper_fig3.toml"), [f"run.truth={truth}"])
+    settings = loop_settings(scenario)
+    measurement = settings.measurement(itd_model_for(scenario))
+    mean, cov = prior_in_head_frame(scenario)
+    sqrt_cov = np.linalg.cholesky(cov)
+
+    def predict(controls: np.ndarray, reward: str) -> float:
+        j = expected_entropy(controls, mean, sqrt_cov, measurement, settings.params, reward)
+        return float(j)
+
+    return predict
+
+
+def _fig3_summary(by_label: dict, rewards) -> tuple[dict, list[list]]:
+    """The k = 7 means and the paired differences (95 % CIs) that figures.json reports."""
+    means = {
+        label: float(np.mean([r.entropy[-1] for r in recs])) for label, recs in by_label.items()
+    }
+    pairs = []
+    for reward in rewards:
+        label = {c: fig3_label(reward, c) for c in FIG3_CONFIGS}
+        pairs += [
+            (reward, "N7_open_loop - N1", label["N7_open_loop"], label["N1"]),
+            (reward, "N7_open_loop - N2", label["N7_open_loop"], label["N2"]),
+            (reward, "N2 - N1", label["N2"], label["N1"]),
+        ]
+    if len(rewards) > 1:
+        a, b = rewards[1], rewards[0]
+        pairs += [(f"{a} - {b}", c, fig3_label(a, c), fig3_label(b, c)) for c in FIG3_CONFIGS]
+    n_steps = len(next(iter(by_label.values()))[0].entropy)
+    rows = []
+    for group, pair, la, lb in pairs:
+        for k in range(1, n_steps):
+            d = paired_differences(by_label[la], by_label[lb], k)
+            rows.append([group, pair, k, d["mean_nats"], d["ci95_nats"], d["runs"]])
+    return means, rows
+
+
 def _run_and_draw(args, executor, out) -> None:
-    from binsim_loop.plotting.figures import plot_fig2a, plot_fig2b, plot_fig3
+    from binsim_loop.plotting.figures import (
+        plot_fig2a,
+        plot_fig2b,
+        plot_fig3_rewards,
+        plot_predictions,
+    )
     from binsim_loop.plotting.run import save_figure
 
+    rewards = _rewards(args.rewards)
+    if args.fig3_truth not in ("prior", "source"):
+        raise UserError(f"--fig3-truth: 'prior' or 'source', got {args.fig3_truth!r}")
     # the time of a figure is that of computing its runs, summed over the calls that did
     # (a resume that finds every run saved adds nothing)
     timings = _previous_timings(out / "figures.json", args.runs)
     with executor as pool:
         bar = ProgressBar("Fig. 3 runs", enabled=not args.quiet)
-        batch = run_batch(fig3_jobs(args.runs), out, pool, bar, recompute=args.recompute)
+        jobs = fig3_jobs(args.runs, rewards, args.fig3_truth)
+        batch = run_batch(jobs, out, pool, bar, recompute=args.recompute)
         fig3, timings["fig3_s"] = batch.records, timings["fig3_s"] + batch.compute_s
         bar = ProgressBar("Fig. 2 runs", enabled=not args.quiet)
         batch = run_batch(fig2_jobs(), out, pool, bar, recompute=args.recompute)
@@ -87,26 +163,42 @@ def _run_and_draw(args, executor, out) -> None:
     save_figure(plot_fig2a(fig2, FIG2_HORIZONS, source), out / "fig2a_trajectories.png")
     save_figure(plot_fig2b(fig2, FIG2_HORIZONS), out / "fig2b_entropy.png")
 
-    by_label = {f"fig3_{label}": [] for label in FIG3_CONFIGS}
-    for record in fig3:
-        by_label[record.label].append(record)
+    by_label = fig3_by_label(fig3, rewards)
     runs_table, stats_table = fig3_tables(by_label)
     write_csv_atomic(out / "fig3_entropy_runs.csv", *runs_table)
     write_csv_atomic(out / "fig3_entropy_stats.csv", *stats_table)
-    save_figure(plot_fig3(by_label, FIG3_NAMES), out / "fig3_entropy_boxplots.png")
-
-    means = {
-        label: float(np.mean([r.entropy[-1] for r in recs])) for label, recs in by_label.items()
+    protocol = PROTOCOLS[args.fig3_truth]
+    by_reward = {
+        reward: {c: by_label[fig3_label(reward, c)] for c in FIG3_CONFIGS} for reward in rewards
     }
+    save_figure(
+        plot_fig3_rewards(by_reward, FIG3_NAMES, protocol), out / "fig3_entropy_boxplots.png"
+    )
+    means, pair_rows = _fig3_summary(by_label, rewards)
+    pair_columns = ["group", "pair", "k", "mean_difference_nats", "ci95_nats", "runs"]
+    write_csv_atomic(out / "fig3_paired_differences.csv", pair_columns, pair_rows)
+    open_loop = {reward: by_label[fig3_label(reward, "N7_open_loop")] for reward in rewards}
+    columns, rows = prediction_rows(open_loop, _predictor(args.fig3_truth))
+    write_csv_atomic(out / "fig3_predictions.csv", columns, rows)
+    save_figure(plot_predictions(columns, rows), out / "fig3_predictions.png")
+
     spread_k1 = {
         label: float(np.ptp([r.entropy[1] for r in recs])) for label, recs in by_label.items()
     }
+    at_k7 = [row for row in pair_rows if row[2] == len(fig3[0].entropy) - 1]
     write_json_atomic(
         out / "figures.json",
         {
             "runs": args.runs,
+            "rewards": list(rewards),
+            "fig3_protocol": protocol,
             "timings_s": timings,
             "fig3_mean_entropy_at_k7": means,
+            "fig3_paired_differences_at_k7": [
+                {"group": g, "pair": p, "mean_nats": m, "ci95_nats": c, "runs": n}
+                for g, p, _, m, c, n in at_k7
+            ],
+            "fig3_predicted_j7": {r[0]: r[2] for r in rows if r[1] == 7},
             "fig3_spread_at_k1": spread_k1,
             "fig2_final_entropy": {
                 f"N{n}": r.final_entropy for n, r in zip(FIG2_HORIZONS, fig2, strict=True)
@@ -114,10 +206,23 @@ def _run_and_draw(args, executor, out) -> None:
         },
     )
     if not args.quiet:
-        best = min(means, key=means.get)
-        print(
-            f"Fig. 2 ({timings['fig2_s']:.0f} s) and Fig. 3 ({args.runs} runs per horizon, "
-            f"{timings['fig3_s']:.0f} s) in {out}. Mean entropy at k = 7: "
-            + ", ".join(f"{FIG3_NAMES[k]} {v:.3f}" for k, v in means.items())
-            + f" nats; lowest: {FIG3_NAMES[best]}."
-        )
+        lines = [
+            f"Fig. 2 ({timings['fig2_s']:.0f} s) and Fig. 3 ({args.runs} runs per horizon and "
+            f"reward, {timings['fig3_s']:.0f} s) in {out}; {protocol}. Mean entropy at k = 7:"
+        ]
+        for reward in rewards:
+            parts = {c: means[fig3_label(reward, c)] for c in FIG3_CONFIGS}
+            best = min(parts, key=parts.get)
+            lines.append(
+                f"  reward {reward}: "
+                + ", ".join(f"{FIG3_NAMES[c]} {v:.3f}" for c, v in parts.items())
+                + f" nats; lowest: {FIG3_NAMES[best]}."
+            )
+        print("\n".join(lines))
+
+
+def _rewards(text: str) -> tuple[str, ...]:
+    rewards = tuple(dict.fromkeys(r.strip() for r in text.split(",") if r.strip()))
+    if not rewards or any(r not in FIG3_REWARDS for r in rewards):
+        raise UserError(f"--rewards: a comma-separated list of paper, filter; got {text!r}")
+    return rewards

@@ -13,7 +13,7 @@ from binsim_loop.plotting.run import (
     world_axes_ellipse,
 )
 
-__all__ = ["plot_fig2a", "plot_fig2b", "plot_fig3"]
+__all__ = ["plot_fig2a", "plot_fig2b", "plot_fig3", "plot_fig3_rewards", "plot_predictions"]
 
 
 def plot_fig2a(records, horizons, source_world, ax=None):
@@ -85,10 +85,20 @@ def plot_fig2b(records, horizons, ax=None):
     return ax
 
 
-def plot_fig3(by_label: dict, names: dict | None = None, ax=None):
+def plot_fig3(by_label: dict, names: dict | None = None, ax=None, title=None):
     """Fig. 3: box plots of the entropy at k = 1..K per configuration, means as black dots.
 
     Boxes span the quartiles, whiskers the extreme values (as in the paper).
+
+    Parameters
+    ----------
+    by_label : dict
+        Configuration label → its `RunRecord` s.
+    names : dict, optional
+        Label → legend text.
+    ax : matplotlib Axes, optional
+    title : str, optional
+        Default: the paper's caption with the number of runs.
 
     Returns
     -------
@@ -136,6 +146,76 @@ def plot_fig3(by_label: dict, names: dict | None = None, ax=None):
     ax.legend(fontsize=8)
     runs = len(by_label[labels[0]])
     ax.set_title(
-        f"Fig. 3: entropy over {runs} runs per horizon (boxes: quartiles, whiskers: extremes)"
+        title
+        or f"Fig. 3: entropy over {runs} runs per horizon (boxes: quartiles, whiskers: extremes)"
     )
+    return ax
+
+
+def plot_fig3_rewards(by_reward: dict, names: dict, protocol: str):
+    """Fig. 3 under each reward, side by side on one entropy scale.
+
+    Parameters
+    ----------
+    by_reward : dict
+        Reward name → {configuration label → its `RunRecord` s}.
+    names : dict
+        Configuration label → legend text.
+    protocol : str
+        How the source was placed (the caption says it).
+
+    Returns
+    -------
+    matplotlib Axes
+        The first panel.
+    """
+    axes = np.atleast_1d(new_axes((7.5 * len(by_reward), 4.8), ncols=len(by_reward), sharey=True))
+    for ax, (reward, by_label) in zip(axes, by_reward.items(), strict=True):
+        runs = len(next(iter(by_label.values())))
+        plot_fig3(
+            by_label,
+            names,
+            ax=ax,
+            title=f'reward "{reward}": {runs} runs per horizon',
+        )
+    axes[0].figure.suptitle(
+        f"Fig. 3: entropy of the filtered belief (boxes: quartiles, whiskers: extremes, dots: "
+        f"means); {protocol}",
+        fontsize=10,
+    )
+    return axes[0]
+
+
+def plot_predictions(columns: list[str], rows: list[list], ax=None):
+    """The N = 7 plan's own predictions J_1..J_7 against the entropy reached, per reward.
+
+    Parameters
+    ----------
+    columns, rows
+        `binsim_loop.simulation.figures.prediction_rows`.
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    if ax is None:
+        ax = new_axes((7, 4.5))
+    table = {name: [row[i] for row in rows] for i, name in enumerate(columns)}
+    rewards = list(dict.fromkeys(table["reward"]))
+    for c, reward in enumerate(rewards):
+        idx = [i for i, r in enumerate(table["reward"]) if r == reward]
+        k = np.array([table["k"][i] for i in idx])
+        predicted = np.array([table["predicted_nats"][i] for i in idx])
+        reached = np.array([table["reached_mean_nats"][i] for i in idx])
+        ci = np.array([table["reached_ci95_nats"][i] for i in idx])
+        color = f"C{c}"
+        ax.plot(k, predicted, "--o", color=color, ms=4, label=f'"{reward}": predicted J_k')
+        ax.errorbar(k, reached, yerr=ci, fmt="-s", color=color, ms=4, capsize=3,
+                    label=f"\"{reward}\": mean entropy reached (95 % CI)")  # fmt: skip
+    ax.set_xlabel("control step k of the N = 7 plan (planned once, applied open loop)")
+    ax.set_ylabel("entropy (nats)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("what the N = 7 plan promised against what the filter reached")
     return ax

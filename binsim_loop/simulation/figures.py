@@ -6,7 +6,14 @@
   belief against time (2b).
 - **Fig. 3** (`fig3_jobs`): `scenarios/paper_fig3.toml` in model mode (measurements of eq. (2),
   one srUKF), 7 steps, R seeded runs for N = 1 and 2 (receding horizon) and N = 7 planned once
-  at the start and applied open loop: box plots of the entropy at k = 1..7.
+  at the start and applied open loop, under each reward (``planner.reward``: the paper's J_N,
+  and the entropy the filter will reach): box plots of the entropy at k = 1..7. The protocol:
+  the source drawn from the prior for every run (``run.truth = "prior"``, the default: the
+  measurement process of eq. (2) with the state distributed as the planner believes), or
+  fixed at the scenario's position. The same seeds run every configuration, so differences
+  are paired (`paired_differences`).
+- **Predictions** (`prediction_rows`): the N = 7 plan's own prediction J_1 … J_7 (the reward of
+  its first k controls, from the prior) against the mean entropy reached at k = 1..7.
 
 The runs go through `binsim_loop.simulation.batch`, so they run in parallel and resume.
 """
@@ -21,10 +28,15 @@ from binsim_loop.simulation.batch import BatchJob
 __all__ = [
     "FIG2_HORIZONS",
     "FIG3_CONFIGS",
+    "FIG3_REWARDS",
     "fig2_jobs",
     "fig2_tables",
+    "fig3_by_label",
     "fig3_jobs",
+    "fig3_label",
     "fig3_tables",
+    "paired_differences",
+    "prediction_rows",
 ]
 
 FIG2_HORIZONS = (1, 2, 3, 5)
@@ -34,6 +46,10 @@ FIG3_CONFIGS = {
     "N2": ("planner.horizon=2",),
     "N7_open_loop": ("planner.horizon=7", "planner.receding=false"),
 }
+#: The rewards Fig. 3 is drawn under (``planner.reward``).
+FIG3_REWARDS = ("paper", "filter")
+#: z of a two-sided 95 % interval of a normal mean.
+Z95 = 1.959963984540054
 
 
 def fig2_jobs(seed: int = 1) -> list[BatchJob]:
@@ -42,14 +58,102 @@ def fig2_jobs(seed: int = 1) -> list[BatchJob]:
     return [BatchJob(path, (f"planner.horizon={n}",), seed, f"fig2_N{n}") for n in FIG2_HORIZONS]
 
 
-def fig3_jobs(runs: int, first_seed: int = 1) -> list[BatchJob]:
-    """``runs`` model-mode runs of paper_fig3 for each of N = 1, 2 and 7 (open loop)."""
+def fig3_label(reward: str, config: str) -> str:
+    """The batch label of a Fig. 3 configuration, e.g. ``fig3_filter_N7_open_loop``."""
+    return f"fig3_{reward}_{config}"
+
+
+def fig3_jobs(
+    runs: int, rewards=FIG3_REWARDS, truth: str = "prior", first_seed: int = 1
+) -> list[BatchJob]:
+    """``runs`` model-mode runs of paper_fig3 for N = 1, 2 and 7 (open loop), per reward.
+
+    Parameters
+    ----------
+    runs : int
+    rewards : sequence of str
+        ``planner.reward`` values.
+    truth : {"prior", "source"}
+        ``run.truth``: the source drawn from the prior per run, or fixed.
+    first_seed : int
+
+    Returns
+    -------
+    list of BatchJob
+        Seed by seed across the configurations (so that progress estimates average them).
+    """
     path = str(shipped_scenario("paper_fig3.toml"))
-    return [
-        BatchJob(path, overrides, first_seed + i, f"fig3_{label}")
+    configs = [
+        (fig3_label(reward, label), (*overrides, f"planner.reward={reward}", f"run.truth={truth}"))
+        for reward in rewards
         for label, overrides in FIG3_CONFIGS.items()
-        for i in range(runs)
     ]
+    return [
+        BatchJob(path, overrides, first_seed + i, label)
+        for i in range(runs)
+        for label, overrides in configs
+    ]
+
+
+def fig3_by_label(records: list, rewards=FIG3_REWARDS) -> dict[str, list]:
+    """Fig. 3's records by label, in the order of `FIG3_REWARDS` × `FIG3_CONFIGS`, by seed."""
+    by_label = {fig3_label(r, c): [] for r in rewards for c in FIG3_CONFIGS}
+    for record in records:
+        by_label[record.label].append(record)
+    for recs in by_label.values():
+        recs.sort(key=lambda r: r.seed)
+    return by_label
+
+
+def paired_differences(a: list, b: list, k: int) -> dict:
+    """Mean of ``H_a(k) - H_b(k)`` over runs paired by seed, with its 95 % interval.
+
+    Parameters
+    ----------
+    a, b : list of RunRecord
+        The same seeds.
+    k : int
+        Step.
+
+    Returns
+    -------
+    dict
+        ``mean_nats``, ``ci95_nats`` (half-width, normal approximation), ``runs``.
+    """
+    seeds_a, seeds_b = [r.seed for r in a], [r.seed for r in b]
+    if seeds_a != seeds_b:
+        raise ValueError("paired differences need the same seeds in the same order")
+    d = np.array([x.entropy[k] - y.entropy[k] for x, y in zip(a, b, strict=True)])
+    half = Z95 * d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float("nan")
+    return {"mean_nats": float(d.mean()), "ci95_nats": float(half), "runs": len(d)}
+
+
+def prediction_rows(records_by_reward: dict, predict) -> tuple[list[str], list[list]]:
+    """The N = 7 plan's predictions J_1..J_7 against the mean entropy reached at k = 1..7.
+
+    Parameters
+    ----------
+    records_by_reward : dict
+        reward → the N = 7 open-loop runs under it (one plan: the same controls in every run).
+    predict : callable
+        ``predict(controls (k, 3), reward) -> J_k`` (nats): the reward of the plan's first k
+        controls from the prior.
+
+    Returns
+    -------
+    columns, rows
+        ``reward, k, predicted_nats, reached_mean_nats, reached_ci95_nats, runs``.
+    """
+    columns = ["reward", "k", "predicted_nats", "reached_mean_nats", "reached_ci95_nats", "runs"]
+    rows = []
+    for reward, recs in records_by_reward.items():
+        plan = recs[0].control[:-1]
+        h = np.array([r.entropy for r in recs])
+        for k in range(1, len(plan) + 1):
+            col = h[:, k]
+            half = Z95 * col.std(ddof=1) / np.sqrt(len(col)) if len(col) > 1 else float("nan")
+            rows.append([reward, k, float(predict(plan[:k], reward)), col.mean(), half, len(col)])
+    return columns, rows
 
 
 def fig2_tables(records: list):
