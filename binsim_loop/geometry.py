@@ -37,19 +37,24 @@ __all__ = [
 
 
 def wrap_angle(angle):
-    """Wrap an angle to (-π, π].
+    """Wrap angles to (-π, π], generic over dual numbers.
+
+    ``angle - 2π ⌈(angle - π) / 2π⌉``: the shift is piecewise constant, so a dual's derivative
+    passes unchanged.
 
     Parameters
     ----------
-    angle : float or ndarray, rad
+    angle : float, ndarray or Dual, rad
 
     Returns
     -------
-    float or ndarray, rad
+    same type, rad
         The same angle in (-π, π].
     """
-    # π - ((π - a) mod 2π) lies in (-π, π] and maps -π to π
-    wrapped = np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2 * np.pi)
+    if type(angle) is Dual:
+        return angle - (2.0 * np.pi) * np.ceil((angle.value - np.pi) / (2.0 * np.pi))
+    angle = np.asarray(angle, dtype=float)
+    wrapped = angle - (2.0 * np.pi) * np.ceil((angle - np.pi) / (2.0 * np.pi))
     return wrapped if wrapped.ndim else float(wrapped)
 
 
@@ -69,24 +74,20 @@ def rotation(phi):
 
 
 def azimuth(e_y, e_z):
-    """Azimuth θ of a point of the head frame: ``-atan2(e_y, e_z)``.
+    """Azimuth θ of a point of the head frame: ``-atan2(e_y, e_z)``, generic over duals.
 
     Parameters
     ----------
-    e_y, e_z : float or ndarray, m
+    e_y, e_z : float, ndarray or Dual, m
         Coordinates in the head frame (y to the left ear, z to the front).
 
     Returns
     -------
-    float or ndarray, rad
-        Positive to the right, 0 in front, in (-π, π] (straight behind is +π).
+    same type, rad
+        Positive to the right, 0 in front, in [-π, π] (straight behind is π, or -π for
+        ``e_y = +0``: the same direction).
     """
-    theta = -np.arctan2(e_y, e_z)
-    return (
-        np.where(theta == -np.pi, np.pi, theta)
-        if np.ndim(theta)
-        else (np.pi if theta == -np.pi else float(theta))
-    )
+    return -array_namespace(e_y, e_z).arctan2(e_y, e_z)
 
 
 def motion(x, u):

@@ -30,10 +30,11 @@ RIGHT, LEFT = np.pi / 2, -np.pi / 2
 
 @pytest.mark.parametrize(
     ("e_y", "e_z", "theta"),
-    [(0, 1, 0.0), (1, 0, LEFT), (-1, 0, RIGHT), (-1, 1, np.pi / 4), (0, -1, np.pi)],
+    [(0, 1, 0.0), (1, 0, LEFT), (-1, 0, RIGHT), (-1, 1, np.pi / 4), (-1e-9, -1, np.pi)],
 )
 def test_azimuth_is_positive_to_the_right(e_y, e_z, theta):
     assert azimuth(e_y, e_z) == pytest.approx(theta)
+    assert abs(azimuth(0.0, -1.0)) == pytest.approx(np.pi)  # straight behind: ±π
 
 
 def test_sofa_azimuth_is_counter_clockwise():
@@ -46,6 +47,12 @@ def test_sofa_azimuth_is_counter_clockwise():
 def test_wrap_angle_lands_in_minus_pi_to_pi():
     assert wrap_angle(3 * np.pi / 2) == pytest.approx(-np.pi / 2)
     assert wrap_angle(-np.pi) == pytest.approx(np.pi)
+    assert wrap_angle(np.pi) == pytest.approx(np.pi)
+    from binsim_loop import dual
+
+    d = wrap_angle(dual.seed(np.array([7.0, -4.0])))  # generic over duals: derivative kept
+    np.testing.assert_allclose(d.value, [7.0 - 2 * np.pi, -4.0 + 2 * np.pi])
+    np.testing.assert_array_equal(d.deriv, np.eye(2))
 
 
 def test_turning_right_puts_the_front_source_on_the_left():

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from binsim_loop.dual import array_namespace
+from binsim_loop.geometry import azimuth
 
 __all__ = [
     "DEFAULT_HEAD_RADIUS_M",
@@ -189,8 +190,7 @@ def position_azimuth(x: Any) -> Any:
     -------
     ndarray or Dual, shape (...), rad, positive to the right
     """
-    xp = array_namespace(x)
-    return -xp.arctan2(x[..., 0], x[..., 1])
+    return azimuth(x[..., 0], x[..., 1])
 
 
 @dataclass(frozen=True)

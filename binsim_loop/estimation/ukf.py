@@ -32,6 +32,7 @@ import numpy as np
 from binsim_loop import dual
 from binsim_loop.dual import array_namespace
 from binsim_loop.geometry import motion as rigid_motion  # eq. (3): its one implementation
+from binsim_loop.geometry import wrap_angle
 
 __all__ = [
     "Innovation",
@@ -172,19 +173,8 @@ class Innovation:
         return -0.5 * (xp.log(2.0 * np.pi * self.variance) + nu * nu / self.variance)
 
 
-def wrap_innovation(angle: Any) -> Any:
-    """Wrap angles to (-π, π], generic over duals (the shift is piecewise constant).
-
-    Parameters
-    ----------
-    angle : float, ndarray or Dual, rad
-
-    Returns
-    -------
-    same type, rad
-    """
-    turns = np.ceil((dual.value(angle) - np.pi) / (2.0 * np.pi))
-    return angle - (2.0 * np.pi) * turns
+#: The wrap of an angular innovation to (-π, π] (`binsim_loop.geometry.wrap_angle`).
+wrap_innovation = wrap_angle
 
 
 def sigma_points(mean: Any, sqrt_cov: Any, params: UnscentedParams = DEFAULT_PARAMS) -> Any:
