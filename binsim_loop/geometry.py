@@ -157,12 +157,13 @@ def world_to_head(points, pose):
     Returns
     -------
     ndarray, shape (..., 2), m
+
+    Notes
+    -----
+    This is eq. (3) with the pose as the control: from F_0, the head moved by ``(y, z)`` and
+    turned by its heading (`motion`).
     """
-    points = np.asarray(points, dtype=float)
-    pose = np.asarray(pose, dtype=float)
-    d = points - pose[..., :2]
-    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+    return motion(points, pose)
 
 
 def head_to_world(points, pose):
