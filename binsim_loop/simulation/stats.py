@@ -182,6 +182,7 @@ def goal_sweep_rows(groups: dict[float, list]) -> tuple[list[str], list[list]]:
         "front_back_success_rate",
         "final_entropy_nats_mean",
         "goal_distance_final_m_median",
+        "run_steps",
     ]
     rows = []
     for weight, records in groups.items():
@@ -199,6 +200,7 @@ def goal_sweep_rows(groups: dict[float, list]) -> tuple[list[str], list[list]]:
                 s["front_back_success_rate"],
                 s["final_entropy_nats_mean"],
                 float(np.median([r.goal_distance_m[-1] for r in records])),
+                int(records[0].steps),
             ]
         )
     return columns, rows
@@ -217,7 +219,7 @@ def goal_sweep_markdown(columns: list[str], rows: list[list], title: str) -> str
         "final entropy",
     ]
     lines = [f"# {title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for w, n, rate, med, _mean, err, q90, fb, h, _dist in rows:
+    for w, n, rate, med, _mean, err, q90, fb, h, _dist, _steps in rows:
         steps = "—" if not np.isfinite(med) else f"{med:.0f}"
         lines.append(
             f"| {w:g} | {n} | {rate * 100:.0f} % | {steps} | {err * 100:.1f} cm | "
