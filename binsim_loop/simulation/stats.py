@@ -31,7 +31,7 @@ def entropy_quantiles(records: list) -> tuple[list[str], list[list]]:
 
 
 def run_rows(records: list) -> tuple[list[str], list[list]]:
-    """One row per run: ``label, seed, final_error_m, final_entropy_nats, front_back_correct``."""
+    """One row per run: label, seed, final error and entropy, front/back, planner time, cuts."""
     columns = [
         "label",
         "seed",
@@ -39,6 +39,7 @@ def run_rows(records: list) -> tuple[list[str], list[list]]:
         "final_entropy_nats",
         "front_back_correct",
         "planner_ms_median",
+        "steps_cut",
     ]
     rows = [
         [
@@ -48,6 +49,7 @@ def run_rows(records: list) -> tuple[list[str], list[list]]:
             r.final_entropy,
             int(r.front_back_correct),
             r.planner_ms_median if r.planner_ms_median is not None else float("nan"),
+            r.steps_cut,
         ]
         for r in records
     ]
@@ -69,6 +71,7 @@ def summary_statistics(records: list) -> dict:
         "final_entropy_nats_mean": float(ent.mean()),
         "final_entropy_nats_median": float(np.median(ent)),
         "planner_ms_median": float(np.median(ms)) if len(ms) else None,
+        "steps_cut_total": int(sum(r.steps_cut for r in records)),
     }
 
 
