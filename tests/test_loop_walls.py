@@ -72,3 +72,14 @@ def test_a_goal_pulls_the_head_and_zero_weight_changes_nothing(weight):
             else True
         )
         assert goal.goal_distance_m[-1] < np.hypot(-1.0, 0.5) - 0.3
+
+
+def test_cues_calibrate_in_a_room_for_a_head_close_to_a_wall():
+    """The room's listening windows come from inside the room even 0.3 m from a wall (they
+    used to end in an error about a source position the user never gave)."""
+    from binsim_loop.simulation.scene import cue_model, load_scenario_hrirs
+
+    wall = ROOT / "scenarios" / "room_office_wall.toml"
+    scenario = load_scenario(wall, ["room.max_order=1", "room.tail=false"])
+    model = cue_model(scenario, load_scenario_hrirs(scenario))
+    assert np.isfinite(model.gcc_sharpness) and model.gcc_sharpness > 0

@@ -411,14 +411,20 @@ def room_listening(inputs: CueCalibrationInputs, hrir_set: HrirSet, rings):
     track = PoseTrack.static(pose)
     lead = int(0.3 * hrir_set.fs)
 
+    floor = room_floor(room)
+
     def simulate(theta, n, snr_db, rng):
+        direction = np.array([-np.sin(theta), np.cos(theta)])
         for r in distance * 0.8 ** np.arange(12):  # the farthest spot inside the room
-            source = head_to_world(np.array([-r * np.sin(theta), r * np.cos(theta)]), pose)
+            source = head_to_world(r * direction, pose)
             try:
                 check_room(room, source, [pose[:2]])
                 break
             except ScenarioError:
                 continue
+        else:  # a wall nearer still (a head close to it): 90 % of the way there
+            far = head_to_world(100.0 * direction, pose)
+            source = pose[:2] + 0.9 * floor.reach(pose[:2], far) * (far - pose[:2])
         model = room_model(room, source, hrir_set, renderer.sound_speed, rng, rings)
         signal = bandpass_noise(lead + n, hrir_set.fs, rng, inputs.center_hz, inputs.bandwidth_hz)
         ears = render_room(renderer, signal, model, track, lead, lead + n)
