@@ -43,6 +43,7 @@ from binsim_loop import dual
 from binsim_loop.estimation.gmukf import Mixture
 from binsim_loop.estimation.ukf import DEFAULT_PARAMS, UnscentedParams, entropy
 from binsim_loop.geometry import motion
+from binsim_loop.planning import kernel
 from binsim_loop.planning.goal import Goal, goal_cost
 from binsim_loop.planning.measurement import MeasurementModel
 from binsim_loop.planning.rewards import (
@@ -174,6 +175,10 @@ class OptimiserSettings:
         Samples per round of a derivative-free polish of the answer (`_polish`); None:
         `POLISH_SAMPLES` for N = 2 (lateral beliefs put the minimum on creases of the reward,
         where the gradient steps zig-zag) and none otherwise.
+    fast_kernel : bool
+        Evaluate the named rewards on the float kernel with its reverse-mode gradient
+        (`binsim_loop.planning.kernel`); False: on the dual-number reference (the same numbers
+        to rounding, several times slower).
     """
 
     n_starts: int = 3
@@ -186,6 +191,7 @@ class OptimiserSettings:
     n_memory: int = 5
     keep_after: int = 3
     n_polish: int | None = None
+    fast_kernel: bool = True
 
 
 @dataclass(frozen=True)
@@ -629,12 +635,20 @@ def _reward_name(reward: str | Reward) -> str:
 
 
 class _Objective:
-    """The weight-averaged reward of a set of Gaussians plus the goal's cost, counted."""
+    """The weight-averaged reward of a set of Gaussians plus the goal's cost, counted.
 
-    def __init__(self, weights, means, sqrt_covs, measurement, params, reward, goal=None):
+    The named rewards run on the float kernel with its adjoint gradient
+    (`binsim_loop.planning.kernel`) unless ``fast`` is false; a callable reward, or
+    ``fast=False``, runs on the dual-number reference (`binsim_loop.planning.rewards`).
+    """
+
+    def __init__(
+        self, weights, means, sqrt_covs, measurement, params, reward, goal=None, fast=True
+    ):
         self.parts = list(zip(weights, means, sqrt_covs, strict=True))
         self.measurement, self.params = measurement, params
         self.reward = reward_function(reward)
+        self.kernel = kernel.supports(reward) if fast else None
         self.goal = goal if goal is not None and goal.weight > 0 else None
         self.n_values = 0
         self.n_gradients = 0
@@ -643,9 +657,11 @@ class _Objective:
         self.n_values += math.prod(np.shape(controls)[:-2])
         total = 0.0
         for w, m, s in self.parts:
-            total = total + w * np.asarray(
-                self.reward(controls, m, s, self.measurement, self.params)
-            )
+            if self.kernel is not None:
+                j = kernel.kernel_value(controls, m, s, self.measurement, self.params, self.kernel)
+            else:
+                j = np.asarray(self.reward(controls, m, s, self.measurement, self.params))
+            total = total + w * j
         if self.goal is not None:
             total = total + goal_cost(np.asarray(controls, dtype=float), self.goal)
         return np.asarray(total)
@@ -654,7 +670,14 @@ class _Objective:
         self.n_gradients += math.prod(np.shape(controls)[:-2])
         j_total, g_total = 0.0, 0.0
         for w, m, s in self.parts:
-            j, g = value_and_gradient(controls, m, s, self.measurement, self.params, self.reward)
+            if self.kernel is not None:
+                j, g = kernel.kernel_value_and_gradient(
+                    controls, m, s, self.measurement, self.params, self.kernel
+                )
+            else:
+                j, g = value_and_gradient(
+                    controls, m, s, self.measurement, self.params, self.reward
+                )
             j_total, g_total = j_total + w * j, g_total + w * g
         if self.goal is not None:  # the same forward-mode duals as the reward's
             controls = np.asarray(controls, dtype=float)
@@ -801,7 +824,9 @@ def _plan(
     measurement = MeasurementModel.default() if measurement is None else measurement
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     r_max, phi_max, scale = limits.r_max, limits.phi_max, limits.scale
-    objective = _Objective(weights, means, sqrt_covs, measurement, params, reward, goal)
+    objective = _Objective(
+        weights, means, sqrt_covs, measurement, params, reward, goal, settings.fast_kernel
+    )
 
     s = settings
     n_stall = (2 if horizon == 1 else 3) if s.n_stall is None else s.n_stall

@@ -1,0 +1,491 @@
+"""The rewards' fast float kernel: value and reverse-mode (adjoint) gradient, batched.
+
+`binsim_loop.planning.rewards` writes the two rewards once, generic over dual numbers, and
+differentiates them in forward mode: every operation carries 3N derivative directions, and the
+planner's time went into the Python overhead of those many small dual operations. This module
+computes the same numbers on plain float arrays, with the gradient by a hand-written reverse
+pass (the adjoint of each stage, in reverse order), so one value-and-gradient evaluation costs
+about three value evaluations whatever N. It is checked against the dual-number reference to
+~1e-9 relative (values and gradients) and against central finite differences
+(``tests/test_planner_kernel.py``).
+
+The stages, all batched over the leading axes of ``controls`` (sequences) and a trailing axis
+of UKF trajectories:
+
+- ``_future``: eq. (8)'s Gaussian approximation ``N(ẑ, C)`` of the next D ITDs, the prior's
+  sigma points pushed through the motions of eq. (3) and h, ``C = L Lᵀ`` (Cholesky);
+- ``_move``: the exact time update of eq. (3) on ``(m, P)``;
+- ``_predict``: eqs. (5)-(6), the unscented ``ẑ``, ``S`` and ``P_xz`` of a 2-D belief;
+- ``_update``: eq. (7), ``m + K ν``, ``P - P_xz P_xzᵀ / S``.
+
+The adjoint of the rotation by φ uses ``dR(φ)/dφ = R(φ) Ω``: with ``x' = R(φ)ᵀ(x - T)`` and
+``P' = R(φ)ᵀ P R(φ)``, ``dx'/dφ = Ωᵀ x' = (x'_z, -x'_y)`` and ``dP'/dφ = Ωᵀ P' + P' Ω``.
+The adjoint of the Cholesky factor is Murray's (2016): ``C̄ = L⁻ᵀ Φ(Lᵀ L̄) L⁻¹``.
+
+Supported: the two named rewards with any `binsim_loop.cues.itd_model.ItdModel` (closed-form
+h̄' for Woodworth-Schlosberg and the sine series; a one-direction dual number through the
+model's own function otherwise).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import numpy as np
+
+from binsim_loop import dual
+from binsim_loop.cues.itd_model import sine_series_itd, woodworth_itd
+from binsim_loop.estimation.ukf import UnscentedParams, entropy, sigma_points
+from binsim_loop.planning.measurement import MeasurementModel
+
+__all__ = ["KERNEL_REWARDS", "kernel_value", "kernel_value_and_gradient"]
+
+LOG_2PI_E = float(np.log(2.0 * np.pi * np.e))
+_VAR_FLOOR = float(np.finfo(float).eps)  # as in `binsim_loop.planning.rewards`
+
+#: Rewards this kernel computes.
+KERNEL_REWARDS = ("paper", "filter")
+
+
+# ------------------------------------------------------------------------------------------------
+# h̄ and its derivative
+# ------------------------------------------------------------------------------------------------
+def _itd_and_slope(measurement: MeasurementModel, theta: np.ndarray, slope: bool):
+    """h̄(θ) (s) and, if ``slope``, dh̄/dθ (s/rad), elementwise.
+
+    At the Woodworth kink (``cos θ = 0`` exactly) the slope is that of the dual-number
+    reference (`binsim_loop.cues.itd_model.lateral_angle`): the mean of the one-sided ones.
+    """
+    model = measurement.itd_model
+    if model.function is woodworth_itd:
+        k = model.parameters.get("head_radius_m", 0.0875) / model.parameters.get(
+            "sound_speed", 343.0
+        )
+        s, c = np.sin(theta), np.cos(theta)
+        ac = np.abs(c)
+        z = k * (np.arctan2(s, ac) + s)
+        if not slope:
+            return z, None
+        # d atan2(s, |c|) = (|c| c + s² sign c) / (c² + s²), as the duals compute it
+        return z, k * ((ac * c + s * s * np.sign(c)) / (c * c + s * s) + c)
+    if model.function is sine_series_itd:
+        orders = np.asarray(model.parameters.get("orders", (1, 3, 5)), dtype=float)
+        b = np.asarray(model.parameters["coefficients"], dtype=float)
+        mt = theta[..., None] * orders
+        z = np.sin(mt) @ b
+        return z, (np.cos(mt) @ (b * orders) if slope else None)
+    if not slope:
+        return np.asarray(model(theta), dtype=float), None
+    out = model(dual.Dual(theta, np.ones(theta.shape + (1,))))
+    return np.asarray(dual.value(out), float), np.asarray(dual.derivative(out, 1))[..., 0]
+
+
+# ------------------------------------------------------------------------------------------------
+# stages and their adjoints; a state is a tuple (m_y, m_z, P_00, P_10, P_11) of arrays (..., M)
+# ------------------------------------------------------------------------------------------------
+def _move(state, c, s, ty, tz):
+    """Eq. (3) on (m, P): ``m' = R(φ)ᵀ (m - T)``, ``P' = R(φ)ᵀ P R(φ)``; c, s, ty, tz (..., 1)."""
+    my, mz, p00, p10, p11 = state
+    dy, dz = my - ty, mz - tz
+    cc, ss, cs = c * c, s * s, c * s
+    return (
+        c * dy + s * dz,
+        c * dz - s * dy,
+        cc * p00 + 2.0 * cs * p10 + ss * p11,
+        cs * (p11 - p00) + (cc - ss) * p10,
+        ss * p00 - 2.0 * cs * p10 + cc * p11,
+    )
+
+
+def _move_back(moved, adj, c, s):
+    """Adjoint of `_move`: the state's adjoint and (T̄_y, T̄_z, φ̄) summed over trajectories."""
+    my, mz, p00, p10, p11 = moved
+    gy, gz, g00, g10, g11 = adj
+    cc, ss, cs = c * c, s * s, c * s
+    dy = c * gy - s * gz
+    dz = s * gy + c * gz
+    phi = gy * mz - gz * my + 2.0 * p10 * (g00 - g11) + g10 * (p11 - p00)
+    back = (
+        dy,
+        dz,
+        cc * g00 - cs * g10 + ss * g11,
+        2.0 * cs * (g00 - g11) + (cc - ss) * g10,
+        ss * g00 + cs * g10 + cc * g11,
+    )
+    return back, -dy.sum(-1), -dz.sum(-1), phi.sum(-1)
+
+
+_DEV_A = np.array([0.0, 1.0, 0.0, -1.0, 0.0])  # sigma points 0..4: m, m ± σ L[:, 0], ...
+_DEV_D = np.array([0.0, 0.0, 1.0, 0.0, -1.0])  # ... m ± σ L[:, 1]
+
+
+def _predict(state, measurement, w2, slope):
+    """Eqs. (5)-(6): ``ẑ``, ``S`` (with R), ``P_xz`` of 2-D beliefs, and the tape of the pass.
+
+    The sigma points are those of `binsim_loop.estimation.ukf.sigma_points`, from the lower
+    Cholesky factor ``[[a, 0], [b, d]]`` of P in closed form (the floor on ``d²`` as in
+    `binsim_loop.planning.rewards`).
+    """
+    my, mz, p00, p10, p11 = state
+    a = np.sqrt(p00)
+    b = p10 / a
+    q = p11 - b * b
+    floor = _VAR_FLOOR * p11
+    use_q = q >= floor
+    d = np.sqrt(np.where(use_q, q, floor))
+    sa, sb, sd = w2.scale * a, w2.scale * b, w2.scale * d
+    dev_y = sa[..., None] * _DEV_A
+    dev_z = sb[..., None] * _DEV_A + sd[..., None] * _DEV_D
+    y = my[..., None] + dev_y
+    z = mz[..., None] + dev_z
+    theta = -np.arctan2(y, z)
+    itd, hp = _itd_and_slope(measurement, theta, slope)
+    z_mean = itd @ w2.mean
+    dz = itd - z_mean[..., None]
+    wdz = dz * w2.cov
+    variance = np.einsum("...s,...s->...", wdz, dz) + measurement.noise_variance_s2
+    g1 = wdz[..., 1] - wdz[..., 3]
+    g2 = wdz[..., 2] - wdz[..., 4]
+    pxz_y = sa * g1
+    pxz_z = sb * g1 + sd * g2
+    tape = (a, b, d, use_q, sa, sb, sd, y, z, hp, dz, g1, g2) if slope else None
+    return (z_mean, variance, pxz_y, pxz_z), tape
+
+
+def _predict_back(tape, adj, w2):
+    """Adjoint of `_predict`: from (ẑ̄, S̄, P̄_xz,y, P̄_xz,z) to the state's adjoint."""
+    a, b, d, use_q, sa, sb, sd, y, z, hp, dz, g1, g2 = tape
+    zb, sbar, py, pz = adj
+    bar_sa = py * g1
+    bar_sb = pz * g1
+    bar_sd = pz * g2
+    bar_g1 = py * sa + pz * sb
+    bar_g2 = pz * sd
+    # d̄z_s = w_c,s (2 S̄ dz_s + ḡ(s)), ḡ = (0, ḡ1, ḡ2, -ḡ1, -ḡ2)
+    bar_dz = w2.cov * (
+        (2.0 * sbar)[..., None] * dz + bar_g1[..., None] * _DEV_A + bar_g2[..., None] * _DEV_D
+    )
+    zb_total = zb - bar_dz.sum(-1)
+    bar_z = bar_dz + zb_total[..., None] * w2.mean
+    bar_theta = bar_z * hp
+    rho2 = y * y + z * z
+    bar_y = -bar_theta * z / rho2  # θ = -atan2(y, z)
+    bar_zc = bar_theta * y / rho2
+    bar_sa = bar_sa + bar_y @ _DEV_A
+    bar_sb = bar_sb + bar_zc @ _DEV_A
+    bar_sd = bar_sd + bar_zc @ _DEV_D
+    bar_a, bar_b, bar_d = w2.scale * bar_sa, w2.scale * bar_sb, w2.scale * bar_sd
+    bar_v = bar_d / (2.0 * d)
+    bar_q = np.where(use_q, bar_v, 0.0)
+    bar_p11 = bar_q + np.where(use_q, 0.0, _VAR_FLOOR * bar_v)
+    bar_b = bar_b - 2.0 * b * bar_q
+    bar_p10 = bar_b / a
+    bar_a = bar_a - bar_b * b / a
+    bar_p00 = bar_a / (2.0 * a)
+    return (bar_y.sum(-1), bar_zc.sum(-1), bar_p00, bar_p10, bar_p11)
+
+
+def _update(state, pred, z):
+    """Eq. (7): ``m + K (z - ẑ)``, ``P - P_xz P_xzᵀ / S``, ``K = P_xz / S``."""
+    my, mz, p00, p10, p11 = state
+    z_mean, variance, py, pz = pred
+    ky, kz = py / variance, pz / variance
+    nu = z - z_mean
+    return (my + ky * nu, mz + kz * nu, p00 - ky * py, p10 - kz * py, p11 - kz * pz), (ky, kz, nu)
+
+
+def _update_back(state_adj, pred, tape):
+    """Adjoint of `_update`: adjoints of the prior state, of the prediction and of z."""
+    gy, gz, g00, g10, g11 = state_adj
+    _, variance, py, pz = pred
+    ky, kz, nu = tape
+    bar_ky, bar_kz = gy * nu, gz * nu
+    bar_nu = gy * ky + gz * kz
+    bar_py = (bar_ky - 2.0 * g00 * py - g10 * pz) / variance
+    bar_pz = (bar_kz - g10 * py - 2.0 * g11 * pz) / variance
+    bar_s = -(bar_ky * ky + bar_kz * kz) / variance + g00 * ky * ky + g10 * ky * kz + g11 * kz * kz
+    return state_adj, (-bar_nu, bar_s, bar_py, bar_pz), bar_nu
+
+
+def _future(controls, c, s, mean, sqrt_cov, measurement, params, n_steps, slope):
+    """Eq. (8): ``ẑ`` (..., D) and the Cholesky factor L (..., D, D) of C, and the tape."""
+    w2 = params.weights(2)
+    x = sigma_points(np.asarray(mean, float), np.asarray(sqrt_cov, float), params)  # (5, 2)
+    py, pz = x[:, 0], x[:, 1]
+    ys, zs = [], []
+    for step in range(n_steps):
+        dy = py - controls[..., step, 0, None]
+        dz = pz - controls[..., step, 1, None]
+        cs, sn = c[..., step, None], s[..., step, None]
+        py, pz = cs * dy + sn * dz, cs * dz - sn * dy
+        ys.append(py)
+        zs.append(pz)
+    y = np.stack(ys, axis=-1)  # (..., 5, D)
+    z = np.stack(zs, axis=-1)
+    itd, hp = _itd_and_slope(measurement, -np.arctan2(y, z), slope)
+    z_hat = np.einsum("s,...sl->...l", w2.mean, itd)
+    dev = itd - z_hat[..., None, :]
+    cov = np.einsum("...sa,...sb->...ab", dev * w2.cov[:, None], dev)
+    chol = np.linalg.cholesky(cov + measurement.noise_variance_s2 * np.eye(n_steps))
+    tape = (y, z, hp, dev, chol) if slope else None
+    return z_hat, chol, tape
+
+
+def _future_back(tape, bar_zhat, bar_chol, c, s, w2, grad):
+    """Adjoint of `_future`; adds the controls' adjoints into ``grad`` (..., N, 3)."""
+    y, z, hp, dev, chol = tape
+    n_steps = chol.shape[-1]
+    linv = np.linalg.inv(chol)
+    phi = np.tril(np.swapaxes(chol, -1, -2) @ bar_chol)
+    idx = np.arange(n_steps)
+    phi[..., idx, idx] *= 0.5
+    bar_cov = np.swapaxes(linv, -1, -2) @ phi @ linv  # Murray (2016)
+    bar_cov = bar_cov + np.swapaxes(bar_cov, -1, -2)
+    bar_dev = w2.cov[:, None] * np.einsum("...ab,...sb->...sa", bar_cov, dev)
+    total = bar_zhat - bar_dev.sum(-2)
+    bar_theta = (bar_dev + w2.mean[:, None] * total[..., None, :]) * hp
+    rho2 = y * y + z * z
+    bar_y = -bar_theta * z / rho2
+    bar_z = bar_theta * y / rho2
+    gy = np.zeros(bar_y.shape[:-1])
+    gz = np.zeros(bar_y.shape[:-1])
+    for step in range(n_steps - 1, -1, -1):
+        gy = gy + bar_y[..., step]
+        gz = gz + bar_z[..., step]
+        cs, sn = c[..., step, None], s[..., step, None]
+        grad[..., step, 2] += np.sum(gy * z[..., step] - gz * y[..., step], axis=-1)
+        gy, gz = cs * gy - sn * gz, sn * gy + cs * gz
+        grad[..., step, 0] -= gy.sum(-1)
+        grad[..., step, 1] -= gz.sum(-1)
+
+
+def _initial_state(mean, sqrt_cov, batch, m):
+    cov = sqrt_cov @ sqrt_cov.T
+    values = (mean[0], mean[1], cov[0, 0], cov[1, 0], cov[1, 1])
+    return tuple(np.full(batch + (m,), float(v)) for v in values)
+
+
+@functools.lru_cache(maxsize=64)
+def _selection(columns: tuple, n_steps: int) -> np.ndarray:
+    """One-hot (M, D): trajectory m takes its offsets from column ``columns[m]`` of L."""
+    out = np.zeros((len(columns), n_steps))
+    out[np.arange(len(columns)), list(columns)] = 1.0
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# the two rewards
+# ------------------------------------------------------------------------------------------------
+def _paper(controls, mean, sqrt_cov, measurement, params, slope):
+    from binsim_loop.planning.rewards import _paper_layout
+
+    horizon = controls.shape[-2]
+    batch = controls.shape[:-2]
+    lay = _paper_layout(horizon, float(params.alpha), float(params.beta), float(params.kappa))
+    w2 = params.weights(2)
+    r = measurement.noise_variance_s2
+    c, s = np.cos(controls[..., 2]), np.sin(controls[..., 2])
+    const = float(entropy(sqrt_cov)) + 0.5 * horizon * np.log(2.0 * np.pi * np.e * r)
+    if horizon >= 2:
+        z_hat, chol, fut_tape = _future(
+            controls, c, s, mean, sqrt_cov, measurement, params, horizon - 1, slope
+        )
+        offsets = np.swapaxes(chol[..., :, lay.column], -1, -2)  # (..., M, N-1)
+        z_points = z_hat[..., None, :] + lay.coefficient * offsets
+    ctrl = [tuple(a[..., i, None] for a in (c, s, controls[..., 0], controls[..., 1]))
+            for i in range(horizon)]  # fmt: skip
+    state = _move(_initial_state(mean, sqrt_cov, batch, 1), *ctrl[0])
+    pred, ptape = _predict(state, measurement, w2, slope)
+    moved, preds, ptapes, utapes = [state], [pred], [ptape], [None]
+    value = 0.5 * (LOG_2PI_E + np.log(pred[1][..., 0]))
+    for step in range(1, horizon):
+        keep = lay.n_ge[step + 1]
+        if step == 1:
+            shape = batch + (keep,)
+            state = tuple(np.broadcast_to(x, shape) for x in state)
+            pred = tuple(np.broadcast_to(x, shape) for x in pred)
+        else:
+            state = tuple(x[..., :keep] for x in state)
+            pred = tuple(x[..., :keep] for x in pred)
+        state, utape = _update(state, pred, z_points[..., :keep, step - 1])
+        state = _move(state, *ctrl[step])
+        pred, ptape = _predict(state, measurement, w2, slope)
+        lo, hi = lay.n_ge[step + 2], lay.n_ge[step + 1]
+        f_i = 0.5 * (LOG_2PI_E + np.log(pred[1][..., lo:hi]))
+        value = value + f_i @ lay.weight[lo:hi]
+        moved.append(state)
+        preds.append(pred)
+        ptapes.append(ptape)
+        utapes.append(utape)
+    value = const - value
+    if not slope:
+        return value, None
+
+    grad = np.zeros(controls.shape)
+    carry_pred = carry_state = None
+    bar_points = np.zeros(z_points.shape) if horizon >= 2 else None
+    for step in range(horizon - 1, -1, -1):
+        pred = preds[step]
+        size = pred[1].shape[-1]
+        zero = np.zeros(batch + (size,))
+        bar_pred = [zero, zero.copy(), zero.copy(), zero.copy()]
+        if step == 0:
+            bar_pred[1] = bar_pred[1] - 0.5 / pred[1]
+        else:
+            lo, hi = lay.n_ge[step + 2], lay.n_ge[step + 1]
+            bar_pred[1][..., lo:hi] -= 0.5 * lay.weight[lo:hi] / pred[1][..., lo:hi]
+        bar_state = [zero.copy() for _ in range(5)]
+        if carry_pred is not None:  # from the update of step + 1 (a prefix, or a branching)
+            k = carry_pred[0].shape[-1]
+            for acc, x in zip(bar_pred + bar_state, carry_pred + carry_state, strict=True):
+                if step == 0:
+                    acc += x.sum(-1, keepdims=True)
+                else:
+                    acc[..., :k] += x
+        back = _predict_back(ptapes[step], bar_pred, w2)
+        bar_moved = tuple(x + y for x, y in zip(back, bar_state, strict=True))
+        bar_prior, gty, gtz, gphi = _move_back(moved[step], bar_moved, *ctrl[step][:2])
+        grad[..., step, 0] += gty
+        grad[..., step, 1] += gtz
+        grad[..., step, 2] += gphi
+        if step == 0:
+            break
+        keep = lay.n_ge[step + 1]
+        prev = (
+            tuple(x[..., :keep] for x in preds[step - 1])
+            if step > 1
+            else tuple(np.broadcast_to(x, batch + (keep,)) for x in preds[0])
+        )
+        carry_state, carry_pred, bar_z = _update_back(bar_prior, prev, utapes[step])
+        carry_state, carry_pred = list(carry_state), list(carry_pred)
+        bar_points[..., :keep, step - 1] += bar_z
+    if horizon >= 2:
+        bar_zhat = bar_points.sum(-2)
+        sel = _selection(tuple(int(i) for i in lay.column), horizon - 1)
+        bar_chol = np.einsum("...ml,mc->...lc", bar_points * lay.coefficient, sel)
+        _future_back(fut_tape, bar_zhat, bar_chol, c, s, w2, grad)
+    return value, grad
+
+
+def _filter(controls, mean, sqrt_cov, measurement, params, slope):
+    from binsim_loop.planning.rewards import _filter_layout
+
+    horizon = controls.shape[-2]
+    batch = controls.shape[:-2]
+    weights, columns, coefs = _filter_layout(
+        horizon, float(params.alpha), float(params.beta), float(params.kappa)
+    )
+    w2 = params.weights(2)
+    c, s = np.cos(controls[..., 2]), np.sin(controls[..., 2])
+    z_hat, chol, fut_tape = _future(
+        controls, c, s, mean, sqrt_cov, measurement, params, horizon, slope
+    )
+    offsets = np.swapaxes(chol[..., :, columns], -1, -2)  # (..., B, N)
+    z_points = z_hat[..., None, :] + coefs[:, None] * offsets
+    ctrl = [tuple(a[..., i, None] for a in (c, s, controls[..., 0], controls[..., 1]))
+            for i in range(horizon)]  # fmt: skip
+    state = _initial_state(mean, sqrt_cov, batch, len(weights))
+    moved, preds, ptapes, utapes = [], [], [], []
+    for step in range(horizon):
+        state = _move(state, *ctrl[step])
+        pred, ptape = _predict(state, measurement, w2, slope)
+        moved.append(state)
+        preds.append(pred)
+        ptapes.append(ptape)
+        state, utape = _update(state, pred, z_points[..., step])
+        utapes.append(utape)
+    _, _, p00, p10, p11 = state
+    det = p00 * p11 - p10 * p10
+    value = (LOG_2PI_E + 0.5 * np.log(det)) @ weights  # eq. (4), n = 2
+    if not slope:
+        return value, None
+
+    grad = np.zeros(controls.shape)
+    half = 0.5 * weights / det
+    zero = np.zeros_like(det)
+    bar_state = (zero, zero, half * p11, -2.0 * half * p10, half * p00)
+    bar_points = np.zeros(z_points.shape)
+    for step in range(horizon - 1, -1, -1):
+        bar_state, bar_pred, bar_z = _update_back(bar_state, preds[step], utapes[step])
+        bar_points[..., step] = bar_z
+        back = _predict_back(ptapes[step], bar_pred, w2)
+        bar_moved = tuple(x + y for x, y in zip(back, bar_state, strict=True))
+        bar_state, gty, gtz, gphi = _move_back(moved[step], bar_moved, *ctrl[step][:2])
+        grad[..., step, 0] += gty
+        grad[..., step, 1] += gtz
+        grad[..., step, 2] += gphi
+    bar_zhat = bar_points.sum(-2)
+    sel = _selection(tuple(int(i) for i in columns), horizon)
+    bar_chol = np.einsum("...ml,mc->...lc", bar_points * coefs[:, None], sel)
+    _future_back(fut_tape, bar_zhat, bar_chol, c, s, w2, grad)
+    return value, grad
+
+
+_KERNELS = {"paper": _paper, "filter": _filter}
+
+
+def kernel_value(
+    controls: np.ndarray,
+    mean: np.ndarray,
+    sqrt_cov: np.ndarray,
+    measurement: MeasurementModel,
+    params: UnscentedParams,
+    reward: str,
+) -> np.ndarray:
+    """The reward ``"paper"`` (J_N, eqs. (8)-(9)) or ``"filter"`` on floats, batched.
+
+    Parameters
+    ----------
+    controls : ndarray, shape (..., N, 3)
+        m, m, rad.
+    mean : ndarray, shape (2,), m
+    sqrt_cov : ndarray, shape (2, 2), m
+        Lower Cholesky factor of the belief covariance.
+    measurement : MeasurementModel
+    params : UnscentedParams
+    reward : {"paper", "filter"}
+
+    Returns
+    -------
+    ndarray, shape (...), nats
+    """
+    controls = np.asarray(controls, dtype=float)
+    value, _ = _KERNELS[reward](
+        controls, np.asarray(mean, float), np.asarray(sqrt_cov, float), measurement, params, False
+    )
+    return value
+
+
+def kernel_value_and_gradient(
+    controls: np.ndarray,
+    mean: np.ndarray,
+    sqrt_cov: np.ndarray,
+    measurement: MeasurementModel,
+    params: UnscentedParams,
+    reward: str,
+) -> tuple[np.ndarray, np.ndarray]:
+    """`kernel_value` and its gradient with respect to all 3N controls (reverse mode).
+
+    Returns
+    -------
+    value : ndarray, shape (...), nats
+    gradient : ndarray, shape (..., N, 3)
+        nats per m (translations) and per rad (rotations).
+    """
+    controls = np.asarray(controls, dtype=float)
+    return _KERNELS[reward](
+        controls, np.asarray(mean, float), np.asarray(sqrt_cov, float), measurement, params, True
+    )
+
+
+def supports(reward: Any) -> str | None:
+    """The kernel's name for ``reward`` (a name or one of the rewards' functions), or None."""
+    from binsim_loop.planning.rewards import REWARDS
+
+    if isinstance(reward, str):
+        return reward if reward in _KERNELS else None
+    for name, fn in REWARDS.items():
+        if reward is fn:
+            return name
+    return None
