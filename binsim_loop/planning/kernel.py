@@ -67,8 +67,8 @@ def _itd_and_slope(measurement: MeasurementModel, theta: np.ndarray, slope: bool
         z = k * (np.arctan2(s, ac) + s)
         if not slope:
             return z, None
-        # d atan2(s, |c|) = (|c| c + s² sign c) / (c² + s²), as the duals compute it
-        return z, k * ((ac * c + s * s * np.sign(c)) / (c * c + s * s) + c)
+        # d atan2(s, |c|) / dθ = (|c| c + s² sign c) / (c² + s²) = sign c (to rounding)
+        return z, k * (np.sign(c) + c)
     if model.function is sine_series_itd:
         orders = np.asarray(model.parameters.get("orders", (1, 3, 5)), dtype=float)
         b = np.asarray(model.parameters["coefficients"], dtype=float)
@@ -132,23 +132,21 @@ def _predict(state, measurement, w2, slope):
     b = p10 / a
     q = p11 - b * b
     floor = _VAR_FLOOR * p11
-    use_q = q >= floor
-    d = np.sqrt(np.where(use_q, q, floor))
+    d = np.sqrt(np.maximum(q, floor))
     sa, sb, sd = w2.scale * a, w2.scale * b, w2.scale * d
-    dev_y = sa[..., None] * _DEV_A
-    dev_z = sb[..., None] * _DEV_A + sd[..., None] * _DEV_D
-    y = my[..., None] + dev_y
-    z = mz[..., None] + dev_z
+    y = my[..., None] + sa[..., None] * _DEV_A
+    z = (mz[..., None] + sb[..., None] * _DEV_A) + sd[..., None] * _DEV_D
     theta = -np.arctan2(y, z)
     itd, hp = _itd_and_slope(measurement, theta, slope)
     z_mean = itd @ w2.mean
     dz = itd - z_mean[..., None]
-    wdz = dz * w2.cov
-    variance = np.einsum("...s,...s->...", wdz, dz) + measurement.noise_variance_s2
-    g1 = wdz[..., 1] - wdz[..., 3]
-    g2 = wdz[..., 2] - wdz[..., 4]
+    variance = (dz * dz) @ w2.cov + measurement.noise_variance_s2
+    # the four outer points share one weight: P_xz needs only the differences of their ITDs
+    g1 = w2.cov[1] * (itd[..., 1] - itd[..., 3])
+    g2 = w2.cov[1] * (itd[..., 2] - itd[..., 4])
     pxz_y = sa * g1
     pxz_z = sb * g1 + sd * g2
+    use_q = q >= floor if slope else None
     tape = (a, b, d, use_q, sa, sb, sd, y, z, hp, dz, g1, g2) if slope else None
     return (z_mean, variance, pxz_y, pxz_z), tape
 
@@ -301,11 +299,7 @@ def _paper(controls, mean, sqrt_cov, measurement, params, slope):
     value = 0.5 * (LOG_2PI_E + np.log(pred[1][..., 0]))
     for step in range(1, horizon):
         keep = lay.n_ge[step + 1]
-        if step == 1:
-            shape = batch + (keep,)
-            state = tuple(np.broadcast_to(x, shape) for x in state)
-            pred = tuple(np.broadcast_to(x, shape) for x in pred)
-        else:
+        if step > 1:  # (at step 1 the one trajectory of F_1 branches by broadcasting)
             state = tuple(x[..., :keep] for x in state)
             pred = tuple(x[..., :keep] for x in pred)
         state, utape = _update(state, pred, z_points[..., :keep, step - 1])
@@ -335,7 +329,7 @@ def _paper(controls, mean, sqrt_cov, measurement, params, slope):
         else:
             lo, hi = lay.n_ge[step + 2], lay.n_ge[step + 1]
             bar_pred[1][..., lo:hi] -= 0.5 * lay.weight[lo:hi] / pred[1][..., lo:hi]
-        bar_state = [zero.copy() for _ in range(5)]
+        bar_state = [np.zeros(moved[step][i].shape[:-1] + (size,)) for i in range(5)]
         if carry_pred is not None:  # from the update of step + 1 (a prefix, or a branching)
             k = carry_pred[0].shape[-1]
             for acc, x in zip(bar_pred + bar_state, carry_pred + carry_state, strict=True):
@@ -352,11 +346,7 @@ def _paper(controls, mean, sqrt_cov, measurement, params, slope):
         if step == 0:
             break
         keep = lay.n_ge[step + 1]
-        prev = (
-            tuple(x[..., :keep] for x in preds[step - 1])
-            if step > 1
-            else tuple(np.broadcast_to(x, batch + (keep,)) for x in preds[0])
-        )
+        prev = tuple(x[..., :keep] for x in preds[step - 1]) if step > 1 else preds[0]
         carry_state, carry_pred, bar_z = _update_back(bar_prior, prev, utapes[step])
         carry_state, carry_pred = list(carry_state), list(carry_pred)
         bar_points[..., :keep, step - 1] += bar_z
@@ -385,7 +375,7 @@ def _filter(controls, mean, sqrt_cov, measurement, params, slope):
     z_points = z_hat[..., None, :] + coefs[:, None] * offsets
     ctrl = [tuple(a[..., i, None] for a in (c, s, controls[..., 0], controls[..., 1]))
             for i in range(horizon)]  # fmt: skip
-    state = _initial_state(mean, sqrt_cov, batch, len(weights))
+    state = _initial_state(mean, sqrt_cov, batch, 1)  # branches into one per Z_j at step 0
     moved, preds, ptapes, utapes = [], [], [], []
     for step in range(horizon):
         state = _move(state, *ctrl[step])
@@ -397,7 +387,8 @@ def _filter(controls, mean, sqrt_cov, measurement, params, slope):
         utapes.append(utape)
     _, _, p00, p10, p11 = state
     det = p00 * p11 - p10 * p10
-    value = (LOG_2PI_E + 0.5 * np.log(det)) @ weights  # eq. (4), n = 2
+    # eq. (4), n = 2 (for N = 1, P_N is one for all Z_j: the update does not read z)
+    value = np.sum((LOG_2PI_E + 0.5 * np.log(det)) * weights, axis=-1)
     if not slope:
         return value, None
 

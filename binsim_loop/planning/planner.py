@@ -32,6 +32,7 @@ reward of its components.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -152,10 +153,13 @@ class OptimiserSettings:
         Woodworth kink, so a cheap global screen matters most for short horizons).
     max_iterations : int
         Projected-gradient iterations at most.
-    ftol_nats : float, nats
+    ftol_nats : float or None, nats
         Stopping rule: stop when the best value over all starts improved by less than
         ``ftol_nats`` over the last ``n_stall`` iterations (a start also stops when its steps
-        become negligible).
+        become negligible). None: `FTOL_SHORT` for N ≤ 2 (where the polish needs the descent
+        converged), `FTOL_LONG` otherwise (measured in ``benchmarks/planner.py``: with six
+        trial moves per iteration the looser rule ends, on average, lower than 1e-4 did with
+        two).
     n_stall : int or None
         Window of the stopping rule, iterations; None: 2 for N = 1 (three variables: the
         quasi-Newton steps have converged by then), else 3. The run also stops when the last
@@ -184,7 +188,7 @@ class OptimiserSettings:
     n_starts: int = 3
     n_screen: int | None = None
     max_iterations: int = 40
-    ftol_nats: float = 1e-4
+    ftol_nats: float | None = None
     n_stall: int | None = None
     n_backtracks: int = 6
     armijo: float = 1e-4
@@ -418,6 +422,7 @@ def _minimise(
     n_stall: int,
     trace: list | None = None,
     project: Any = None,
+    trial_scales: tuple | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Projected quasi-Newton descent in scaled variables, several starts in lockstep.
 
@@ -469,6 +474,7 @@ def _minimise(
     iterations : ndarray, shape (B,)
     """
     s = settings
+    newton_scales, gradient_scales = TRIAL_SCALES_SHORT if trial_scales is None else trial_scales
     if project is None:
 
         def project(x):
@@ -502,7 +508,8 @@ def _minimise(
         g_free = _reduced_gradient(v[idx], g)
         newton = -np.einsum("bij,bj->bi", h_inv[idx], g_free.reshape(-1, n)).reshape(g.shape)
         gradient_step = -step[idx, None, None] * g
-        trial = project(v[idx, None] + np.stack([newton, gradient_step], 1))
+        moves = [a * newton for a in newton_scales] + [b * gradient_step for b in gradient_scales]
+        trial = project(v[idx, None] + np.stack(moves, 1))
         j_trial, g_trial = objective_and_gradient(trial * scale)  # (b, 2), (b, 2, N, 3)
         g_trial = g_trial * scale
         reference = history[idx].max(axis=1)
@@ -512,7 +519,9 @@ def _minimise(
         pick = np.argmin(np.where(ok, j_trial, np.inf), axis=1)
         rows = np.arange(idx.size)
         v_new, j_new, g_new = trial[rows, pick], j_trial[rows, pick], g_trial[rows, pick]
-        taken = np.where(pick == 1, step[idx], 0.0)  # the step length of a gradient move
+        # the step length of a gradient move (0 for a quasi-Newton one)
+        lengths = np.array([0.0] * len(newton_scales) + list(gradient_scales))
+        taken = step[idx] * lengths[pick]
         if not has.all():
             # neither point acceptable: shorter steps on both arcs, values only, one pass
             bad = np.flatnonzero(~has)
@@ -593,6 +602,17 @@ def _minimise(
 
     return best_v, best_j, best_g, best_it
 
+
+#: Default stopping tolerances (`OptimiserSettings.ftol_nats`), nats, for N ≤ 2 and N ≥ 3.
+FTOL_SHORT = 1e-4
+FTOL_LONG = 1e-3
+
+#: Multiples of the quasi-Newton and of the Barzilai-Borwein moves tried at each iteration,
+#: for N ≤ 2 and for N ≥ 3. A pass of the kernel costs nearly the same for 2 or 18 sequences
+#: (its time is per operation, not per number), so for long horizons six trial points per
+#: start are as cheap as two and save iterations; for N ≤ 2 the screen and the polish decide.
+TRIAL_SCALES_SHORT = ((1.0,), (1.0,))
+TRIAL_SCALES_LONG = ((0.5, 1.0, 2.0), (0.3, 1.0, 3.0))
 
 #: Random sequences screened for N = 2 (the lateral beliefs of the regression test need it:
 #: with 512, one of them misses a 20 000-sample search by 0.044 nats).
@@ -830,6 +850,8 @@ def _plan(
 
     s = settings
     n_stall = (2 if horizon == 1 else 3) if s.n_stall is None else s.n_stall
+    ftol = (FTOL_SHORT if horizon <= 2 else FTOL_LONG) if s.ftol_nats is None else s.ftol_nats
+    s = dataclasses.replace(s, ftol_nats=ftol)
     n_screen = s.n_screen
     if n_screen is None:
         # N = 2 is cheap to evaluate in bulk and, on lateral beliefs, creased enough that a
@@ -852,6 +874,7 @@ def _plan(
         s,
         n_stall,
         project=limits.project_scaled,
+        trial_scales=TRIAL_SCALES_SHORT if horizon <= 2 else TRIAL_SCALES_LONG,
     )
     best = int(np.argmin(j_val))
     controls = limits.project(v[best] * scale)
