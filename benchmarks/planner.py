@@ -5,11 +5,13 @@ For each reward and each horizon N = 1..7, over 20 seeded priors, one core:
 - ``plan ms``: median wall time of one planning call (`plan_controls`), ``cpu ms`` its median
   CPU time (less disturbed by other processes on the machine), ``iters`` the median
   iterations of the winning start;
-- ``J ms`` / ``J+g ms``: one value evaluation and one value-and-gradient evaluation (forward
-  duals) of a single sequence;
+- ``J ms`` / ``J+g ms``: one value evaluation and one value-and-gradient evaluation of a
+  single sequence on the float kernel with its adjoint gradient (`binsim_loop.planning.kernel`,
+  what the planner uses), and ``ref J+g``: the same on the forward dual numbers of
+  `binsim_loop.planning.rewards` (the tested reference);
 - ``vals`` / ``grads``: control sequences whose value alone, and value and gradient, one
   planning call computed (medians), and ``plan/J+g``: the call's time in units of one
-  value-and-gradient evaluation;
+  kernel value-and-gradient evaluation;
 - ``naive ms`` and ``plan/naive``: a plain loop-by-loop evaluation of the reward without
   gradient (covariance-form UKF, one trajectory and one sigma point at a time, written here
   from the definitions), measured in the same run, and the planning call in units of it;
@@ -31,6 +33,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
+from binsim_loop.estimation.ukf import DEFAULT_PARAMS  # noqa: E402
+from binsim_loop.planning.kernel import kernel_value, kernel_value_and_gradient  # noqa: E402
 from binsim_loop.planning.measurement import MeasurementModel  # noqa: E402
 from binsim_loop.planning.planner import (  # noqa: E402
     plan_controls,
@@ -169,7 +173,7 @@ def main(quick=False, rewards=("paper", "filter"), horizons=range(1, 8)):
     print(f"load average at start: {os.getloadavg()[0]:.2f}")
     print(
         f"{'reward':>6} {'N':>2} {'plan ms':>8} {'cpu ms':>7} {'iters':>5} {'J ms':>6} "
-        f"{'J+g ms':>7} {'vals':>5} {'grads':>5} {'plan/J+g':>8} {'naive ms':>8} "
+        f"{'J+g ms':>7} {'ref J+g':>7} {'vals':>5} {'grads':>5} {'plan/J+g':>8} {'naive ms':>8} "
         f"{'plan/naive':>10} {'gap (nats)':>11}"
     )
     for reward in rewards:
@@ -189,8 +193,10 @@ def main(quick=False, rewards=("paper", "filter"), horizons=range(1, 8)):
             sqrt_cov = np.linalg.cholesky(cov)
             u = random_admissible_controls(np.random.default_rng(5), (horizon,), R_MAX, PHI_MAX)
             args = (u, mean, sqrt_cov, model)
-            j_ms = timed(lambda a=args, w=reward: expected_entropy(*a, reward=w), 30)
-            g_ms = timed(lambda a=args, w=reward: value_and_gradient(*a, reward=w), 30)
+            kargs = args + (DEFAULT_PARAMS, reward)
+            j_ms = timed(lambda a=kargs: kernel_value(*a), 30)
+            g_ms = timed(lambda a=kargs: kernel_value_and_gradient(*a), 30)
+            ref_ms = timed(lambda a=args, w=reward: value_and_gradient(*a, reward=w), 30)
             naive = (u, mean, cov, r)
             naive_ms = timed(lambda a=naive, f=NAIVE[reward]: f(*a), 5 if horizon > 4 else 20)
             # the random-search reference, after the timing (its large batches would evict the
@@ -208,7 +214,8 @@ def main(quick=False, rewards=("paper", "filter"), horizons=range(1, 8)):
             gap = f"{max(gaps):+.4f}" if gaps else ""
             print(
                 f"{reward:>6} {horizon:>2} {med:>8.1f} {np.median(cpu_ms):>7.1f} "
-                f"{np.median(iters):>5.0f} {j_ms:>6.2f} {g_ms:>7.2f} {np.median(vals):>5.0f} "
+                f"{np.median(iters):>5.0f} {j_ms:>6.2f} {g_ms:>7.2f} {ref_ms:>7.2f} "
+                f"{np.median(vals):>5.0f} "
                 f"{np.median(grads):>5.0f} {med / g_ms:>8.1f} {naive_ms:>8.2f} "
                 f"{med / naive_ms:>10.1f} {gap:>11}"
             )

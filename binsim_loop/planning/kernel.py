@@ -225,7 +225,10 @@ def _future(controls, c, s, mean, sqrt_cov, measurement, params, n_steps, slope)
     z_hat = np.einsum("s,...sl->...l", w2.mean, itd)
     dev = itd - z_hat[..., None, :]
     cov = np.einsum("...sa,...sb->...ab", dev * w2.cov[:, None], dev)
-    chol = np.linalg.cholesky(cov + measurement.noise_variance_s2 * np.eye(n_steps))
+    if n_steps == 1:  # a 1 × 1 factor is a square root (LAPACK's call costs more)
+        chol = np.sqrt(cov + measurement.noise_variance_s2)
+    else:
+        chol = np.linalg.cholesky(cov + measurement.noise_variance_s2 * np.eye(n_steps))
     tape = (y, z, hp, dev, chol) if slope else None
     return z_hat, chol, tape
 
@@ -234,12 +237,15 @@ def _future_back(tape, bar_zhat, bar_chol, c, s, w2, grad):
     """Adjoint of `_future`; adds the controls' adjoints into ``grad`` (..., N, 3)."""
     y, z, hp, dev, chol = tape
     n_steps = chol.shape[-1]
-    linv = np.linalg.inv(chol)
-    phi = np.tril(np.swapaxes(chol, -1, -2) @ bar_chol)
-    idx = np.arange(n_steps)
-    phi[..., idx, idx] *= 0.5
-    bar_cov = np.swapaxes(linv, -1, -2) @ phi @ linv  # Murray (2016)
-    bar_cov = bar_cov + np.swapaxes(bar_cov, -1, -2)
+    if n_steps == 1:  # L = sqrt(C): C̄ = L̄ / (2 L), counted twice below as C̄ + C̄ᵀ
+        bar_cov = bar_chol / chol
+    else:
+        linv = np.linalg.inv(chol)
+        phi = np.tril(np.swapaxes(chol, -1, -2) @ bar_chol)
+        idx = np.arange(n_steps)
+        phi[..., idx, idx] *= 0.5
+        bar_cov = np.swapaxes(linv, -1, -2) @ phi @ linv  # Murray (2016)
+        bar_cov = bar_cov + np.swapaxes(bar_cov, -1, -2)
     bar_dev = w2.cov[:, None] * np.einsum("...ab,...sb->...sa", bar_cov, dev)
     total = bar_zhat - bar_dev.sum(-2)
     bar_theta = (bar_dev + w2.mean[:, None] * total[..., None, :]) * hp

@@ -151,8 +151,10 @@ class OptimiserSettings:
         Random sequences screened; None: `SCREEN_N2` for N = 2, else
         ``min(64, max(32, 4096 // N³))`` (the reward is rugged where sigma points cross the
         Woodworth kink, so a cheap global screen matters most for short horizons).
-    max_iterations : int
-        Projected-gradient iterations at most.
+    max_iterations : int or None
+        Projected-gradient iterations at most; None: `MAX_ITERATIONS_N2` for N = 2 (the
+        polish that follows finds the bottom of the crease, measured in
+        ``benchmarks/planner.py``), else `MAX_ITERATIONS`.
     ftol_nats : float or None, nats
         Stopping rule: stop when the best value over all starts improved by less than
         ``ftol_nats`` over the last ``n_stall`` iterations (a start also stops when its steps
@@ -187,7 +189,7 @@ class OptimiserSettings:
 
     n_starts: int = 3
     n_screen: int | None = None
-    max_iterations: int = 40
+    max_iterations: int | None = None
     ftol_nats: float | None = None
     n_stall: int | None = None
     n_backtracks: int = 6
@@ -561,7 +563,7 @@ def _minimise(
             v[moved] = v_new
             iterations[moved] += 1
             y_vec = g_new - grad[moved]
-            y_free = _reduced_gradient(v_new, g_new) - _reduced_gradient(v_new - s_vec, grad[moved])
+            y_free = _reduced_gradient(v_new, g_new) - g_free[sel]  # g_free: at the old point
             sy = np.sum(s_vec * y_vec, axis=(1, 2))
             ss = np.sum(s_vec * s_vec, axis=(1, 2))
             # Barzilai-Borwein step for the next iteration (spectral projected gradient)
@@ -603,6 +605,10 @@ def _minimise(
     return best_v, best_j, best_g, best_it
 
 
+#: Default iteration limits (`OptimiserSettings.max_iterations`).
+MAX_ITERATIONS = 40
+MAX_ITERATIONS_N2 = 2
+
 #: Default stopping tolerances (`OptimiserSettings.ftol_nats`), nats, for N ≤ 2 and N ≥ 3.
 FTOL_SHORT = 1e-4
 FTOL_LONG = 1e-3
@@ -640,13 +646,14 @@ def _polish(controls, j_best, scale, objective, rng, project, n_samples):
     """
     v = controls / scale
     for radius in POLISH_RADII:
-        for _ in range(POLISH_ROUNDS):
-            cand = v + radius * rng.standard_normal((n_samples,) + v.shape)
-            cand = project(cand * scale)
-            j = np.asarray(objective(cand))
-            i = int(np.argmin(j))
-            if j[i] < j_best:
-                v, j_best = cand[i] / scale, float(j[i])
+        # the rounds of one radius in one batched pass (a pass costs per operation, not per
+        # sequence): all around the same point
+        cand = v + radius * rng.standard_normal((POLISH_ROUNDS * n_samples,) + v.shape)
+        cand = project(cand * scale)
+        j = np.asarray(objective(cand))
+        i = int(np.argmin(j))
+        if j[i] < j_best:
+            v, j_best = cand[i] / scale, float(j[i])
     return project(v * scale), j_best
 
 
@@ -851,7 +858,10 @@ def _plan(
     s = settings
     n_stall = (2 if horizon == 1 else 3) if s.n_stall is None else s.n_stall
     ftol = (FTOL_SHORT if horizon <= 2 else FTOL_LONG) if s.ftol_nats is None else s.ftol_nats
-    s = dataclasses.replace(s, ftol_nats=ftol)
+    max_iterations = s.max_iterations
+    if max_iterations is None:
+        max_iterations = MAX_ITERATIONS_N2 if horizon == 2 else MAX_ITERATIONS
+    s = dataclasses.replace(s, ftol_nats=ftol, max_iterations=max_iterations)
     n_screen = s.n_screen
     if n_screen is None:
         # N = 2 is cheap to evaluate in bulk and, on lateral beliefs, creased enough that a
