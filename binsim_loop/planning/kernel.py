@@ -52,23 +52,11 @@ KERNEL_REWARDS = ("paper", "filter")
 # h̄ and its derivative
 # ------------------------------------------------------------------------------------------------
 def _itd_and_slope(measurement: MeasurementModel, theta: np.ndarray, slope: bool):
-    """h̄(θ) (s) and, if ``slope``, dh̄/dθ (s/rad), elementwise.
+    """h̄(θ) (s) and, if ``slope``, dh̄/dθ (s/rad), elementwise (Woodworth: `_itd_of_points`).
 
-    At the Woodworth kink (``cos θ = 0`` exactly) the slope is that of the dual-number
-    reference (`binsim_loop.cues.itd_model.lateral_angle`): the mean of the one-sided ones.
+    The sine series in closed form; any other model through a one-direction dual number.
     """
     model = measurement.itd_model
-    if model.function is woodworth_itd:
-        k = model.parameters.get("head_radius_m", 0.0875) / model.parameters.get(
-            "sound_speed", 343.0
-        )
-        s, c = np.sin(theta), np.cos(theta)
-        ac = np.abs(c)
-        z = k * (np.arctan2(s, ac) + s)
-        if not slope:
-            return z, None
-        # d atan2(s, |c|) / dθ = (|c| c + s² sign c) / (c² + s²) = sign c (to rounding)
-        return z, k * (np.sign(c) + c)
     if model.function is sine_series_itd:
         orders = np.asarray(model.parameters.get("orders", (1, 3, 5)), dtype=float)
         b = np.asarray(model.parameters["coefficients"], dtype=float)
@@ -79,6 +67,38 @@ def _itd_and_slope(measurement: MeasurementModel, theta: np.ndarray, slope: bool
         return np.asarray(model(theta), dtype=float), None
     out = model(dual.Dual(theta, np.ones(theta.shape + (1,))))
     return np.asarray(dual.value(out), float), np.asarray(dual.derivative(out, 1))[..., 0]
+
+
+def _itd_of_points(measurement: MeasurementModel, y: np.ndarray, z: np.ndarray, slope: bool):
+    """h(x) of eq. (2) at head-frame points ``(y, z)`` (m) and, if ``slope``, ∂h/∂y, ∂h/∂z.
+
+    ``θ = -atan2(y, z)``. For Woodworth-Schlosberg, ``θ_l = atan2(sin θ, |cos θ|)
+    = atan2(-y, |z|)`` and ``sin θ = -y/ρ``: one arctangent instead of two and a sine and a
+    cosine. Its slope ``(a/c)(sign(cos θ) + cos θ)`` takes ``sign(cos θ) = +1`` at ``z = 0``,
+    as the dual-number reference does (``cos(±π/2) > 0`` in floating point).
+
+    Returns
+    -------
+    itd : ndarray, s
+    h_y, h_z : ndarray, s/m, or None
+    """
+    model = measurement.itd_model
+    if model.function is woodworth_itd:
+        k = model.parameters.get("head_radius_m", 0.0875) / model.parameters.get(
+            "sound_speed", 343.0
+        )
+        rho2 = y * y + z * z
+        rho = np.sqrt(rho2)
+        itd = k * (np.arctan2(-y, np.abs(z)) - y / rho)
+        if not slope:
+            return itd, None, None
+        hp = k * (np.where(z < 0.0, -1.0, 1.0) + z / rho) / rho2
+    else:
+        itd, hp = _itd_and_slope(measurement, -np.arctan2(y, z), slope)
+        if not slope:
+            return itd, None, None
+        hp = hp / (y * y + z * z)
+    return itd, -hp * z, hp * y  # dθ/dy = -z/ρ², dθ/dz = y/ρ²
 
 
 # ------------------------------------------------------------------------------------------------
@@ -136,8 +156,7 @@ def _predict(state, measurement, w2, slope):
     sa, sb, sd = w2.scale * a, w2.scale * b, w2.scale * d
     y = my[..., None] + sa[..., None] * _DEV_A
     z = (mz[..., None] + sb[..., None] * _DEV_A) + sd[..., None] * _DEV_D
-    theta = -np.arctan2(y, z)
-    itd, hp = _itd_and_slope(measurement, theta, slope)
+    itd, h_y, h_z = _itd_of_points(measurement, y, z, slope)
     z_mean = itd @ w2.mean
     dz = itd - z_mean[..., None]
     variance = (dz * dz) @ w2.cov + measurement.noise_variance_s2
@@ -147,13 +166,13 @@ def _predict(state, measurement, w2, slope):
     pxz_y = sa * g1
     pxz_z = sb * g1 + sd * g2
     use_q = q >= floor if slope else None
-    tape = (a, b, d, use_q, sa, sb, sd, y, z, hp, dz, g1, g2) if slope else None
+    tape = (a, b, d, use_q, sa, sb, sd, h_y, h_z, dz, g1, g2) if slope else None
     return (z_mean, variance, pxz_y, pxz_z), tape
 
 
 def _predict_back(tape, adj, w2):
     """Adjoint of `_predict`: from (ẑ̄, S̄, P̄_xz,y, P̄_xz,z) to the state's adjoint."""
-    a, b, d, use_q, sa, sb, sd, y, z, hp, dz, g1, g2 = tape
+    a, b, d, use_q, sa, sb, sd, h_y, h_z, dz, g1, g2 = tape
     zb, sbar, py, pz = adj
     bar_sa = py * g1
     bar_sb = pz * g1
@@ -166,10 +185,8 @@ def _predict_back(tape, adj, w2):
     )
     zb_total = zb - bar_dz.sum(-1)
     bar_z = bar_dz + zb_total[..., None] * w2.mean
-    bar_theta = bar_z * hp
-    rho2 = y * y + z * z
-    bar_y = -bar_theta * z / rho2  # θ = -atan2(y, z)
-    bar_zc = bar_theta * y / rho2
+    bar_y = bar_z * h_y
+    bar_zc = bar_z * h_z
     bar_sa = bar_sa + bar_y @ _DEV_A
     bar_sb = bar_sb + bar_zc @ _DEV_A
     bar_sd = bar_sd + bar_zc @ _DEV_D
@@ -221,7 +238,7 @@ def _future(controls, c, s, mean, sqrt_cov, measurement, params, n_steps, slope)
         zs.append(pz)
     y = np.stack(ys, axis=-1)  # (..., 5, D)
     z = np.stack(zs, axis=-1)
-    itd, hp = _itd_and_slope(measurement, -np.arctan2(y, z), slope)
+    itd, h_y, h_z = _itd_of_points(measurement, y, z, slope)
     z_hat = np.einsum("s,...sl->...l", w2.mean, itd)
     dev = itd - z_hat[..., None, :]
     cov = np.einsum("...sa,...sb->...ab", dev * w2.cov[:, None], dev)
@@ -229,13 +246,13 @@ def _future(controls, c, s, mean, sqrt_cov, measurement, params, n_steps, slope)
         chol = np.sqrt(cov + measurement.noise_variance_s2)
     else:
         chol = np.linalg.cholesky(cov + measurement.noise_variance_s2 * np.eye(n_steps))
-    tape = (y, z, hp, dev, chol) if slope else None
+    tape = (y, z, h_y, h_z, dev, chol) if slope else None
     return z_hat, chol, tape
 
 
 def _future_back(tape, bar_zhat, bar_chol, c, s, w2, grad):
     """Adjoint of `_future`; adds the controls' adjoints into ``grad`` (..., N, 3)."""
-    y, z, hp, dev, chol = tape
+    y, z, h_y, h_z, dev, chol = tape
     n_steps = chol.shape[-1]
     if n_steps == 1:  # L = sqrt(C): C̄ = L̄ / (2 L), counted twice below as C̄ + C̄ᵀ
         bar_cov = bar_chol / chol
@@ -248,10 +265,9 @@ def _future_back(tape, bar_zhat, bar_chol, c, s, w2, grad):
         bar_cov = bar_cov + np.swapaxes(bar_cov, -1, -2)
     bar_dev = w2.cov[:, None] * np.einsum("...ab,...sb->...sa", bar_cov, dev)
     total = bar_zhat - bar_dev.sum(-2)
-    bar_theta = (bar_dev + w2.mean[:, None] * total[..., None, :]) * hp
-    rho2 = y * y + z * z
-    bar_y = -bar_theta * z / rho2
-    bar_z = bar_theta * y / rho2
+    bar_itd = bar_dev + w2.mean[:, None] * total[..., None, :]
+    bar_y = bar_itd * h_y
+    bar_z = bar_itd * h_z
     gy = np.zeros(bar_y.shape[:-1])
     gz = np.zeros(bar_y.shape[:-1])
     for step in range(n_steps - 1, -1, -1):
