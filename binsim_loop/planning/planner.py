@@ -6,15 +6,18 @@ the UKF will have) are minimised over ``(T × R)^N``, ``T = {|T| ≤ r_max}``,
 backtracking along the projection arc (Bertsekas 1976), in scaled variables
 ``(T_y/r_max, T_z/r_max, φ/φ_max)`` where the admissible set is the unit disc × [-1, 1] and the
 projection of eq. (14) is unchanged (the set is a product and the scaling isotropic on T).
-The gradient comes from forward-mode dual numbers through the reward's own code
-(`binsim_loop.planning.rewards.value_and_gradient`).
+Values and gradients come from the float kernel with its reverse-mode gradient
+(`binsim_loop.planning.kernel`); the forward-mode dual numbers through the reward's own code
+(`binsim_loop.planning.rewards.value_and_gradient`) are the reference it is tested against,
+and what a callable reward runs on.
 
-Each iteration evaluates, with their gradients and in one batched pass, two projected points:
+Each iteration evaluates, with their gradients and in one batched pass, projected points:
 the quasi-Newton point ``P(v - H g)`` (``H`` a BFGS inverse-Hessian approximation built on the
 free variables, i.e. without the gradient components the projection cancels) and the
-Barzilai-Borwein gradient point (spectral projected gradient); the lower of those satisfying
-the (non-monotone) Armijo condition is taken, and only when neither does are shorter steps
-tried, in one float pass (`_minimise`).
+Barzilai-Borwein gradient point (spectral projected gradient), each at a few multiples of its
+move for N ≠ 2 (`TRIAL_SCALES`: a pass costs per operation, hardly per sequence); the lowest
+of those satisfying the (non-monotone) Armijo condition is taken, and only when none does are
+shorter steps tried, in one float pass (`_minimise`).
 **Starts**: the previous plan (``initial_controls``) if given, and the lowest of a screen of
 the zero sequence, towards the belief, ± full rotation and seeded random sequences (one
 batched float pass), run in lockstep as one batch; after ``keep_after`` iterations only the
@@ -465,6 +468,9 @@ def _minimise(
         If given, the best value of every start is appended after each iteration.
     project : callable, optional
         The projection in scaled variables; default eq. (14)'s onto the unit disc × [-1, 1].
+    trial_scales : (tuple of float, tuple of float), optional
+        Multiples of the quasi-Newton move and of the Barzilai-Borwein move tried at each
+        iteration (all in the one batched pass); default `TRIAL_SCALES_N2`, one of each.
 
     Returns
     -------
@@ -476,7 +482,7 @@ def _minimise(
     iterations : ndarray, shape (B,)
     """
     s = settings
-    newton_scales, gradient_scales = TRIAL_SCALES_SHORT if trial_scales is None else trial_scales
+    newton_scales, gradient_scales = TRIAL_SCALES_N2 if trial_scales is None else trial_scales
     if project is None:
 
         def project(x):
@@ -614,11 +620,12 @@ FTOL_SHORT = 1e-4
 FTOL_LONG = 1e-3
 
 #: Multiples of the quasi-Newton and of the Barzilai-Borwein moves tried at each iteration,
-#: for N ≤ 2 and for N ≥ 3. A pass of the kernel costs nearly the same for 2 or 18 sequences
-#: (its time is per operation, not per number), so for long horizons six trial points per
-#: start are as cheap as two and save iterations; for N ≤ 2 the screen and the polish decide.
-TRIAL_SCALES_SHORT = ((1.0,), (1.0,))
-TRIAL_SCALES_LONG = ((0.5, 1.0, 2.0), (0.3, 1.0, 3.0))
+#: for N = 2 and otherwise. A pass of the kernel costs nearly the same for 2 or 18 sequences
+#: (its time is per operation, not per number), so six trial points per start are as cheap as
+#: two and save iterations; for N = 2 the screen and the polish decide (and the lateral
+#: regression priors of ``tests/test_planner_optimise.py`` want the plain pair).
+TRIAL_SCALES_N2 = ((1.0,), (1.0,))
+TRIAL_SCALES = ((0.5, 1.0, 2.0), (0.3, 1.0, 3.0))
 
 #: Random sequences screened for N = 2 (the lateral beliefs of the regression test need it:
 #: with 512, one of them misses a 20 000-sample search by 0.044 nats).
@@ -884,7 +891,7 @@ def _plan(
         s,
         n_stall,
         project=limits.project_scaled,
-        trial_scales=TRIAL_SCALES_SHORT if horizon <= 2 else TRIAL_SCALES_LONG,
+        trial_scales=TRIAL_SCALES_N2 if horizon == 2 else TRIAL_SCALES,
     )
     best = int(np.argmin(j_val))
     controls = limits.project(v[best] * scale)
