@@ -14,7 +14,7 @@ import pytest
 from binsim_loop import cues
 from binsim_loop.audio.hrir import HrirSet
 from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource, add_sensor_noise
-from binsim_loop.audio.signals import bandpass_noise
+from binsim_loop.audio.signals import bandpass_noise, noise_rms_for_snr
 
 #: The judged static condition: 0.5 s of band-passed noise per azimuth.
 STATIC_DURATION_S = 0.5
@@ -46,7 +46,7 @@ def render_static(
     ears = renderer.render(signal, [source], PoseTrack.static([0.0, 0.0, 0.0]))
     if snr_db is None:
         return ears
-    return add_sensor_noise(ears, np.sqrt(np.mean(ears**2)) * 10 ** (-snr_db / 20), rng)
+    return add_sensor_noise(ears, noise_rms_for_snr(ears, snr_db), rng)
 
 
 @dataclass(frozen=True)

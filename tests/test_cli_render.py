@@ -9,7 +9,10 @@ import numpy as np
 import pytest
 import soundfile
 
+from binsim_loop.audio.wav import HEADROOM_DB, PEAK_LEVEL
 from binsim_loop.cli import main
+from binsim_loop.scenario import load_scenario
+from binsim_loop.simulation.scene import render_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -38,9 +41,13 @@ def test_render_writes_wav_and_json(tmp_path, kemar_sofa):
     assert main(["render", str(path), "--out", str(out)]) == 0
     data, fs = soundfile.read(out / "binaural.wav")
     assert fs == 44100 and data.shape == (22050, 2)
-    peak = np.abs(data).max()
-    assert 0.85 < peak < 1.0  # scaled to -1 dBFS, never clipped
     info = json.loads((out / "render.json").read_text())
+    # the gain is fixed up front: the file is gain x the ears (to 24-bit steps), its RMS at least
+    # HEADROOM_DB below -1 dBFS and its peak below full scale
+    ears = render_scenario(load_scenario(path)).ears
+    assert np.max(np.abs(data.T - info["gain"] * ears)) < 2**-23
+    assert np.sqrt(np.mean(data**2)) < PEAK_LEVEL * 10 ** (-HEADROOM_DB / 20)
+    assert 0.1 < np.abs(data).max() < 1.0
     assert info["seed"] == 3 and info["fs"] == 44100
     assert info["poses"]["heading_deg"] == [0.0, 45.0]
     assert info["gain"] > 0

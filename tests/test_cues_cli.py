@@ -83,8 +83,9 @@ def test_writes_csv_and_plots(turning_recording, kemar_sofa, tmp_path, extractor
     assert len(rows) == 150  # 3 s of 20 ms frames: one row per frame
     t = np.array([float(r["t_s"]) for r in rows])
     np.testing.assert_allclose(t[:2], [0.01, 0.03])
-    # still head (frames whose window lies in the first second): θ = -45°
-    still = t < 0.85
+    # still head (frames whose whole 0.25 s window lies in the first second): θ = -45°; the
+    # first frames' windows are truncated at the onset, where GCC's front/back is a coin toss
+    still = (t > 0.125) & (t < 0.85)
     best = np.array([float(r["best_azimuth_deg"]) for r in rows])
     mirror = np.array([float(r["mirror_azimuth_deg"] or "nan") for r in rows])
     assert np.all(np.abs(best[still] + 45.0) < BEST_TOL_DEG)

@@ -140,8 +140,13 @@ def test_no_mode_narrower_than_the_models_accuracy(kemar, kemar_renders_20db):
     for ears in kemar_renders_20db.ears[::9]:
         mixture = cues.mixture_summary(model.grid, cues.gcc_likelihood(ears, model))
         top = int(np.argmax(mixture.weights))
-        # a Gaussian read on a 1° grid: its variance within a tenth of the floor's
-        assert np.sqrt(mixture.variances[top]) >= 0.9 * np.deg2rad(MIN_SIGMA_MODEL_DEG)
+        # a Gaussian read on a 1° grid: its variance within a tenth of the floor's; a mode
+        # within 10° of ±90° is cut by the lateral fold (its mirror image is itself), which
+        # leaves it up to a quarter narrower whatever the noise draw (seeds 5 and 6 of the
+        # fixture gave 1.6-1.7° there before the streamed noise too)
+        lateral = abs(np.pi / 2 - abs(mixture.means[top])) < np.deg2rad(10.0)
+        share = 0.75 if lateral else 0.9
+        assert np.sqrt(mixture.variances[top]) >= share * np.deg2rad(MIN_SIGMA_MODEL_DEG)
 
 
 def test_the_floor_follows_the_listeners_model(tmp_path):

@@ -40,6 +40,7 @@ __all__ = [
     "interpolation_weights",
     "nearest_hrir",
     "onset_delays",
+    "peak_gain",
     "resample_hrir_set",
     "spectra_at",
 ]
@@ -127,6 +128,32 @@ def resample_hrir_set(hrir_set: HrirSet, fs: float) -> HrirSet:
     resampled = resample_signal(columns, hrir_set.fs, fs)
     hrirs = np.ascontiguousarray(resampled.T).reshape(n_directions, n_ears, -1)
     return replace(hrir_set, fs=float(fs), hrirs=hrirs)
+
+
+def peak_gain(hrir_set: HrirSet, band_hz: tuple[float, float] | None = None) -> float:
+    """The largest magnitude response of the set: max over directions, ears and frequencies.
+
+    No signal's RMS grows by more through one of the set's HRIRs, nor a signal confined to
+    ``band_hz`` by more than the maximum over that band (a bound on the ears' level,
+    `binsim_loop.audio.wav.gain_for_level`). Read on an FFT grid 4× the response length.
+
+    Parameters
+    ----------
+    hrir_set : HrirSet
+    band_hz : (float, float), Hz, optional
+        Only frequencies in ``[low, high]`` (default: all).
+
+    Returns
+    -------
+    float
+        ``max |H(f)|``, linear.
+    """
+    n_fft = sfft.next_fast_len(4 * hrir_set.n_taps, real=True)
+    magnitude = np.abs(sfft.rfft(hrir_set.hrirs, n_fft, axis=-1))
+    if band_hz is not None:
+        f = sfft.rfftfreq(n_fft, 1 / hrir_set.fs)
+        magnitude = magnitude[..., (f >= band_hz[0]) & (f <= band_hz[1])]
+    return float(magnitude.max())
 
 
 def delayed_responses(responses: np.ndarray, delays: np.ndarray) -> np.ndarray:

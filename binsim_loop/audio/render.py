@@ -48,6 +48,7 @@ from binsim_loop.audio.hrir import (
     interpolation_weights,
     spectra_at,
 )
+from binsim_loop.audio.signals import padded_slice
 from binsim_loop.geometry import azimuth, world_to_head
 
 __all__ = [
@@ -166,7 +167,7 @@ def fractional_delay(
 
     Parameters
     ----------
-    signal : ndarray, shape (n,)
+    signal : ndarray, shape (n,), or a streamed signal (`binsim_loop.audio.signals`)
         Zero outside ``[0, n)``.
     read_at : ndarray, shape (m,), samples
         Positions to read at; whole numbers are read exactly.
@@ -196,7 +197,8 @@ def _padded(
     ``padded[j] = signal[j + lo]``, zero outside the signal.
     """
     lo = int(np.floor(first)) - half_width
-    return _stretch(signal, lo, int(np.floor(last)) + half_width + 2).astype(np.float32), lo
+    hi = int(np.floor(last)) + half_width + 2
+    return padded_slice(signal, lo, hi).astype(np.float32), lo
 
 
 def _interpolate(padded: np.ndarray, at: np.ndarray, half_width: int) -> np.ndarray:
@@ -227,7 +229,7 @@ def constant_delay(
 
     Parameters
     ----------
-    signal : ndarray, shape (n,)
+    signal : ndarray, shape (n,), or a streamed signal (`binsim_loop.audio.signals`)
     start, stop : int, samples
     delay : float, samples
 
@@ -239,20 +241,11 @@ def constant_delay(
     base = int(np.floor(first))
     frac = first - base
     if frac == 0:
-        return _stretch(signal, base, base + stop - start)
+        return padded_slice(signal, base, base + stop - start)
     weights = _sinc(half_width)[int(np.rint(frac * FRACTIONS))]
     lo = base - half_width + 1
-    stretch = _stretch(signal, lo, lo + stop - start + 2 * half_width - 1)
+    stretch = padded_slice(signal, lo, lo + stop - start + 2 * half_width - 1)
     return np.correlate(stretch, weights.astype(float), mode="valid")
-
-
-def _stretch(signal: np.ndarray, lo: int, hi: int) -> np.ndarray:
-    """``signal[lo:hi]``, with zeros where the range leaves the signal."""
-    out = np.zeros(hi - lo)
-    a, b = max(lo, 0), min(hi, len(signal))
-    if b > a:
-        out[a - lo : b - lo] = signal[a:b]
-    return out
 
 
 #: Samples per pass of the fractional-delay reader (its temporaries then stay in cache).
@@ -364,7 +357,7 @@ class Renderer:
 
         Parameters
         ----------
-        signal : ndarray, shape (n,)
+        signal : ndarray, shape (n,), or a streamed signal (`binsim_loop.audio.signals`)
             The source signal, sample 0 emitted at t = 0 (as heard at r₀); zero outside.
         sources : list of VirtualSource
             The direct path and any image sources.
@@ -503,7 +496,7 @@ class Renderer:
 
         Parameters
         ----------
-        signal : ndarray, shape (n,)
+        signal : ndarray, shape (n,), or a streamed signal (`binsim_loop.audio.signals`)
             The source signal, sample 0 emitted at t = 0 (as heard at r₀); zero outside.
         sources : list of VirtualSource
             The direct path and any image sources. Their ``fir`` must be shorter than ``block``.
@@ -564,7 +557,6 @@ class Renderer:
                 )
             )
         window = crossfade_window(block).astype(np.float32)
-        padded = np.asarray(signal, dtype=np.float32)
 
         lo = (first - 1) * block  # block b's output starts at (b - 1)·B
         out = np.zeros((2, (n_blocks + 1) * block + n_fft))
@@ -573,7 +565,8 @@ class Renderer:
             seg_lo = min(int(p[1][b0:b1].min()) for p in plans)
             seg_hi = max(int(p[1][b0:b1].max()) for p in plans) + 1
             # dry segment k covers samples [(k - 1)·B, (k + 1)·B), zero outside the signal
-            dry = _samples(padded, (seg_lo - 1) * block, (seg_hi + 1) * block)
+            dry = padded_slice(signal, (seg_lo - 1) * block, (seg_hi + 1) * block)
+            dry = dry.astype(np.float32)
             seg = sliding_window_view(dry, 2 * block)[::block]
             spectra_dry = sfft.rfft(seg * window, n_fft, axis=-1)  # (segments, bins)
             spectrum = np.zeros((b1 - b0, 2, n_fft // 2 + 1), np.complex64)
@@ -607,12 +600,3 @@ class _SharedTables:
 
     aligned: AlignedSpectra
     whole_delays: np.ndarray
-
-
-def _samples(signal: np.ndarray, lo: int, hi: int) -> np.ndarray:
-    """``signal[lo:hi]``, zero outside ``[0, len(signal))``."""
-    out = np.zeros(hi - lo, dtype=signal.dtype)
-    a, b = max(lo, 0), min(hi, len(signal))
-    if b > a:
-        out[a - lo : b - lo] = signal[a:b]
-    return out

@@ -59,6 +59,7 @@ import scipy.signal as ssig
 
 from binsim_loop.audio.hrir import HrirRings, HrirSet
 from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource
+from binsim_loop.audio.signals import padded_slice
 from binsim_loop.errors import ScenarioError
 from binsim_loop.geometry import Rectangle
 from binsim_loop.scenario import RoomConfig
@@ -645,16 +646,14 @@ def room_model(
     return RoomModel(sources, tail)
 
 
-def _tail_part(signal: np.ndarray, tail: LateTail, start: int, stop: int) -> np.ndarray:
+def _tail_part(signal, tail: LateTail, start: int, stop: int) -> np.ndarray:
     """``signal`` convolved with the tail on output samples ``[start, stop)``."""
     n_taps = tail.filters.shape[1]
     lo = start - tail.offset - n_taps + 1
     hi = stop - tail.offset
-    x = np.zeros(hi - lo)
-    a, b = max(lo, 0), min(hi, len(signal))
-    if b <= a:
+    if hi <= 0 or lo >= len(signal):
         return np.zeros((2, stop - start))
-    x[a - lo : b - lo] = signal[a:b]
+    x = padded_slice(signal, lo, hi).astype(float)
     full = ssig.oaconvolve(x[None, :], tail.filters, axes=-1)
     return full[:, n_taps - 1 : n_taps - 1 + stop - start]
 
@@ -674,7 +673,7 @@ def render_room(
     Parameters
     ----------
     renderer : Renderer
-    signal : ndarray, shape (n,)
+    signal : ndarray, shape (n,), or a streamed signal (`binsim_loop.audio.signals`)
         The source signal, sample 0 emitted at t = 0; zero outside.
     model : RoomModel
         From `room_model`.
@@ -690,5 +689,5 @@ def render_room(
     stop = len(signal) if stop is None else stop
     ears = renderer.render_many_sources(signal, model.sources, track, start, stop)
     if model.tail is not None:
-        ears += _tail_part(np.asarray(signal, dtype=float), model.tail, start, stop)
+        ears += _tail_part(signal, model.tail, start, stop)
     return ears

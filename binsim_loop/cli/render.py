@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from binsim_loop.audio.wav import write_binaural_wav
+from binsim_loop.audio.wav import write_binaural_stream
 from binsim_loop.cli.options import add_scenario_arguments
+from binsim_loop.notices import note
 from binsim_loop.outputs import (
     clear_outputs,
     folder_lock,
@@ -15,7 +16,7 @@ from binsim_loop.outputs import (
 )
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario
-from binsim_loop.simulation.scene import render_scenario
+from binsim_loop.simulation.streaming import render_stream
 
 __all__ = ["add_parser", "run"]
 
@@ -26,7 +27,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "render",
         help="render a scenario's scripted head motion to DIR/binaural.wav",
         description="Render the source of SCENARIO as heard by the head moving along "
-        "[head].waypoints; write DIR/binaural.wav (left first, peak -1 dBFS) and DIR/render.json "
+        "[head].waypoints; write DIR/binaural.wav (left first, 24-bit, block by block at a gain "
+        "fixed up front, see render.json) and DIR/render.json "
         "(and DIR/run.mp4 with --video).",
     )
     add_scenario_arguments(parser)
@@ -51,24 +53,32 @@ def run(args: argparse.Namespace) -> int:
     writes = {"binaural.wav", "render.json"} | ({"run.mp4"} if args.video else set())
     with folder_lock(out):
         clear_outputs(out, writes)
-        result = render_scenario(scenario)
-        gain = write_binaural_wav(out / "binaural.wav", result.ears, result.fs)
-        n = result.ears.shape[1]
-        truth = render_truth(scenario, result.fs, gain, n, result.noise_rms, result.track)
+        stream = render_stream(scenario)
+        wav = out / "binaural.wav"
+        stats = write_binaural_stream(wav, stream.blocks(), stream.fs, stream.gain)
+        gain = stats.gain
+        if stats.clipped:
+            note(f"{wav}: {stats.clipped} samples clipped at full scale (peak {stats.peak:.2f})")
+        truth = render_truth(
+            scenario, stream.fs, gain, stats.n_frames, stream.noise_rms, stream.track
+        )
         write_json_atomic(out / "render.json", truth)
         if args.video:
+            import soundfile
+
+            ears = soundfile.read(str(wav), dtype="float64")[0].T / gain  # the video holds it all
             video = write_video(
                 out / "run.mp4",
-                result.track,
-                result.ears,
-                result.fs,
+                stream.track,
+                ears,
+                stream.fs,
                 gain,
                 scenario.source.position,
                 walls=room_walls(scenario.room),
                 title=f"{scenario.name}: the scripted head motion, heard",
                 progress=ProgressBar("run.mp4"),
             )
-    seconds = result.ears.shape[1] / result.fs
+    seconds = stats.n_frames / stream.fs
     print(f"wrote {out / 'binaural.wav'} ({seconds:.1f} s, gain {gain:.3g}) and render.json")
     if args.video:
         print(f"wrote {out / 'run.mp4'} ({video.frames} frames, made in {video.wall_s:.1f} s)")

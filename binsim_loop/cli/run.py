@@ -5,9 +5,12 @@ from __future__ import annotations
 import argparse
 import time
 
+import numpy as np
+
 from binsim_loop.audio.wav import write_binaural_wav
 from binsim_loop.cli.options import add_scenario_arguments
 from binsim_loop.errors import UserError
+from binsim_loop.notices import note
 from binsim_loop.outputs import (
     clear_outputs,
     folder_lock,
@@ -21,7 +24,16 @@ from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario
 from binsim_loop.simulation.scene import run_scenario
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "run", "run_wav_gain"]
+
+
+def run_wav_gain(scenario, noise_rms: float) -> float:
+    """The WAV's scale of a closed-loop run: the render's rule, at the start's distance."""
+    from binsim_loop.simulation.scene import initial_pose, load_scenario_hrirs
+    from binsim_loop.simulation.streaming import wav_gain
+
+    start = np.hypot(*(np.array(scenario.source.position) - initial_pose(scenario)[:2]))
+    return wav_gain(scenario, load_scenario_hrirs(scenario), float(start), noise_rms)
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -105,7 +117,10 @@ def run(args: argparse.Namespace) -> int:
         summary["identity"] = record.identity.to_json()
         summary.update(record.extra)
         if audio:
-            gain = write_binaural_wav(out / "binaural.wav", result.ears, result.fs)
+            gain = run_wav_gain(scenario, record.extra.get("noise_rms", 0.0))
+            stats = write_binaural_wav(out / "binaural.wav", result.ears, result.fs, gain)
+            if stats.clipped:
+                note(f"binaural.wav: {stats.clipped} samples clipped at full scale")
             summary["wav_gain"] = gain
             summary["poses"] = pose_track_json(result.track)
             truth = render_truth(

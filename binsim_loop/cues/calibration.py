@@ -42,7 +42,7 @@ from binsim_loop.audio.render import (
     VirtualSource,
     add_sensor_noise,
 )
-from binsim_loop.audio.signals import bandpass_noise
+from binsim_loop.audio.signals import bandpass_noise, noise_rms_for_snr
 from binsim_loop.cues.itd import (
     _TINY,
     COARSE_LAG_FRACTION,
@@ -461,7 +461,7 @@ def simulate_window(
     ears = renderer.render(source, [at], _STILL_HEAD, lead, lead + n_samples)
     if snr_db is None:
         return ears
-    return add_sensor_noise(ears, np.sqrt(np.mean(ears**2)) * 10 ** (-snr_db / 20), rng)
+    return add_sensor_noise(ears, noise_rms_for_snr(ears, snr_db), rng)
 
 
 #: A head at the origin, facing +z, that does not move.

@@ -26,7 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from binsim_loop.audio.render import PoseTrack, add_sensor_noise
+from binsim_loop.audio.render import PoseTrack
+from binsim_loop.audio.signals import WhiteNoise, noise_key, noise_rms_for_snr
 from binsim_loop.cues import AzimuthMixture
 from binsim_loop.cues.itd_model import ItdModel
 from binsim_loop.estimation import gmukf, ukf
@@ -507,17 +508,19 @@ def run_audio_loop(
     times, poses = [0.0], [pose]
     chunks: list[np.ndarray] = []
     noise_rms = None
+    noise = WhiteNoise(noise_key(noise_rng), channels=2)  # random access, as in a render
 
     def hear(t0: float, t1: float) -> np.ndarray:
         nonlocal noise_rms
         track = PoseTrack(np.array(times), np.array(poses))
-        clean = render(track, int(round(t0 * fs)), int(round(t1 * fs)))
+        start, stop = int(round(t0 * fs)), int(round(t1 * fs))
+        clean = render(track, start, stop)
         if snr_db is None:
             chunks.append(clean)
             return clean
         if noise_rms is None:
-            noise_rms = float(np.sqrt(np.mean(clean**2)) * 10 ** (-snr_db / 20))
-        heard = add_sensor_noise(clean, noise_rms, noise_rng)
+            noise_rms = noise_rms_for_snr(clean, snr_db)
+        heard = clean + noise_rms * noise.samples(start, stop)
         chunks.append(heard)
         return heard
 

@@ -16,9 +16,9 @@ import numpy as np
 from binsim_loop.audio.hrir import HrirSet
 from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource, add_sensor_noise
 from binsim_loop.audio.room import check_room, render_room, room_floor, room_model
-from binsim_loop.audio.signals import bandpass_noise, fit_length
+from binsim_loop.audio.signals import BandpassNoise, bandpass_noise, noise_key, noise_rms_for_snr
 from binsim_loop.audio.sofa_io import load_hrir_rings, load_hrir_set
-from binsim_loop.audio.wav import read_mono_wav
+from binsim_loop.audio.wav import open_wav_signal
 from binsim_loop.cues import (
     AzimuthMixture,
     calibrate,
@@ -118,27 +118,27 @@ def scenario_rings(scenario: Scenario, memo: Memo | None = None):
     return memo.get(("hrir_rings", file_sha256(path), fs), lambda: load_hrir_rings(path, fs=fs))
 
 
-def source_signal(scenario: Scenario, n_samples: int, rng: np.random.Generator) -> np.ndarray:
-    """The source signal of a scenario, ``n_samples`` long.
+def source_signal(scenario: Scenario, n_samples: int, rng: np.random.Generator):
+    """The source signal of a scenario, ``n_samples`` long, streamed (`binsim_loop.audio.signals`).
 
     Parameters
     ----------
     scenario : Scenario
     n_samples : int
     rng : numpy.random.Generator
-        Draws the noise (unused for a file).
+        Draws the noise's key (unused for a file).
 
     Returns
     -------
-    ndarray, shape (n_samples,)
-        Band-passed noise of unit RMS, or the file normalised to unit RMS (looped or padded).
+    BandpassNoise or WavSignal
+        Band-passed noise of unit RMS, or the file at unit RMS (looped or padded); read any
+        stretch with `binsim_loop.audio.signals.padded_slice`.
     """
     src = scenario.source
     if src.signal == "file":
-        x = read_mono_wav(src.file, scenario.audio.fs)
-        x = x / np.sqrt(np.mean(x**2))
-        return fit_length(x, n_samples, loop=src.loop)
-    return bandpass_noise(n_samples, scenario.audio.fs, rng, src.center_hz, src.bandwidth_hz)
+        return open_wav_signal(src.file, scenario.audio.fs, n_samples, loop=src.loop)
+    fs = scenario.audio.fs
+    return BandpassNoise(fs, src.center_hz, src.bandwidth_hz, noise_key(rng), n_samples)
 
 
 def initial_pose(scenario: Scenario) -> np.ndarray:
@@ -203,11 +203,6 @@ def scene_renderer(
     return lambda track, start, stop: render_room(renderer, signal, model, track, start, stop)
 
 
-def noise_rms_for_snr(ears: np.ndarray, snr_db: float) -> float:
-    """Sensor-noise RMS giving ``snr_db``: the ears' mean power over the noise power per ear."""
-    return float(np.sqrt(np.mean(ears**2)) * 10 ** (-snr_db / 20))
-
-
 @dataclass(frozen=True)
 class RenderResult:
     """What `render_scenario` heard.
@@ -239,21 +234,10 @@ def render_scenario(scenario: Scenario) -> RenderResult:
     -------
     RenderResult
     """
-    rng = np.random.default_rng(scenario.seed)
-    fs = scenario.audio.fs
-    hrir_set = load_scenario_hrirs(scenario)
-    n = int(round(render_duration_s(scenario) * fs))
-    signal = source_signal(scenario, n, rng)
-    track = scripted_track(scenario)
-    if scenario.room is not None:
-        check_room(scenario.room, np.array(scenario.source.position), track.poses[:, :2])
-    render = scene_renderer(scenario, hrir_set, signal, rng)
-    ears = render(track, 0, len(signal))
-    noise_rms = 0.0
-    if scenario.audio.snr_db is not None:
-        noise_rms = noise_rms_for_snr(ears, scenario.audio.snr_db)
-        ears = add_sensor_noise(ears, noise_rms, rng)
-    return RenderResult(ears, float(fs), track, noise_rms)
+    from binsim_loop.simulation.streaming import render_stream
+
+    stream = render_stream(scenario)  # one path: the streamed render, collected
+    return RenderResult(stream.collect(), stream.fs, stream.track, stream.noise_rms)
 
 
 # --------------------------------------------------------------------------- the closed loop

@@ -1,0 +1,244 @@
+"""Streamed renders of a scenario's scripted motion (``binsim-loop render``), block by block.
+
+One path: `render_stream` sets a render up (its source signal streams, see
+`binsim_loop.audio.signals`) and `RenderStream.blocks` renders, adds the sensor noise and
+yields the ears block after block; the command line writes each block to the WAV as it comes
+(`binsim_loop.audio.wav.write_binaural_stream`), `RenderStream.collect` keeps them in memory
+(`binsim_loop.simulation.scene.render_scenario`). Memory is bounded by the block
+(`STREAM_BLOCK`) and the HRIR length, not by the duration; the blocks are on a grid of absolute
+samples, so a render's first seconds do not depend on its length.
+
+Two numbers are fixed before the first block, so that nothing waits for the end:
+
+- **the sensor noise** (``audio.snr_db``): its RMS is set by the clean ears' power over the
+  first `SNR_REFERENCE_S` seconds (or the whole render if shorter), as the closed loop sets it
+  by its first step;
+- **the WAV's scale** (`wav_gain`): from a bound on the ears' RMS, the source's (unit) RMS ×
+  the HRIR set's largest gain in the source's band × ``r₀/r`` at the nearest the scripted head
+  comes to the source, plus the sensor noise's RMS, with `binsim_loop.audio.wav.HEADROOM_DB`
+  (or a recording's crest factor) of headroom for the peaks. A sample beyond full scale is
+  clipped, counted and reported; none is for noise sources in free field.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from binsim_loop.audio.hrir import HrirSet, peak_gain
+from binsim_loop.audio.render import MIN_DISTANCE_M, PoseTrack
+from binsim_loop.audio.room import check_room
+from binsim_loop.audio.signals import WhiteNoise, noise_key, noise_rms_for_snr
+from binsim_loop.audio.wav import HEADROOM_DB, WavSignal, gain_for_level
+from binsim_loop.errors import UserError
+from binsim_loop.scenario import Scenario
+
+__all__ = [
+    "SNR_REFERENCE_S",
+    "STREAM_BLOCK",
+    "RenderStream",
+    "nearest_distance",
+    "render_stream",
+    "wav_gain",
+]
+
+#: Output samples per streamed block (about 3 s at 44.1 kHz).
+STREAM_BLOCK = 1 << 17
+#: The sensor noise's RMS refers to the clean ears' power over the first this many seconds, s.
+SNR_REFERENCE_S = 1.0
+
+
+def nearest_distance(track: PoseTrack, point: np.ndarray) -> float:
+    """The least distance from ``point`` to the head's centre along ``track``.
+
+    The positions are linear between the track's times (clamped outside), so the least
+    distance is the least over its segments, each in closed form.
+
+    Parameters
+    ----------
+    track : PoseTrack
+    point : ndarray, shape (2,), m
+
+    Returns
+    -------
+    float, m
+    """
+    p = track.poses[:, :2]
+    a, b = p[:-1], p[1:]
+    d = b - a
+    length2 = np.sum(d**2, axis=1)
+    t = np.clip(np.sum((point - a) * d, axis=1) / np.where(length2 > 0, length2, 1), 0, 1)
+    closest = np.vstack([a + t[:, None] * d, p[-1:]])
+    return float(np.min(np.hypot(*(closest - point).T)))
+
+
+def wav_gain(
+    scenario: Scenario, hrir_set: HrirSet, distance_m: float, noise_rms: float, signal=None
+) -> float:
+    """The WAV's scale, fixed up front (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    hrir_set : HrirSet
+        The set the ears hear through.
+    distance_m : float, m
+        The nearest the head comes to the source (`nearest_distance`; in the closed loop, the
+        distance at the start).
+    noise_rms : float
+        The sensor noise's RMS (0 without).
+    signal : optional
+        The source signal; a `WavSignal`'s crest factor widens the headroom.
+
+    Returns
+    -------
+    float
+        File = gain × ears.
+    """
+    src = scenario.source
+    band = None
+    if src.signal == "bandpass_noise":
+        band = (src.center_hz - src.bandwidth_hz / 2, src.center_hz + src.bandwidth_hz / 2)
+    near = hrir_set.distance_m / max(distance_m, MIN_DISTANCE_M)
+    level = peak_gain(hrir_set, band) * near + noise_rms
+    crest_db = HEADROOM_DB
+    if isinstance(signal, WavSignal):
+        crest_db = max(crest_db, 20 * np.log10(signal.crest))
+    return gain_for_level(level, crest_db)
+
+
+@dataclass(frozen=True)
+class RenderStream:
+    """A scenario's render, set up: everything fixed before the first block.
+
+    Attributes
+    ----------
+    render : callable
+        ``render(track, start, stop)``: the clean ears, shape (2, stop - start).
+    track : PoseTrack
+    fs : float, Hz
+    n_samples : int
+        Length of the render, samples.
+    noise_rms : float
+        The sensor noise's RMS (0 without), in the ears' units.
+    noise : WhiteNoise or None
+        The sensor noise (two channels, unit variance), random access.
+    gain : float
+        The WAV's scale (`wav_gain`).
+    distance_m : float, m
+        The source's distance from the head at the start (for messages).
+    """
+
+    render: Callable[[PoseTrack, int, int], np.ndarray]
+    track: PoseTrack
+    fs: float
+    n_samples: int
+    noise_rms: float
+    noise: WhiteNoise | None
+    gain: float
+    distance_m: float
+
+    def _arrival(self) -> str:
+        return (
+            f"the source is {self.distance_m:.1f} m from the head, so its sound arrives after "
+            f"about {self.distance_m / 343.0:.2f} s"
+        )
+
+    def blocks(self, block: int = STREAM_BLOCK) -> Iterator[np.ndarray]:
+        """The heard ears (clean + sensor noise), block after block.
+
+        Parameters
+        ----------
+        block : int, samples
+            Block length; the samples do not depend on it.
+
+        Yields
+        ------
+        ndarray, shape (2, m)
+            ``m = block``, the last one shorter.
+
+        Raises
+        ------
+        UserError
+            The clean ears are not finite, or all zero (raised after the last block).
+        """
+        heard = False
+        for start in range(0, self.n_samples, block):
+            stop = min(start + block, self.n_samples)
+            ears = self.render(self.track, start, stop)
+            if not np.all(np.isfinite(ears)):
+                raise UserError(
+                    f"the rendered ears are not finite (NaN or infinity) from {start / self.fs:.2f} s"
+                )
+            heard = heard or bool(np.any(ears))
+            if self.noise is not None:
+                ears = ears + self.noise_rms * self.noise.samples(start, stop)
+            yield ears
+        if not heard:
+            raise UserError(f"the rendered ears are silent: {self._arrival()}")
+
+    def collect(self, block: int = STREAM_BLOCK) -> np.ndarray:
+        """All the blocks, in memory.
+
+        Returns
+        -------
+        ndarray, shape (2, n_samples)
+        """
+        parts = list(self.blocks(block))
+        return np.concatenate(parts, axis=1) if parts else np.zeros((2, 0))
+
+
+def render_stream(scenario: Scenario) -> RenderStream:
+    """Set up the render of ``scenario``'s scripted head motion.
+
+    The draws, from ``default_rng(scenario.seed)``: the source noise's key, a room's diffuse
+    tail, the sensor noise's key.
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    RenderStream
+
+    Raises
+    ------
+    UserError
+        ``audio.snr_db`` is set but the clean ears are silent over the SNR's reference.
+    """
+    from binsim_loop.simulation.scene import (
+        initial_pose,
+        load_scenario_hrirs,
+        render_duration_s,
+        scene_renderer,
+        scripted_track,
+        source_signal,
+    )
+
+    rng = np.random.default_rng(scenario.seed)
+    fs = float(scenario.audio.fs)
+    hrir_set = load_scenario_hrirs(scenario)
+    n = int(round(render_duration_s(scenario) * fs))
+    signal = source_signal(scenario, n, rng)
+    track = scripted_track(scenario)
+    source = np.array(scenario.source.position, dtype=float)
+    if scenario.room is not None:
+        check_room(scenario.room, source, track.poses[:, :2])
+    render = scene_renderer(scenario, hrir_set, signal, rng)
+    distance = float(np.hypot(*(source - initial_pose(scenario)[:2])))
+    noise_rms, noise = 0.0, None
+    if scenario.audio.snr_db is not None:
+        reference = render(track, 0, min(n, int(round(SNR_REFERENCE_S * fs))))
+        if not np.any(reference):
+            arrival = RenderStream(render, track, fs, n, 0.0, None, 1.0, distance)._arrival()
+            raise UserError(
+                f"audio.snr_db: the clean ears are silent over the first {SNR_REFERENCE_S:g} s, "
+                f"the SNR's reference ({arrival})"
+            )
+        noise_rms = noise_rms_for_snr(reference, scenario.audio.snr_db)
+        noise = WhiteNoise(noise_key(rng), channels=2)
+    gain = wav_gain(scenario, hrir_set, nearest_distance(track, source), noise_rms, signal)
+    return RenderStream(render, track, fs, n, noise_rms, noise, gain, distance)
