@@ -27,8 +27,10 @@ path's, so the ramp cannot wrap), with the gain ``r₀/r`` of the block. For a s
 the exact path with an ideal band-limited fractional delay; for a moving head the delay steps from
 block to block and the crossfade smooths the steps (an approximate Doppler shift).
 
-Rendering is exact in chunks: the block grid is tied to absolute sample indices, so rendering
-``[a, b)`` and then ``[b, c)`` gives the same samples as rendering ``[a, c)``.
+Rendering is exact in chunks: the block grid, and the grid of passes that filter
+`CHUNK_BLOCKS` blocks at a time, are tied to absolute sample indices, so rendering ``[a, b)``
+and then ``[b, c)`` gives the same samples as rendering ``[a, c)``, bit for bit. That is what
+lets a render stream (`binsim_loop.simulation.streaming`).
 """
 
 from __future__ import annotations
@@ -185,7 +187,7 @@ def fractional_delay(
     out = np.empty(len(read_at))
     for c in range(0, len(read_at), _FD_CHUNK):  # chunks whose temporaries stay in cache
         sl = slice(c, c + _FD_CHUNK)
-        out[sl] = _interpolate(padded, read_at[sl] - lo, half_width)
+        out[sl] = _interpolate(padded, read_at[sl], half_width, lo)
     return out
 
 
@@ -201,13 +203,20 @@ def _padded(
     return padded_slice(signal, lo, hi).astype(np.float32), lo
 
 
-def _interpolate(padded: np.ndarray, at: np.ndarray, half_width: int) -> np.ndarray:
-    """``padded`` read at positions ``at`` (samples, each at least ``half_width`` from the ends)."""
+def _interpolate(
+    padded: np.ndarray, at: np.ndarray, half_width: int, offset: int = 0
+) -> np.ndarray:
+    """``padded`` read at positions ``at`` (samples, each at least ``half_width`` from the ends).
+
+    ``padded[j]`` is sample ``j + offset`` of the signal and ``at`` are the signal's own
+    (absolute) positions, so the fraction of a position does not depend on which stretch was
+    cut out: the same position reads the same sample, bit for bit.
+    """
     base = np.floor(at)
     index = np.rint((at - base) * FRACTIONS).astype(np.intp)
     # row i of the window view holds padded[i : i + 2·half_width]
     windows = sliding_window_view(padded, 2 * half_width)
-    neighbours = windows[base.astype(np.intp) - half_width + 1]
+    neighbours = windows[base.astype(np.intp) - offset - half_width + 1]
     return np.einsum("ij,ij->i", neighbours, _sinc(half_width)[index])
 
 
@@ -250,6 +259,31 @@ def constant_delay(
 
 #: Samples per pass of the fractional-delay reader (its temporaries then stay in cache).
 _FD_CHUNK = 1 << 14
+
+
+def _linear(n: np.ndarray, first: int, step: int, values: np.ndarray) -> np.ndarray:
+    """``values`` (at samples ``first + i·step``) interpolated linearly at ``n``, held beyond.
+
+    Written out rather than `numpy.interp`, whose two code paths (chosen by the array sizes)
+    may round differently: a sample must not depend on the stretch it was rendered in.
+    """
+    u = np.clip((n - first) / step, 0, len(values) - 1)
+    i = np.minimum(np.floor(u).astype(np.intp), len(values) - 2)
+    w = u - i
+    return values[i] * (1 - w) + values[i + 1] * w
+
+
+def _whole_chunks(first: int, last: int, chunk: int) -> tuple[int, int]:
+    """Blocks ``[first, last]`` widened to whole passes of ``chunk`` blocks on an absolute grid.
+
+    A block is then always filtered in the same pass, at the same row of the same batched FFT,
+    and its output summed in the same order, whatever range is rendered: rendering in chunks
+    of any size gives the same samples bit for bit (a batched FFT of fewer rows can round
+    differently), so a render's first seconds do not depend on its length.
+    """
+    first -= first % chunk
+    last += -(last - first + 1) % chunk
+    return first, last
 
 
 def _overlap_add(out: np.ndarray, y: np.ndarray, b0: int, block: int) -> None:
@@ -375,11 +409,16 @@ class Renderer:
         block, n_fft = self.block, self.aligned.n_fft
         first = (start - n_fft) // block  # earliest block whose output reaches `start`
         last = (stop + block) // block  # latest block whose window starts before `stop`
+        first, last = _whole_chunks(first, last, CHUNK_BLOCKS)
         lo = (first - 1) * block  # the propagated signal is needed on [lo, hi)
         hi = (last + 1) * block
         n_blocks = last - first + 1
         block_poses = track.at(np.arange(first, last + 1) * block / self.fs)
-        propagated = [self._propagate(signal, source, lo, hi, block_poses) for source in sources]
+        # the propagation reads the poses one block beyond either end, so that the distance is
+        # interpolated (not held) on the whole of [lo, hi): a sample then does not depend on
+        # where the rendered range ends
+        edge_poses = track.at(np.arange(first - 1, last + 2) * block / self.fs)
+        propagated = [self._propagate(signal, source, lo, hi, edge_poses) for source in sources]
         directions = []
         for source in sources:
             rel = world_to_head(source.position, block_poses)
@@ -409,7 +448,8 @@ class Renderer:
         """The source signal at the centre of the head on samples ``[lo, hi)``.
 
         Delay ``(r - r₀)/c`` and gain ``r₀/r``, with ``r`` computed at the block centres
-        ``lo + B, lo + 2B, …`` and interpolated linearly in between.
+        ``lo, lo + B, …, hi`` (``block_poses``, one per centre) and interpolated linearly in
+        between.
         """
         r_blocks = self._distance(source, block_poses)
         r0 = self.hrir_set.distance_m
@@ -417,7 +457,7 @@ class Renderer:
         if np.all(r_blocks == r_blocks[0]):  # a head turning in place: a time-invariant delay
             delay = float((r_blocks[0] - r0) * samples_per_m)
             return (constant_delay(signal, lo, hi, delay) * (r0 / r_blocks[0])).astype(np.float32)
-        centres = lo + self.block * np.arange(1, len(block_poses) + 1)
+        centres = lo + self.block * np.arange(len(block_poses))
         # r is interpolated linearly between the centres (and held beyond them), so the delay
         # stays within its values there
         delays = (r_blocks - r0) * samples_per_m
@@ -425,9 +465,10 @@ class Renderer:
         out = np.empty(hi - lo, dtype=np.float32)
         for c in range(lo, hi, _FD_CHUNK):  # chunks whose temporaries stay in cache
             n = np.arange(c, min(c + _FD_CHUNK, hi))
-            r = np.interp(n, centres, r_blocks)
-            read_at = n - p_lo - (r - r0) * samples_per_m
-            out[c - lo : c - lo + len(n)] = _interpolate(padded, read_at, FD_HALF_WIDTH) * (r0 / r)
+            r = _linear(n, centres[0], self.block, r_blocks)
+            read_at = n - (r - r0) * samples_per_m
+            heard = _interpolate(padded, read_at, FD_HALF_WIDTH, p_lo)
+            out[c - lo : c - lo + len(n)] = heard * (r0 / r)
         return out
 
     @staticmethod
@@ -516,6 +557,7 @@ class Renderer:
         r0 = self.hrir_set.distance_m
         first = (start - n_fft) // block  # earliest block whose output reaches `start`
         last = (stop + block) // block  # latest block whose window starts before `stop`
+        first, last = _whole_chunks(first, last, SHARED_CHUNK_BLOCKS)
         blocks = np.arange(first, last + 1)
         block_poses = track.at(blocks * block / fs)
         n_blocks = len(blocks)
