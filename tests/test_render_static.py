@@ -77,7 +77,5 @@ def test_rendering_in_chunks_equals_rendering_at_once(kemar):
         renderer.render(x, sources, track, a, b)
         for a, b in [(0, 7001), (7001, 19000), (19000, 30000)]
     ]
-    # same blocks, same filters; only float32 rounding may differ with the FFT batching
-    np.testing.assert_allclose(
-        np.concatenate(parts, axis=1), whole, atol=1e-6 * np.abs(whole).max()
-    )
+    # same blocks in the same passes (an absolute grid), same filters: the same samples
+    np.testing.assert_array_equal(np.concatenate(parts, axis=1), whole)

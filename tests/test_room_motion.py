@@ -14,9 +14,6 @@ C = 343.0
 #: The issue's click criterion (as in free field, test_render_motion.py): the share of energy
 #: above 4 kHz of a 90 deg/s turn at most 3 dB above that of the static rendering.
 CLICK_TOL_DB = 3.0
-#: Chunked rendering repeats the same float operations per block; the tail's FFT convolution
-#: of a different length rounds differently: 1e-9 of the peak is far above that rounding.
-CHUNK_TOL = 1e-9
 
 #: The shipped office (5 x 4 x 3 m, RT60 0.4 s, order 3).
 OFFICE = load_scenario(shipped_scenario("room_office.toml")).room
@@ -68,4 +65,5 @@ def test_chunks_give_the_whole_rendering(kemar, office):
         render_room(renderer, x, office, track, a, b)
         for a, b in zip(cuts[:-1], cuts[1:], strict=True)
     ]
-    assert np.max(np.abs(np.concatenate(pieces, axis=1) - whole)) <= CHUNK_TOL * np.abs(whole).max()
+    # the image sources' passes and the tail's overlap-save are on absolute grids: bit for bit
+    np.testing.assert_array_equal(np.concatenate(pieces, axis=1), whole)

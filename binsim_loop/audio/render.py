@@ -418,7 +418,12 @@ class Renderer:
         # interpolated (not held) on the whole of [lo, hi): a sample then does not depend on
         # where the rendered range ends
         edge_poses = track.at(np.arange(first - 1, last + 2) * block / self.fs)
-        propagated = [self._propagate(signal, source, lo, hi, edge_poses) for source in sources]
+        # a head that only turns: a time-invariant delay. Decided from the whole track, not
+        # the range's poses, so that every range of a render takes the same path
+        in_place = bool(np.all(track.poses[:, :2] == track.poses[0, :2]))
+        propagated = [
+            self._propagate(signal, source, lo, hi, edge_poses, in_place) for source in sources
+        ]
         directions = []
         for source in sources:
             rel = world_to_head(source.position, block_poses)
@@ -443,18 +448,24 @@ class Renderer:
         return out[:, start - lo : stop - lo]
 
     def _propagate(
-        self, signal: np.ndarray, source: VirtualSource, lo: int, hi: int, block_poses: np.ndarray
+        self,
+        signal: np.ndarray,
+        source: VirtualSource,
+        lo: int,
+        hi: int,
+        block_poses: np.ndarray,
+        in_place: bool,
     ) -> np.ndarray:
         """The source signal at the centre of the head on samples ``[lo, hi)``.
 
         Delay ``(r - r₀)/c`` and gain ``r₀/r``, with ``r`` computed at the block centres
         ``lo, lo + B, …, hi`` (``block_poses``, one per centre) and interpolated linearly in
-        between.
+        between; a constant delay when ``in_place`` (the head only turns, on the whole track).
         """
         r_blocks = self._distance(source, block_poses)
         r0 = self.hrir_set.distance_m
         samples_per_m = self.fs / self.sound_speed
-        if np.all(r_blocks == r_blocks[0]):  # a head turning in place: a time-invariant delay
+        if in_place:  # a head turning in place: a time-invariant delay
             delay = float((r_blocks[0] - r0) * samples_per_m)
             return (constant_delay(signal, lo, hi, delay) * (r0 / r_blocks[0])).astype(np.float32)
         centres = lo + self.block * np.arange(len(block_poses))

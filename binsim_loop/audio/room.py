@@ -55,7 +55,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.fft as sfft
-import scipy.signal as ssig
 
 from binsim_loop.audio.hrir import HrirRings, HrirSet
 from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource
@@ -646,16 +645,31 @@ def room_model(
     return RoomModel(sources, tail)
 
 
+#: Output samples per overlap-save pass of the late tail (on a grid of absolute samples).
+TAIL_HOP = 1 << 15
+
+
 def _tail_part(signal, tail: LateTail, start: int, stop: int) -> np.ndarray:
-    """``signal`` convolved with the tail on output samples ``[start, stop)``."""
+    """``signal`` convolved with the tail on output samples ``[start, stop)``.
+
+    Overlap-save on a grid of `TAIL_HOP` output samples tied to absolute indices: a sample is
+    always computed in the same pass, so rendering in chunks gives the same samples bit for bit.
+    """
     n_taps = tail.filters.shape[1]
-    lo = start - tail.offset - n_taps + 1
-    hi = stop - tail.offset
-    if hi <= 0 or lo >= len(signal):
-        return np.zeros((2, stop - start))
-    x = padded_slice(signal, lo, hi).astype(float)
-    full = ssig.oaconvolve(x[None, :], tail.filters, axes=-1)
-    return full[:, n_taps - 1 : n_taps - 1 + stop - start]
+    out = np.zeros((2, stop - start))
+    if stop - tail.offset <= 0 or start - tail.offset - n_taps + 1 >= len(signal):
+        return out
+    n_fft = sfft.next_fast_len(TAIL_HOP + n_taps - 1, real=True)
+    spectra = sfft.rfft(tail.filters, n_fft, axis=-1)
+    for k in range(start // TAIL_HOP, -(-stop // TAIL_HOP)):
+        lo = (
+            k * TAIL_HOP - tail.offset - n_taps + 1
+        )  # the pass reads the signal on [lo, lo + n_fft)
+        x = padded_slice(signal, lo, lo + n_fft).astype(float)
+        y = sfft.irfft(sfft.rfft(x) * spectra, n_fft, axis=-1)[:, n_taps - 1 :][:, :TAIL_HOP]
+        a, b = max(start, k * TAIL_HOP), min(stop, (k + 1) * TAIL_HOP)
+        out[:, a - start : b - start] = y[:, a - k * TAIL_HOP : b - k * TAIL_HOP]
+    return out
 
 
 def render_room(

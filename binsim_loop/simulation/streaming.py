@@ -37,6 +37,7 @@ from binsim_loop.scenario import Scenario
 
 __all__ = [
     "SNR_REFERENCE_S",
+    "SOURCE_RUN_ON_S",
     "STREAM_BLOCK",
     "RenderStream",
     "nearest_distance",
@@ -48,6 +49,10 @@ __all__ = [
 STREAM_BLOCK = 1 << 17
 #: The sensor noise's RMS refers to the clean ears' power over the first this many seconds, s.
 SNR_REFERENCE_S = 1.0
+#: The source plays on this long past the render's end, s: the last samples then hear what a
+#: longer render hears there (the fractional delays, a nearing source and the HRIRs' onset
+#: interpolation read a little ahead), so a render is the first part of any longer one.
+SOURCE_RUN_ON_S = 1.0
 
 
 def nearest_distance(track: PoseTrack, point: np.ndarray) -> float:
@@ -222,7 +227,7 @@ def render_stream(scenario: Scenario) -> RenderStream:
     fs = float(scenario.audio.fs)
     hrir_set = load_scenario_hrirs(scenario)
     n = int(round(render_duration_s(scenario) * fs))
-    signal = source_signal(scenario, n, rng)
+    signal = source_signal(scenario, n + int(round(SOURCE_RUN_ON_S * fs)), rng)
     track = scripted_track(scenario)
     source = np.array(scenario.source.position, dtype=float)
     if scenario.room is not None:
