@@ -1,6 +1,13 @@
 """Speed of the moving-head renderer: 60 s at 44.1 kHz, in free field and in a room.
 
-Usage: ``python benchmarks/render.py [--seconds 60] [--repeats 5] [--skip-free-field]``.
+Usage: ``python benchmarks/render.py [--seconds 60] [--repeats 5] [--skip-free-field]
+[--long 3600]``.
+
+Streamed (issue 12): ``scenarios/render_circle.toml`` rendered as ``binsim-loop render`` does
+it, block by block into a WAV (`render_stream` + `write_binaural_stream`), for ``--long``
+seconds (default 600; 3600 for the one-hour check): the real-time factor and the process's peak
+resident memory, which must not grow with the duration (target: < 1 GiB for an hour). It runs
+first, so the peak is the streamed render's own.
 
 Free field: the real-time factor (seconds of audio per second of computing, one core) of three
 head motions, and the ratio of their time to ``scipy.signal.oaconvolve`` of the same signal with
@@ -17,7 +24,10 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
+import tempfile
 import time
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -28,7 +38,9 @@ import scipy.signal as ssig  # noqa: E402
 from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource  # noqa: E402
 from binsim_loop.audio.room import render_room, room_model  # noqa: E402
 from binsim_loop.audio.sofa_io import load_hrir_rings, load_hrir_set  # noqa: E402
+from binsim_loop.audio.wav import write_binaural_stream  # noqa: E402
 from binsim_loop.scenario import default_hrir_path, load_scenario, shipped_scenario  # noqa: E402
+from binsim_loop.simulation.streaming import render_stream  # noqa: E402
 
 #: The shipped office (5 x 4 x 3 m, RT60 0.4 s, order 3).
 OFFICE = load_scenario(shipped_scenario("room_office.toml")).room
@@ -48,7 +60,12 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--skip-free-field", action="store_true")
+    parser.add_argument("--long", type=float, default=600.0, help="streamed render length, s")
+    parser.add_argument("--only-long", action="store_true", help="only the streamed render")
     args = parser.parse_args()
+    streamed(args.long)
+    if args.only_long:
+        return
     hrir_set = load_hrir_set(default_hrir_path())
     fs = hrir_set.fs
     n = int(args.seconds * fs)
@@ -68,6 +85,33 @@ def main() -> None:
     if not args.skip_free_field:
         free_field(renderer, x, source, motions, hrir_set.hrirs[0], d, args.repeats)
     room(renderer, x, d, args.repeats)
+
+
+def peak_rss_mib() -> float:
+    """Peak resident set size of this process so far, MiB (Linux reports KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def streamed(seconds: float) -> None:
+    """``render_circle.toml`` for ``seconds``, streamed into a WAV as the command line does."""
+    scenario = load_scenario(
+        shipped_scenario("render_circle.toml"), [f"head.duration_s={seconds:g}"]
+    )
+    before = peak_rss_mib()
+    t0 = time.perf_counter()
+    cpu0 = time.process_time()
+    stream = render_stream(scenario)
+    with tempfile.TemporaryDirectory() as folder:
+        stats = write_binaural_stream(
+            Path(folder) / "binaural.wav", stream.blocks(), stream.fs, stream.gain
+        )
+    wall = time.perf_counter() - t0
+    cpu = time.process_time() - cpu0
+    print(
+        f"streamed render_circle, {seconds:g} s to a WAV: {wall:.1f} s wall, {cpu:.1f} s CPU, "
+        f"{seconds / wall:.0f}x real time ({seconds / cpu:.0f}x per CPU second); peak RSS "
+        f"{peak_rss_mib():.0f} MiB (after imports {before:.0f} MiB); {stats.clipped} clipped\n"
+    )
 
 
 def free_field(renderer, x, source, motions, pair, d, repeats) -> None:

@@ -2,8 +2,8 @@
 
 - `sofa_io`: reading and checking SOFA files (the edge where HRIR files are opened);
 - `hrir`: HRIR sets, onset-aligned interpolation in azimuth;
-- `signals`: source signals (band-passed noise), resampling, length fitting;
+- `signals`: streamed source signals (band-passed noise, sensor noise), SNR, resampling;
 - `render`: the time-varying binaural renderer of a moving head;
 - `room`: shoebox rooms (image sources through the renderer, a late tail);
-- `wav`: reading and writing WAV files (the edge where audio files are opened).
+- `wav`: reading and writing WAV files in blocks (the edge where audio files are opened).
 """

@@ -32,7 +32,6 @@ __all__ = [
     "WhiteNoise",
     "band_fir",
     "bandpass_noise",
-    "fit_length",
     "noise_key",
     "noise_rms_for_snr",
     "padded_slice",
@@ -225,12 +224,6 @@ class BandpassNoise:
     def __len__(self) -> int:
         return self.n_samples
 
-    def _chunk(self, fir: BandFir, white: WhiteNoise, c: int) -> np.ndarray:
-        """Output samples ``[c·hop, (c + 1)·hop)`` by one overlap-save FFT, shape (hop,)."""
-        n_taps = len(fir.taps)
-        w = white.samples(c * fir.hop, c * fir.hop + fir.n_fft)[0]
-        return sfft.irfft(sfft.rfft(w) * fir.spectrum, fir.n_fft)[n_taps - 1 :]
-
     def samples(self, lo: int, hi: int) -> np.ndarray:
         """The signal on samples ``[lo, hi)``, zero outside ``[0, n_samples)``.
 
@@ -246,11 +239,16 @@ class BandpassNoise:
         a, b = max(lo, 0), min(hi, self.n_samples)
         if b <= a:
             return out
-        fir, white = self.fir, WhiteNoise(self.key)
-        hop = fir.hop
-        for c in range(a // hop, -(-b // hop)):
+        fir = self.fir
+        hop, n_fft, n_taps = fir.hop, fir.n_fft, len(fir.taps)
+        first, last = a // hop, -(-b // hop) - 1
+        # the white noise under all the passes, drawn once: pass c reads [c·hop, c·hop + n_fft)
+        white = WhiteNoise(self.key).samples(first * hop, last * hop + n_fft)[0]
+        for c in range(first, last + 1):
+            w = white[(c - first) * hop : (c - first) * hop + n_fft]
+            y = sfft.irfft(sfft.rfft(w) * fir.spectrum, n_fft)[n_taps - 1 :]  # overlap-save
             s, e = max(a, c * hop), min(b, (c + 1) * hop)
-            out[s - lo : e - lo] = self._chunk(fir, white, c)[s - c * hop : e - c * hop]
+            out[s - lo : e - lo] = y[s - c * hop : e - c * hop]
         return out
 
 
@@ -318,24 +316,3 @@ def resample_signal(signal: np.ndarray, fs_in: float, fs_out: float) -> np.ndarr
     if abs(float(ratio) - fs_out / fs_in) > 1e-9:
         raise ValueError(f"cannot resample {fs_in:g} Hz to {fs_out:g} Hz by a rational factor")
     return ssig.resample_poly(signal, ratio.numerator, ratio.denominator)
-
-
-def fit_length(signal: np.ndarray, n_samples: int, loop: bool = True) -> np.ndarray:
-    """Loop (or zero-pad) and cut a signal to ``n_samples``.
-
-    Parameters
-    ----------
-    signal : ndarray, shape (n,)
-    n_samples : int
-    loop : bool
-        Repeat the signal to fill the length; otherwise pad with zeros.
-
-    Returns
-    -------
-    ndarray, shape (n_samples,)
-    """
-    if len(signal) >= n_samples:
-        return signal[:n_samples]
-    if loop and len(signal):
-        return np.tile(signal, -(-n_samples // len(signal)))[:n_samples]
-    return np.concatenate([signal, np.zeros(n_samples - len(signal))])

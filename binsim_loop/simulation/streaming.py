@@ -45,8 +45,8 @@ __all__ = [
     "wav_gain",
 ]
 
-#: Output samples per streamed block (about 3 s at 44.1 kHz).
-STREAM_BLOCK = 1 << 17
+#: Output samples per streamed block (about 6 s at 44.1 kHz).
+STREAM_BLOCK = 1 << 18
 #: The sensor noise's RMS refers to the clean ears' power over the first this many seconds, s.
 SNR_REFERENCE_S = 1.0
 #: The source plays on this long past the render's end, s: the last samples then hear what a
