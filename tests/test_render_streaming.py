@@ -125,7 +125,9 @@ def test_non_finite_output_is_refused():
         ears[:, stop - start - 1 :] = np.nan if stop > 5000 else 1.0
         return ears
 
-    stream = RenderStream(render, PoseTrack.static([0, 0, 0]), 44100.0, 9000, 0, None, 1.0, 1.0)
+    stream = RenderStream(
+        render, PoseTrack.static([0, 0, 0]), 44100.0, 9000, 0, None, 1.0, 1.0, 0.0
+    )
     with pytest.raises(UserError, match="not finite"):
         stream.collect(block=4096)
 

@@ -8,16 +8,18 @@ yields the ears block after block; the command line writes each block to the WAV
 (`STREAM_BLOCK`) and the HRIR length, not by the duration; the blocks are on a grid of absolute
 samples, so a render's first seconds do not depend on its length.
 
-Two numbers are fixed before the first block, so that nothing waits for the end:
+Three things are fixed before the first block, so that nothing waits for the end:
 
 - **the sensor noise** (``audio.snr_db``): its RMS is set by the clean ears' power over the
   first `SNR_REFERENCE_S` seconds (or the whole render if shorter), as the closed loop sets it
   by its first step;
+- **the source's length**: it plays on `SOURCE_RUN_ON_S` past the render's end, so a render is
+  the first part of any longer one, bit for bit;
 - **the WAV's scale** (`wav_gain`): from a bound on the ears' RMS, the source's (unit) RMS ×
   the HRIR set's largest gain in the source's band × ``r₀/r`` at the nearest the scripted head
   comes to the source, plus the sensor noise's RMS, with `binsim_loop.audio.wav.HEADROOM_DB`
   (or a recording's crest factor) of headroom for the peaks. A sample beyond full scale is
-  clipped, counted and reported; none is for noise sources in free field.
+  clipped, counted and reported (none in a one-hour render of `render_circle.toml`).
 """
 
 from __future__ import annotations
@@ -134,6 +136,8 @@ class RenderStream:
         The WAV's scale (`wav_gain`).
     distance_m : float, m
         The source's distance from the head at the start (for messages).
+    arrival_s : float, s
+        When its sound first reaches the head, ``(r - r₀)/c`` (for messages).
     """
 
     render: Callable[[PoseTrack, int, int], np.ndarray]
@@ -144,11 +148,12 @@ class RenderStream:
     noise: WhiteNoise | None
     gain: float
     distance_m: float
+    arrival_s: float
 
     def _arrival(self) -> str:
         return (
             f"the source is {self.distance_m:.1f} m from the head, so its sound arrives after "
-            f"about {self.distance_m / 343.0:.2f} s"
+            f"{self.arrival_s:.2f} s"
         )
 
     def blocks(self, block: int = STREAM_BLOCK) -> Iterator[np.ndarray]:
@@ -234,16 +239,17 @@ def render_stream(scenario: Scenario) -> RenderStream:
         check_room(scenario.room, source, track.poses[:, :2])
     render = scene_renderer(scenario, hrir_set, signal, rng)
     distance = float(np.hypot(*(source - initial_pose(scenario)[:2])))
+    arrival = max(distance - hrir_set.distance_m, 0.0) / scenario.planner.sound_speed
     noise_rms, noise = 0.0, None
     if scenario.audio.snr_db is not None:
         reference = render(track, 0, min(n, int(round(SNR_REFERENCE_S * fs))))
         if not np.any(reference):
-            arrival = RenderStream(render, track, fs, n, 0.0, None, 1.0, distance)._arrival()
+            setup = RenderStream(render, track, fs, n, 0.0, None, 1.0, distance, arrival)
             raise UserError(
                 f"audio.snr_db: the clean ears are silent over the first {SNR_REFERENCE_S:g} s, "
-                f"the SNR's reference ({arrival})"
+                f"the SNR's reference ({setup._arrival()})"
             )
         noise_rms = noise_rms_for_snr(reference, scenario.audio.snr_db)
         noise = WhiteNoise(noise_key(rng), channels=2)
     gain = wav_gain(scenario, hrir_set, nearest_distance(track, source), noise_rms, signal)
-    return RenderStream(render, track, fs, n, noise_rms, noise, gain, distance)
+    return RenderStream(render, track, fs, n, noise_rms, noise, gain, distance, arrival)
