@@ -685,7 +685,7 @@ def write_video(
     fs : float, Hz
         Their sample rate (an integer number of hertz).
     gain : float
-        The WAV's scale factor (``binaural.wav = gain × ears``, `write_binaural_wav`'s return):
+        The WAV's scale factor (``binaural.wav = gain × ears``, `WavStats.gain` of the writer):
         the soundtrack holds the same samples as the WAV.
     source_world : array_like, shape (2,), m
     record : RunRecord, optional

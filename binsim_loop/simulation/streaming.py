@@ -25,7 +25,7 @@ Three things are fixed before the first block, so that nothing waits for the end
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -138,6 +138,10 @@ class RenderStream:
         The source's distance from the head at the start (for messages).
     arrival_s : float, s
         When its sound first reaches the head, ``(r - r₀)/c`` (for messages).
+    head : ndarray, shape (2, m)
+        The clean ears' first ``m`` samples, already rendered (the SNR's reference): the
+        blocks take them from here rather than render them twice (the same samples, since the
+        renderer is exact in chunks).
     """
 
     render: Callable[[PoseTrack, int, int], np.ndarray]
@@ -149,12 +153,23 @@ class RenderStream:
     gain: float
     distance_m: float
     arrival_s: float
+    head: np.ndarray = field(default_factory=lambda: np.zeros((2, 0)))
 
     def _arrival(self) -> str:
         return (
             f"the source is {self.distance_m:.1f} m from the head, so its sound arrives after "
             f"{self.arrival_s:.2f} s"
         )
+
+    def _clean(self, start: int, stop: int) -> np.ndarray:
+        """The clean ears on ``[start, stop)``: from `head` where it reaches, rendered beyond."""
+        m = self.head.shape[1]
+        if start >= m:
+            return self.render(self.track, start, stop)
+        kept = self.head[:, start : min(stop, m)]
+        if stop <= m:
+            return kept.copy()
+        return np.concatenate([kept, self.render(self.track, m, stop)], axis=1)
 
     def blocks(self, block: int = STREAM_BLOCK) -> Iterator[np.ndarray]:
         """The heard ears (clean + sensor noise), block after block.
@@ -177,7 +192,7 @@ class RenderStream:
         heard = False
         for start in range(0, self.n_samples, block):
             stop = min(start + block, self.n_samples)
-            ears = self.render(self.track, start, stop)
+            ears = self._clean(start, stop)
             if not np.all(np.isfinite(ears)):
                 raise UserError(
                     f"the rendered ears are not finite (NaN or infinity) from {start / self.fs:.2f} s"
@@ -240,7 +255,7 @@ def render_stream(scenario: Scenario) -> RenderStream:
     render = scene_renderer(scenario, hrir_set, signal, rng)
     distance = float(np.hypot(*(source - initial_pose(scenario)[:2])))
     arrival = max(distance - hrir_set.distance_m, 0.0) / scenario.planner.sound_speed
-    noise_rms, noise = 0.0, None
+    noise_rms, noise, reference = 0.0, None, np.zeros((2, 0))
     if scenario.audio.snr_db is not None:
         reference = render(track, 0, min(n, int(round(SNR_REFERENCE_S * fs))))
         if not np.any(reference):
@@ -252,4 +267,4 @@ def render_stream(scenario: Scenario) -> RenderStream:
         noise_rms = noise_rms_for_snr(reference, scenario.audio.snr_db)
         noise = WhiteNoise(noise_key(rng), channels=2)
     gain = wav_gain(scenario, hrir_set, nearest_distance(track, source), noise_rms, signal)
-    return RenderStream(render, track, fs, n, noise_rms, noise, gain, distance, arrival)
+    return RenderStream(render, track, fs, n, noise_rms, noise, gain, distance, arrival, reference)
