@@ -390,11 +390,18 @@ def _filter(controls, mean, sqrt_cov, measurement, params, slope):
     )
     w2 = params.weights(2)
     c, s = np.cos(controls[..., 2]), np.sin(controls[..., 2])
-    z_hat, chol, fut_tape = _future(
-        controls, c, s, mean, sqrt_cov, measurement, params, horizon, slope
-    )
-    offsets = np.swapaxes(chol[..., :, columns], -1, -2)  # (..., B, N)
-    z_points = z_hat[..., None, :] + coefs[:, None] * offsets
+    # the N-th measurement moves only the mean, which no term reads: the UT of z_1 … z_{N-1}
+    # suffices, and the leading block of C's factor is the factor of its leading block, so
+    # the sigma points Z_j of dimension N are ẑ ± sqrt(N+λ) L[:, c] there, with 0 for c = N-1
+    n_used = horizon - 1
+    if n_used:
+        z_hat, chol, fut_tape = _future(
+            controls, c, s, mean, sqrt_cov, measurement, params, n_used, slope
+        )
+        used = (columns < n_used).astype(float)
+        cols = np.minimum(columns, n_used - 1)
+        offsets = np.swapaxes(chol[..., :, cols], -1, -2) * used[:, None]  # (..., B, N-1)
+        z_points = z_hat[..., None, :] + coefs[:, None] * offsets
     ctrl = [tuple(a[..., i, None] for a in (c, s, controls[..., 0], controls[..., 1]))
             for i in range(horizon)]  # fmt: skip
     state = _initial_state(mean, sqrt_cov, batch, 1)  # branches into one per Z_j at step 0
@@ -405,7 +412,8 @@ def _filter(controls, mean, sqrt_cov, measurement, params, slope):
         moved.append(state)
         preds.append(pred)
         ptapes.append(ptape)
-        state, utape = _update(state, pred, z_points[..., step])
+        z = z_points[..., step] if step < n_used else pred[0]  # (the last: ν = 0)
+        state, utape = _update(state, pred, z)
         utapes.append(utape)
     _, _, p00, p10, p11 = state
     det = p00 * p11 - p10 * p10
@@ -418,20 +426,22 @@ def _filter(controls, mean, sqrt_cov, measurement, params, slope):
     half = 0.5 * weights / det
     zero = np.zeros_like(det)
     bar_state = (zero, zero, half * p11, -2.0 * half * p10, half * p00)
-    bar_points = np.zeros(z_points.shape)
+    bar_points = np.zeros(z_points.shape) if n_used else None
     for step in range(horizon - 1, -1, -1):
         bar_state, bar_pred, bar_z = _update_back(bar_state, preds[step], utapes[step])
-        bar_points[..., step] = bar_z
+        if step < n_used:
+            bar_points[..., step] = bar_z
         back = _predict_back(ptapes[step], bar_pred, w2)
         bar_moved = tuple(x + y for x, y in zip(back, bar_state, strict=True))
         bar_state, gty, gtz, gphi = _move_back(moved[step], bar_moved, *ctrl[step][:2])
         grad[..., step, 0] += gty
         grad[..., step, 1] += gtz
         grad[..., step, 2] += gphi
-    bar_zhat = bar_points.sum(-2)
-    sel = _selection(tuple(int(i) for i in columns), horizon)
-    bar_chol = np.einsum("...ml,mc->...lc", bar_points * coefs[:, None], sel)
-    _future_back(fut_tape, bar_zhat, bar_chol, c, s, w2, grad)
+    if n_used:
+        bar_zhat = bar_points.sum(-2)
+        sel = _selection(tuple(int(i) for i in cols), n_used)
+        bar_chol = np.einsum("...ml,mc->...lc", bar_points * (coefs * used)[:, None], sel)
+        _future_back(fut_tape, bar_zhat, bar_chol, c, s, w2, grad)
     return value, grad
 
 
