@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
+import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -56,13 +58,61 @@ def shipped_scenario(name: str) -> Path:
     return _shipped("scenarios", "binsim_loop._scenarios", name)
 
 
+# --------------------------------------------------------------------------- bounds
+#: Farthest any position (source, head, goal, prior mean, waypoint) may be from F_0's origin, m.
+MAX_DISTANCE_M = 1000.0
+#: Longest sound a command renders (a render, or a run in audio mode), s.
+MAX_DURATION_S = 7200.0
+#: Largest |heading| of a waypoint, deg (a render may turn many times).
+MAX_HEADING_DEG = 1e5
+#: Most rows of head.waypoints.
+MAX_WAYPOINTS = 100_000
+#: Most control steps of a run (each keeps its belief, likelihood and plan: about 0.35 MB).
+MAX_STEPS = 2000
+#: Most image sources of a room (pyroomacoustics' order-12 office, 2625 images, took 70 s).
+MAX_IMAGE_SOURCES = 400
+#: Variances of the Gaussian prior, m^2.
+MIN_PRIOR_VARIANCE_M2, MAX_PRIOR_VARIANCE_M2 = 1e-8, 1e6
+#: Longest file name (POSIX PATH_MAX) and path component (NAME_MAX), bytes.
+MAX_PATH_BYTES, MAX_NAME_BYTES = 4096, 255
+#: Narrowest noise band, Hz (a few frequency bins of a 20 ms frame).
+MIN_BANDWIDTH_HZ = 100.0
+#: Deepest nesting of lists and tables in a scenario file or a --set value.
+MAX_NESTING = 8
+
+
+def image_source_count(max_order: int) -> int:
+    """Image sources of a shoebox up to ``max_order`` (|i| + |j| + |k| <= N, the direct one too)."""
+    n = max_order
+    return (2 * n + 1) * (2 * n * n + 2 * n + 3) // 3
+
+
+#: The largest room.max_order whose image sources stay within `MAX_IMAGE_SOURCES`.
+MAX_ORDER = max(n for n in range(64) if image_source_count(n) <= MAX_IMAGE_SOURCES)
+
+
 # --------------------------------------------------------------------------- checks
 # Each check takes (value, key) and returns the normalised value or raises ScenarioError
 # (without the file name, which load_scenario adds).
 
 
+#: Longest value quoted in a message, characters.
+SHOWN_CHARS = 80
+
+
+def shown(value: Any) -> str:
+    """``repr(value)``, cut to `SHOWN_CHARS` and nested lists to 6 levels: one short line."""
+    import reprlib
+
+    short = reprlib.Repr()
+    short.maxlevel, short.maxstring, short.maxother = 6, SHOWN_CHARS, SHOWN_CHARS
+    short.maxlist = short.maxtuple = short.maxdict = 8
+    text = short.repr(value)
+    return text if len(text) <= SHOWN_CHARS else text[: SHOWN_CHARS - 3] + "..."
+
+
 def _fail(key: str, what: str, value: Any) -> None:
-    raise ScenarioError(f"{key}: {what}, got {value!r}")
+    raise ScenarioError(f"{key}: {what}, got {shown(value)}")
 
 
 def _number(lo=-np.inf, hi=np.inf, lo_open=False, optional=False):
@@ -83,6 +133,7 @@ def _number(lo=-np.inf, hi=np.inf, lo_open=False, optional=False):
             _fail(key, what, value)
         return value
 
+    check.allowed = (", ".join(parts) if parts else "finite") + (" or omitted" if optional else "")
     return check
 
 
@@ -96,6 +147,7 @@ def _integer(lo=-(2**62), hi=2**62):
             )
         return value
 
+    check.allowed = f"integer >= {lo}" + (f", <= {hi}" if hi < 2**62 else "")
     return check
 
 
@@ -105,6 +157,7 @@ def _choice(*options):
             _fail(key, "must be one of " + ", ".join(repr(o) for o in options), value)
         return value
 
+    check.allowed = ", ".join(f"`{o}`" for o in options)
     return check
 
 
@@ -133,6 +186,13 @@ def _vector(n, lo=-np.inf, hi=np.inf):
             _fail(key, f"must hold numbers between {lo:g} and {hi:g}", value)
         return out
 
+    check.allowed = f"{n} finite numbers" + (
+        f" in [{lo:g}, {hi:g}]"
+        if np.isfinite(lo) and np.isfinite(hi)
+        else f", >= {lo:g}"
+        if np.isfinite(lo)
+        else ""
+    )
     return check
 
 
@@ -142,6 +202,7 @@ def _optional_vector(n, lo=-np.inf, hi=np.inf):
     def check(value, key):
         return None if value is None else vector(value, key)
 
+    check.allowed = vector.allowed + " or omitted"
     return check
 
 
@@ -154,10 +215,20 @@ def _covariance(value, key):
     if not ok:
         _fail(key, "must be a 2x2 matrix [[pyy, pyz], [pzy, pzz]] in m^2", value)
     cov = np.array(value, dtype=float)
+    if not np.all(np.isfinite(cov)):
+        _fail(key, "must hold finite numbers", value)
     if not np.allclose(cov, cov.T, rtol=1e-9, atol=0):
         _fail(key, "must be symmetric", value)
-    if np.any(np.linalg.eigvalsh(cov) <= 0):
+    eigenvalues = np.linalg.eigvalsh(cov)
+    if np.any(eigenvalues <= 0):
         _fail(key, "must be positive definite", value)
+    if eigenvalues.min() < MIN_PRIOR_VARIANCE_M2 or eigenvalues.max() > MAX_PRIOR_VARIANCE_M2:
+        _fail(
+            key,
+            f"its variances (eigenvalues) must lie between {MIN_PRIOR_VARIANCE_M2:g} and "
+            f"{MAX_PRIOR_VARIANCE_M2:g} m^2",
+            value,
+        )
     return tuple(tuple(row) for row in cov.tolist())
 
 
@@ -174,24 +245,126 @@ def _waypoints(value, key):
             or any(isinstance(v, bool) or not isinstance(v, int | float) for v in row)
         ):
             _fail(key, "must be a list of [t_s, y, z, heading_deg] rows", row)
-        rows.append(tuple(float(v) for v in row))
+        row = tuple(float(v) for v in row)
+        if not all(np.isfinite(row)):
+            _fail(key, "must hold finite numbers", list(row))
+        if not 0 <= row[0] <= MAX_DURATION_S:
+            _fail(key, f"times must lie between 0 and {MAX_DURATION_S:g} s", row[0])
+        if max(abs(row[1]), abs(row[2])) > MAX_DISTANCE_M:
+            _fail(key, f"y and z must lie within {MAX_DISTANCE_M:g} m of F_0's origin", list(row))
+        if abs(row[3]) > MAX_HEADING_DEG:
+            _fail(key, f"headings must lie within +-{MAX_HEADING_DEG:g} deg", row[3])
+        rows.append(row)
+        if len(rows) > MAX_WAYPOINTS:
+            _fail(key, f"must hold at most {MAX_WAYPOINTS} rows", len(value))
     times = [r[0] for r in rows]
-    if times[0] < 0 or any(b <= a for a, b in zip(times, times[1:], strict=False)):
-        _fail(key, "times must start at >= 0 and increase", times)
+    if any(b <= a for a, b in zip(times, times[1:], strict=False)):
+        _fail(key, "times must increase", times)
     return tuple(rows)
 
 
+def _optional_text(value, key):
+    return None if value is None else _text(value, key)
+
+
 def _optional_path(value, key):
+    """A file name as written (resolved and checked against the disk in `_check_file`)."""
     if value is None:
         return None
-    return _text(value, key)
+    _text(value, key)
+    if not value:
+        _fail(key, "must name a file", value)
+    if "\0" in value:
+        _fail(key, "must not hold a NUL character", value)
+    if any(ord(c) < 32 or ord(c) == 127 for c in value):
+        _fail(key, "must not hold control characters (newline, tab, ...)", value)
+    if len(os.fsencode(value)) > MAX_PATH_BYTES or any(
+        len(os.fsencode(part)) > MAX_NAME_BYTES for part in Path(value).parts
+    ):
+        _fail(
+            key,
+            f"is too long (at most {MAX_PATH_BYTES} bytes, {MAX_NAME_BYTES} per name)",
+            value,
+        )
+    return value
+
+
+def check_file(path: str | Path, key: str) -> Path:
+    """``path`` resolved, when it is a readable regular file; else `ScenarioError` naming ``key``.
+
+    Symbolic links are followed; a loop of them, a folder, a missing or unreadable file is
+    refused in one line: ``audio.hrir: /data/kemar.sofa: a folder, not a SOFA file``.
+    """
+    resolved, problem = _file_problem(path, _FILE_KINDS.get(key, ""))
+    if problem:
+        raise ScenarioError(f"{key}: {path_text(path)}: {problem}")
+    return resolved
+
+
+_FILE_KINDS = {"audio.hrir": "SOFA ", "cues.hrir": "SOFA ", "source.file": "audio "}
+
+
+def path_text(path: str | Path) -> str:
+    """A file name for a one-line message: control characters escaped, long names cut."""
+    text = str(path).translate({c: repr(chr(c))[1:-1] for c in [*range(32), 127]})
+    return text if len(text) <= 200 else text[:100] + "..." + text[-60:]
+
+
+def _file_problem(path: str | Path, kind: str = "") -> tuple[Path | None, str | None]:
+    """``(resolved, None)`` for a readable regular file, else ``(None, what is wrong)``."""
+    import errno
+    import stat
+
+    try:
+        resolved = Path(path).resolve(strict=True)
+        st = resolved.stat()
+    except RuntimeError:  # Python < 3.13: a symlink loop in resolve()
+        return None, "a loop of symbolic links"
+    except FileNotFoundError:
+        return None, f"no such {kind}file"
+    except (OSError, ValueError) as error:
+        if getattr(error, "errno", None) == errno.ELOOP:
+            return None, "a loop of symbolic links"
+        return None, f"cannot be read ({getattr(error, 'strerror', None) or error})"
+    if stat.S_ISDIR(st.st_mode):
+        return None, f"a folder, not a {kind}file"
+    if not stat.S_ISREG(st.st_mode):
+        return None, f"not a regular {kind}file"
+    if not os.access(resolved, os.R_OK):
+        return None, "cannot be read (permission denied)"
+    return resolved, None
 
 
 def _range(value, key):
     lo, hi = _vector(2, lo=0)(value, key)
-    if not 0 < lo < hi:
-        _fail(key, "must be [min, max] with 0 < min < max, in metres", value)
+    if not 0 < lo < hi <= MAX_DISTANCE_M:
+        _fail(key, f"must be [min, max] with 0 < min < max <= {MAX_DISTANCE_M:g}, in metres", value)
     return (lo, hi)
+
+
+def _max_order(value, key):
+    value = _integer(0)(value, key)
+    if value > MAX_ORDER:
+        _fail(
+            key,
+            f"order {value} means {image_source_count(value)} image sources; at most "
+            f"{MAX_IMAGE_SOURCES} (order {MAX_ORDER}) are computed in reasonable time",
+            value,
+        )
+    return value
+
+
+_boolean.allowed = "true or false"
+_text.allowed = "a string"
+_optional_text.allowed = "a string or omitted"
+_optional_path.allowed = "an existing readable file (no NUL or control characters) or omitted"
+_covariance.allowed = "symmetric, eigenvalues in [1e-08, 1e+06]"
+_waypoints.allowed = (
+    "rows of 4 finite numbers: t_s in [0, 7200] increasing, y and z in [-1000, 1000], "
+    "heading within +-1e+05; <= 100000 rows"
+)
+_range.allowed = "0 < min < max <= 1000"
+_max_order.allowed = "integer >= 0, <= 6 (<= 400 image sources)"
 
 
 def _key(doc: str, default: Any, check, unit: str = "") -> Any:
@@ -225,12 +398,21 @@ class AudioConfig:
 class SourceConfig:
     """``[source]``: where the source is and what it plays."""
 
-    position: tuple = _key("(y, z) in the world frame F_0", (1.5, 1.5), _vector(2), "m")
+    position: tuple = _key(
+        "(y, z) in the world frame F_0, within 1000 m", (1.5, 1.5), _vector(2, -1000, 1000), "m"
+    )
     signal: str = _key(
         '"bandpass_noise" or "file"', "bandpass_noise", _choice("bandpass_noise", "file")
     )
-    center_hz: float = _key("centre of the noise band", 1000.0, _number(1, lo_open=True), "Hz")
-    bandwidth_hz: float = _key("width of the noise band", 1000.0, _number(0, lo_open=True), "Hz")
+    center_hz: float = _key(
+        "centre of the noise band (the band must fit in 0 to audio.fs / 2)",
+        1000.0,
+        _number(1, 96000, lo_open=True),
+        "Hz",
+    )
+    bandwidth_hz: float = _key(
+        "width of the noise band", 1000.0, _number(MIN_BANDWIDTH_HZ, 192000), "Hz"
+    )
     file: str | None = _key(
         'mono WAV when signal = "file", relative to the scenario', None, _optional_path
     )
@@ -241,15 +423,23 @@ class SourceConfig:
 class HeadConfig:
     """``[head]``: the initial pose, or a scripted motion for ``binsim-loop render``."""
 
-    position: tuple = _key("initial (y, z) in the world frame", (0.0, 0.0), _vector(2), "m")
-    heading_deg: float = _key("initial heading, positive = turned right", 0.0, _number(), "deg")
+    position: tuple = _key(
+        "initial (y, z) in the world frame, within 1000 m", (0.0, 0.0), _vector(2, -1000, 1000), "m"
+    )
+    heading_deg: float = _key(
+        "initial heading, positive = turned right", 0.0, _number(-3600, 3600), "deg"
+    )
     waypoints: tuple | None = _key(
-        "[[t_s, y, z, heading_deg], ...], linearly interpolated (render only)", None, _waypoints
+        "[[t_s, y, z, heading_deg], ...], linearly interpolated (render only); t_s increasing "
+        "in 0-7200 s, y and z within 1000 m, at most 100000 rows",
+        None,
+        _waypoints,
     )
     duration_s: float | None = _key(
-        "length of a render (default: the last waypoint, or run.steps x run.dt)",
+        "length of a render, at least one audio.block (default: the last waypoint, or "
+        "run.steps x run.dt)",
         None,
-        _number(0, 3600, lo_open=True, optional=True),
+        _number(0, MAX_DURATION_S, lo_open=True, optional=True),
         "s",
     )
 
@@ -258,7 +448,9 @@ class HeadConfig:
 class RunConfig:
     """``[run]``: the closed loop's length and fidelity."""
 
-    steps: int = _key("control steps", 25, _integer(1, 100000))
+    steps: int = _key(
+        "control steps (in audio mode run.steps x run.dt <= 7200 s)", 25, _integer(1, MAX_STEPS)
+    )
     dt: float = _key("duration of one control step", 1.0, _number(0.05, 60), "s")
     measurement: str = _key(
         '"audio" (renderer + cues) or "model" (eq. (2))', "audio", _choice("audio", "model")
@@ -269,7 +461,7 @@ class RunConfig:
         _choice("source", "prior"),
     )
     listen_s: float = _key(
-        "audio analysed at the end of each step, head still",
+        "audio analysed at the end of each step, head still (<= run.dt, >= cues.frame_s)",
         0.5,
         _number(0.02, 60, lo_open=True),
         "s",
@@ -285,9 +477,12 @@ class PriorConfig:
         "gaussian",
         _choice("gaussian", "listen"),
     )
-    mean: tuple = _key("mean (e_y, e_z)", (1.06, 1.06), _vector(2), "m")
+    mean: tuple = _key("mean (e_y, e_z), within 1000 m", (1.06, 1.06), _vector(2, -1000, 1000), "m")
     cov: tuple = _key(
-        "covariance [[pyy, pyz], [pzy, pzz]]", ((0.126, 0.124), (0.124, 0.126)), _covariance, "m^2"
+        "covariance [[pyy, pyz], [pzy, pzz]], eigenvalues 1e-8 to 1e6",
+        ((0.126, 0.124), (0.124, 0.126)),
+        _covariance,
+        "m^2",
     )
     range_m: tuple = _key('ranges spanned by a "listen" prior', (0.5, 5.0), _range, "m")
     n_ranges: int = _key('components per azimuth mode of a "listen" prior', 6, _integer(1, 64))
@@ -303,9 +498,11 @@ class PlannerConfig:
         _choice("nstep", "static", "random", "rotate_toward"),
     )
     horizon: int = _key("N of the N-step planner", 3, _integer(1, 12))
-    r_max: float = _key("largest translation per step", 0.1, _number(0), "m")
-    phi_max_deg: float = _key("largest rotation per step", 15.0, _number(0, 180), "deg")
-    itd_noise_us: float = _key("sqrt(R) of eq. (2)", 30.0, _number(0, 10000, lo_open=True), "us")
+    r_max: float = _key("largest translation per step", 0.1, _number(0, 10, lo_open=True), "m")
+    phi_max_deg: float = _key(
+        "largest rotation per step", 15.0, _number(0, 180, lo_open=True), "deg"
+    )
+    itd_noise_us: float = _key("sqrt(R) of eq. (2)", 30.0, _number(1, 10000), "us")
     itd_model: str = _key(
         "h of eq. (2): woodworth, fitted_woodworth or sine",
         "woodworth",
@@ -315,11 +512,9 @@ class PlannerConfig:
     sound_speed: float = _key(
         "speed of sound (renderer and model)", 343.0, _number(100, 2000), "m/s"
     )
-    ut_alpha: float = _key(
-        "sigma-point spread alpha (planner and filter)", 1.0, _number(0, 10, lo_open=True)
-    )
+    ut_alpha: float = _key("sigma-point spread alpha (planner and filter)", 1.0, _number(0.01, 10))
     ut_beta: float = _key("sigma-point beta", 2.0, _number(0, 10))
-    ut_kappa: float = _key("sigma-point kappa", 0.0, _number(-1.9, 100))
+    ut_kappa: float = _key("sigma-point kappa", 0.0, _number(0, 100))
     receding: bool = _key(
         "re-plan every step (receding horizon); false: plan once, apply the N controls open loop",
         True,
@@ -343,7 +538,8 @@ class PlannerConfig:
         _choice("handoff", "mixture"),
     )
     goal: tuple | None = _key(
-        "a position to reach on the way, (y, z) in the world frame F_0 (omit for none)",
+        "a position to reach on the way, (y, z) in the world frame F_0, within 1000 m (omit "
+        "for none)",
         None,
         _optional_vector(2, -1000, 1000),
         "m",
@@ -370,14 +566,14 @@ class PlannerConfig:
 class FilterConfig:
     """``[filter]``: the (Gaussian-mixture) square-root UKF."""
 
-    q_std_m: float = _key("dynamic noise of eq. (1), per step and axis", 0.005, _number(0), "m")
+    q_std_m: float = _key("dynamic noise of eq. (1), per step and axis", 0.005, _number(0, 10), "m")
     handoff: str = _key(
         "Gaussian given to the planner", "max_weight", _choice("max_weight", "moment_matched")
     )
     max_components: int = _key("cap on mixture components", 16, _integer(1, 1000))
-    prune_below: float = _key("drop components lighter than this", 1e-3, _number(0, 1))
+    prune_below: float = _key("drop components lighter than this", 1e-3, _number(0, 0.5))
     merge_distance: float = _key(
-        "merge components closer than this Mahalanobis distance", 0.5, _number(0)
+        "merge components closer than this Mahalanobis distance", 0.5, _number(0, 100)
     )
 
 
@@ -386,7 +582,9 @@ class CuesConfig:
     """``[cues]``: the azimuth pseudo-likelihood."""
 
     extractor: str = _key('"hrtf" (Portello et al.) or "gcc"', "hrtf", _choice("hrtf", "gcc"))
-    frame_s: float = _key("analysis frame", 0.02, _number(0.002, 1, lo_open=True), "s")
+    frame_s: float = _key(
+        "analysis frame (4 x the 1 ms lag at least; <= run.listen_s)", 0.02, _number(0.004, 1), "s"
+    )
     hrir: str | None = _key(
         "the listener's model of its own head: SOFA file the cue extractor is calibrated on and "
         "the ITD model fitted to, relative to the scenario (default: audio.hrir, the head that "
@@ -417,9 +615,9 @@ class RoomConfig:
         "m",
     )
     origin_m: tuple = _key(
-        "where the head starts (F_0's origin) on the room's floor plan (x, y)",
+        "F_0's origin on the room's floor plan (x, y); the head starts at head.position from it",
         (2.0, 1.5),
-        _vector(2, lo=0),
+        _vector(2, lo=0, hi=200),
         "m",
     )
     heading_deg: float = _key(
@@ -429,21 +627,26 @@ class RoomConfig:
         "deg",
     )
     ear_height_m: float = _key(
-        "height of the ears above the floor", 1.2, _number(0, lo_open=True), "m"
+        "height of the ears above the floor", 1.2, _number(0, 200, lo_open=True), "m"
     )
     source_height_m: float = _key(
-        "height of the source above the floor", 1.2, _number(0, lo_open=True), "m"
+        "height of the source above the floor", 1.2, _number(0, 200, lo_open=True), "m"
     )
     rt60_s: float | None = _key(
-        "target reverberation time (inverse Sabine); omit to use materials",
+        "target reverberation time (inverse Sabine), at most 3 s (the tail's cost grows with "
+        "it: 3 s in the office take 45 s for two steps); omit to use materials",
         None,
-        _number(0.05, 20, optional=True),
+        _number(0.05, 3, optional=True),
         "s",
     )
     materials: str | None = _key(
-        "pyroomacoustics material of every wall, when rt60_s is omitted", None, _optional_path
+        "pyroomacoustics material of every wall, when rt60_s is omitted", None, _optional_text
     )
-    max_order: int = _key("image-source order", 3, _integer(0, 30))
+    max_order: int = _key(
+        "image-source order (at most 6: 377 image sources; order 12 took 70 s)",
+        3,
+        _max_order,
+    )
     air_absorption: bool = _key("air absorption of the paths", True, _boolean)
     tail: bool = _key("add the late reverberant tail", True, _boolean)
 
@@ -571,14 +774,18 @@ def scenario_from_dict(
             raise _unknown(f"{name}.{next(iter(given))}", all_keys)
         sections[name] = cls(**kwargs)
 
-    def resolve(p):
-        return None if p is None else str(((base or Path()) / p).resolve())
+    def resolve(p, key):
+        return None if p is None else str(check_file((base or Path()) / p, key))
 
-    sections["audio"] = dataclasses.replace(sections["audio"], hrir=resolve(sections["audio"].hrir))
-    sections["source"] = dataclasses.replace(
-        sections["source"], file=resolve(sections["source"].file)
+    sections["audio"] = dataclasses.replace(
+        sections["audio"], hrir=resolve(sections["audio"].hrir, "audio.hrir")
     )
-    sections["cues"] = dataclasses.replace(sections["cues"], hrir=resolve(sections["cues"].hrir))
+    sections["source"] = dataclasses.replace(
+        sections["source"], file=resolve(sections["source"].file, "source.file")
+    )
+    sections["cues"] = dataclasses.replace(
+        sections["cues"], hrir=resolve(sections["cues"].hrir, "cues.hrir")
+    )
     scenario = Scenario(
         name=values.get("name", default_name),
         seed=values.get("seed", TOP_LEVEL["seed"][1]),
@@ -594,19 +801,101 @@ def _check_together(s: Scenario) -> None:
         raise ScenarioError('source.file: must name a WAV file when source.signal = "file"')
     low = s.source.center_hz - s.source.bandwidth_hz / 2
     high = s.source.center_hz + s.source.bandwidth_hz / 2
-    if low < 0 or high > s.audio.fs / 2:
+    if low <= 0 or high >= s.audio.fs / 2:
         raise ScenarioError(
-            f"source.bandwidth_hz: the band {low:g}-{high:g} Hz must lie within 0-{s.audio.fs / 2:g} Hz"
+            f"source.bandwidth_hz: the band {low:g}-{high:g} Hz (source.center_hz +- half the "
+            f"width) must lie inside 0-{s.audio.fs / 2:g} Hz (audio.fs / 2), ends excluded"
         )
     start = np.array(s.head.position)
     if s.head.waypoints:
         start = np.array(s.head.waypoints[0][1:3])
-    if np.hypot(*(np.array(s.source.position) - start)) < 0.1:
+    distance = math.hypot(*(np.array(s.source.position) - start))
+    if distance < 0.1:
         raise ScenarioError("source.position: the source is inside the head (closer than 0.1 m)")
+    if distance > MAX_DISTANCE_M:
+        raise ScenarioError(
+            f"source.position: {distance:.4g} m from the head's start, more than "
+            f"{MAX_DISTANCE_M:g} m"
+        )
     if s.run.listen_s > s.run.dt:
         raise ScenarioError(
             f"run.listen_s: must be <= run.dt = {s.run.dt:g} s, got {s.run.listen_s!r}"
         )
+    if s.cues.frame_s > s.run.listen_s:
+        raise ScenarioError(
+            f"cues.frame_s: must be <= run.listen_s = {s.run.listen_s:g} s (a listening window "
+            f"holds at least one frame), got {s.cues.frame_s!r}"
+        )
+    if s.run.measurement == "audio" and s.run.steps * s.run.dt > MAX_DURATION_S:
+        raise ScenarioError(
+            f"run.steps: {s.run.steps} steps of run.dt = {s.run.dt:g} s are "
+            f"{s.run.steps * s.run.dt:g} s of audio, more than {MAX_DURATION_S:g} s"
+        )
+    if s.head.duration_s is not None and s.head.duration_s * s.audio.fs < s.audio.block:
+        raise ScenarioError(
+            f"head.duration_s: must be at least one audio.block ({s.audio.block} samples = "
+            f"{s.audio.block / s.audio.fs:.3g} s), got {s.head.duration_s!r}"
+        )
+    if s.room is not None:
+        _check_room_geometry(s)
+
+
+def _check_room_geometry(s: Scenario) -> None:
+    """Head's start, source and goal inside the room's floor plan, 0.1 m in; the heights."""
+    room = s.room
+    check = _room_point_check(room)
+    check("head.position", s.head.position, "the head's start")  # where a run starts
+    check("source.position", s.source.position, "the source")
+    if s.planner.goal is not None:
+        check("planner.goal", s.planner.goal, "the goal")
+    length, width, height = room.dimensions_m
+    clearance = 0.1  # = binsim_loop.audio.room.WALL_CLEARANCE_M
+    for key in ("ear_height_m", "source_height_m"):
+        value = getattr(room, key)
+        if not clearance <= value <= height - clearance:
+            raise ScenarioError(
+                f"room.{key}: must be between {clearance:g} and {height - clearance:g} m in a "
+                f"room {height:g} m high, got {value:g}"
+            )
+    if room.rt60_s is not None and room.materials is not None:
+        raise ScenarioError("room.materials: give room.rt60_s or room.materials, not both")
+
+
+def check_waypoints_in_room(s: Scenario) -> None:
+    """Every waypoint of a render 0.1 m inside the room's walls (a run does not use them).
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``head.waypoints``, with the scenario file's prefix.
+    """
+    if s.room is None or not s.head.waypoints:
+        return
+    check = _room_point_check(s.room)
+    try:
+        for row in s.head.waypoints:
+            check("head.waypoints", row[1:3], f"the head at t = {row[0]:g} s,")
+    except ScenarioError as error:
+        raise ScenarioError(f"{s.path}: {error}" if s.path else str(error)) from None
+
+
+def _room_point_check(room):
+    """``check(key, yz, what)``: `ScenarioError` unless world point ``yz`` is in the room."""
+    length, width, height = room.dimensions_m
+    clearance = 0.1  # = binsim_loop.audio.room.WALL_CLEARANCE_M
+    h = math.radians(room.heading_deg)
+    front, left = np.array([math.cos(h), math.sin(h)]), np.array([-math.sin(h), math.cos(h)])
+    box = f"the {length:g} x {width:g} m floor plan ({clearance:g} m from the walls)"
+
+    def check(key: str, yz, what: str) -> None:
+        x, y = np.asarray(room.origin_m) + yz[1] * front + yz[0] * left
+        if not (clearance <= x <= length - clearance and clearance <= y <= width - clearance):
+            raise ScenarioError(
+                f"{key}: {what} {[float(v) for v in yz]} is at room (x, y) = ({x:.2f}, {y:.2f}), "
+                f"not inside {box}"
+            )
+
+    return check
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
@@ -625,15 +914,49 @@ def parse_override(text: str) -> tuple[list[str], Any]:
         The parsed value.
     """
     if "=" not in text:
-        raise ScenarioError(f"--set {text}: expected key=value")
+        raise ScenarioError(f"--set {shown(text)}: expected key=value")
     key, raw = (part.strip() for part in text.split("=", 1))
     if not key or any(not part for part in key.split(".")):
-        raise ScenarioError(f"--set {text}: expected key=value")
+        raise ScenarioError(f"--set {shown(text)}: expected key=value")
+    parts = key.split(".")
+    if len(parts) > MAX_NESTING:
+        raise ScenarioError(f"--set {shown(text)}: the key is nested more than {MAX_NESTING} deep")
+    if _nesting(raw) > MAX_NESTING:
+        raise ScenarioError(
+            f"--set {shown(text)}: the value is nested more than {MAX_NESTING} deep"
+        )
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw
-    return key.split("."), value
+    return parts, value
+
+
+def _nesting(text: str) -> int:
+    """Deepest nesting of brackets and braces in TOML text.
+
+    Strings and comments are not skipped: an over-estimate, which only matters past
+    `MAX_NESTING`.
+    """
+    depth = deepest = 0
+    for c in text:
+        if c in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif c in "]}":
+            depth = max(depth - 1, 0)
+    return deepest
+
+
+def _depth(value) -> int:
+    """Nesting of parsed TOML: 0 for a scalar, 1 for a flat list or table."""
+    deepest, todo = 0, [(value, 0)]
+    while todo:  # iterative: a file nested thousands deep must not exhaust the stack
+        node, depth = todo.pop()
+        if isinstance(node, dict | list):
+            deepest = max(deepest, depth + 1)
+            todo.extend((v, depth + 1) for v in (node.values() if isinstance(node, dict) else node))
+    return deepest
 
 
 def load_scenario(path: str | Path, overrides: list[str] = ()) -> Scenario:
@@ -656,19 +979,32 @@ def load_scenario(path: str | Path, overrides: list[str] = ()) -> Scenario:
         One line: the file, the key and what is wrong.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ScenarioError(f"{path}: no such scenario file")
+    _, problem = _file_problem(path, "scenario ")
+    if problem:
+        raise ScenarioError(f"{path_text(path)}: {problem}")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise ScenarioError(f"{path}: not valid TOML (not UTF-8: {error.reason})") from None
+    except OSError as error:
+        raise ScenarioError(f"{path}: cannot be read ({error.strerror or error})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
         raise ScenarioError(f"{path}: not valid TOML ({error})") from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: not valid TOML (lists or tables nested too deeply)") from None
+    if _depth(data) > MAX_NESTING + 1:
+        raise ScenarioError(
+            f"{path}: lists or tables nested more than {MAX_NESTING} deep; no key needs that"
+        )
     for text in overrides:
         keys, value = parse_override(text)
         node = data
         for part in keys[:-1]:
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
-                raise ScenarioError(f"--set {text}: {part} is not a section")
+                raise ScenarioError(f"--set {shown(text)}: {part} is not a section")
         node[keys[-1]] = value
     try:
         return scenario_from_dict(data, base=path.parent, default_name=path.stem).replace(path=path)
@@ -678,14 +1014,15 @@ def load_scenario(path: str | Path, overrides: list[str] = ()) -> Scenario:
 
 def reference_markdown() -> str:
     """Every scenario key with its default, unit and meaning, as a Markdown table."""
-    lines = ["| key | default | unit | meaning |", "|---|---|---|---|"]
-    for key, (doc, default, _check, unit) in TOP_LEVEL.items():
-        lines.append(f"| `{key}` | `{default}` | {unit} | {doc} |")
+    lines = ["| key | default | unit | allowed | meaning |", "|---|---|---|---|---|"]
+    for key, (doc, default, check, unit) in TOP_LEVEL.items():
+        lines.append(f"| `{key}` | `{default}` | {unit} | {check.allowed} | {doc} |")
     for name, cls in SECTIONS.items():
         for f in dataclasses.fields(cls):
             default = _plain(f.default)
-            shown = "—" if default is None else f"`{default}`"
+            text = "—" if default is None else f"`{default}`"
+            unit, allowed = f.metadata["unit"], f.metadata["check"].allowed
             lines.append(
-                f"| `{name}.{f.name}` | {shown} | {f.metadata['unit']} | {f.metadata['doc']} |"
+                f"| `{name}.{f.name}` | {text} | {unit} | {allowed} | {f.metadata['doc']} |"
             )
     return "\n".join(lines)

@@ -20,6 +20,7 @@ def test_a_relative_path_is_relative_to_the_scenario(tmp_path):
     (tmp_path / "heads").mkdir()
     path = tmp_path / "s.toml"
     path.write_text('[cues]\nhrir = "heads/model.sofa"\n')
+    (tmp_path / "heads" / "model.sofa").write_bytes(b"")  # the key names an existing file
     scenario = load_scenario(path)
     assert scenario.cue_hrir_path == tmp_path / "heads" / "model.sofa"
     assert scenario.hrir_path != scenario.cue_hrir_path
@@ -43,8 +44,7 @@ def test_the_cues_are_calibrated_on_the_model_and_the_ears_hear_audio_hrir(synth
 
 
 def test_a_missing_model_file_is_named(tmp_path):
-    scenario = load_scenario(shipped_scenario("paper_fig2.toml"), ["cues.hrir=nowhere.sofa"])
-    from binsim_loop.errors import HrirFileError
+    from binsim_loop.errors import ScenarioError
 
-    with pytest.raises(HrirFileError, match="nowhere.sofa: no such SOFA file"):
-        load_cue_hrirs(scenario)
+    with pytest.raises(ScenarioError, match=r"cues\.hrir: .*nowhere\.sofa: no such SOFA file"):
+        load_scenario(shipped_scenario("paper_fig2.toml"), ["cues.hrir=nowhere.sofa"])

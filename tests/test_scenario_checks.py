@@ -42,6 +42,7 @@ def test_paths_are_relative_to_the_scenario(tmp_path):
     (tmp_path / "sub").mkdir()
     path = tmp_path / "sub" / "s.toml"
     path.write_text('[audio]\nhrir = "../x.sofa"\n')
+    (tmp_path / "x.sofa").write_bytes(b"")  # the key names an existing file
     assert load_scenario(path).hrir_path == tmp_path / "x.sofa"
 
 
@@ -56,7 +57,7 @@ def test_paths_are_relative_to_the_scenario(tmp_path):
         ("[planner]\nhorizon = 0", r"planner\.horizon: must be an integer >= 1"),
         ("[planner]\nhorizon = 2.5", r"planner\.horizon: must be an integer"),
         ('[audio]\nfs = "fast"', r"audio\.fs: must be an integer"),
-        ("[planner]\nr_max = -1", r"planner\.r_max: must be a number >= 0"),
+        ("[planner]\nr_max = -1", r"planner\.r_max: must be a number > 0"),
         ("[source]\nposition = [1]", r"source\.position: must be a list of 2 numbers"),
         ("[source]\nposition = [0.0, 0.05]", r"source\.position: the source is inside the head"),
         ('[source]\nsignal = "speech"', r"source\.signal: must be one of"),

@@ -9,7 +9,7 @@ from pathlib import Path
 from binsim_loop.scenario import reference_markdown
 
 README = Path(__file__).resolve().parents[1] / "README.md"
-HEADER = "| key | default | unit | meaning |"
+HEADER = "| key | default | unit |"
 
 text = README.read_text()
 start = text.index(HEADER)

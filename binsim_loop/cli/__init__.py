@@ -1,16 +1,31 @@
 """The ``binsim-loop`` command line: one module per subcommand, errors as exit status 2.
 
 Each subcommand module has ``add_parser(subparsers)``, which registers its parser and sets
-``func`` to a ``run(args) -> int``. A `binsim_loop.errors.UserError` raised anywhere becomes one
-line on standard error and exit status 2; so does a usage error of argparse.
+``func`` to a ``run(args) -> int``. `main` is the one place where failures become messages:
+
+- a `binsim_loop.errors.UserError` raised anywhere, an `OSError` (a file that cannot be written,
+  a full disk), a `MemoryError` and a usage error of argparse become **one line** on standard
+  error, ``binsim-loop COMMAND: error: …`` (control characters escaped), and exit status 2;
+- Ctrl-C (`KeyboardInterrupt`, `binsim_loop.errors.Interrupted`) becomes one line and exit
+  status 130, as a shell expects;
+- anything else is a bug: its traceback, then one line asking for a report, and exit status 1.
+
+An ``--out`` folder that the failed command created and left empty (but for its lock) is
+removed, so a refused command leaves nothing behind. Notes (`binsim_loop.notices`) are the other
+lines a command may print: ``binsim-loop COMMAND: note: …``.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import logging
+import os
+import platform
 import sys
+import traceback
+from pathlib import Path
 
 from binsim_loop._version import __version__
 from binsim_loop.errors import Interrupted, UserError
@@ -24,7 +39,7 @@ COMMANDS = ["render", "run", "cues", "plan", "figures", "montecarlo", "compare",
 
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every subcommand that is installed."""
-    parser = argparse.ArgumentParser(
+    parser = _OneLineParser(
         prog="binsim-loop",
         description="Active binaural localization in simulation (Bustamante & Danès, IROS 2017).",
     )
@@ -66,8 +81,23 @@ def _show_notes(command: str) -> logging.Handler:
     return handler
 
 
+def one_line(text: object) -> str:
+    """``text`` on one line: newlines, tabs, NUL and other control characters escaped."""
+    return str(text).translate(_CONTROL_ESCAPES)
+
+
+_CONTROL_ESCAPES = {c: repr(chr(c))[1:-1] for c in [*range(32), 127]}
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse whose usage errors are one line (the usage itself is in ``--help``)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; return the exit status."""
+    """Run the command line; return the exit status (2: the user's mistake; 1: a bug)."""
     try:
         return _main(argv)
     except KeyboardInterrupt:  # before a command started (while its modules were imported)
@@ -79,20 +109,99 @@ def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     handler = _show_notes(args.command)
+    created = _folder_to_create(getattr(args, "out", None))
     try:
-        return int(args.func(args) or 0)
-    except UserError as error:
-        print(f"binsim-loop {args.command}: error: {error}", file=sys.stderr)
-        return 2
-    except Interrupted as stop:
-        print(f"binsim-loop {args.command}: {stop}", file=sys.stderr)
-        return 130
-    except KeyboardInterrupt:
-        print(f"binsim-loop {args.command}: interrupted", file=sys.stderr)
-        return 130
+        status = int(args.func(args) or 0)
+    except BaseException as failure:  # noqa: BLE001 - the one funnel; SystemExit re-raised
+        if isinstance(failure, SystemExit):
+            raise
+        status = _report(args.command, failure)
     finally:
         LOGGER.removeHandler(handler)
         LOGGER.propagate = True
+    if status != 0 and created is not None:
+        _remove_if_left_empty(created)
+    return status
+
+
+def _report(command: str, failure: BaseException) -> int:
+    """Print ``failure`` for the user; its exit status."""
+    say = f"binsim-loop {command}"
+    if isinstance(failure, UserError):
+        print(f"{say}: error: {one_line(failure)}", file=sys.stderr)
+        return 2
+    if isinstance(failure, Interrupted):
+        print(f"{say}: {one_line(failure)}", file=sys.stderr)
+        return 130
+    if isinstance(failure, KeyboardInterrupt):
+        print(f"{say}: interrupted", file=sys.stderr)
+        return 130
+    if isinstance(failure, OSError):
+        print(f"{say}: error: {one_line(_os_error(failure))}", file=sys.stderr)
+        return 2
+    if isinstance(failure, MemoryError):
+        print(
+            f"{say}: error: out of memory; ask for less (shorter durations, fewer steps or runs)",
+            file=sys.stderr,
+        )
+        return 2
+    traceback.print_exception(failure, file=sys.stderr)
+    print(
+        f"{say}: internal error ({type(failure).__name__}): this is a bug in binsim-loop "
+        f"{__version__} (Python {platform.python_version()}); please report it with the "
+        "command line and the scenario file",
+        file=sys.stderr,
+    )
+    return 1
+
+
+def _os_error(error: OSError) -> str:
+    """One sentence for an operating-system error: what, on which file, and why."""
+    name = error.filename
+    where = f" {name}" if name else ""
+    if error.errno == errno.ENOSPC:
+        return f"the disk is full (writing{where or ' the outputs'}); free some space and rerun"
+    if error.errno == errno.EDQUOT:
+        return f"disk quota exceeded (writing{where or ' the outputs'})"
+    reason = error.strerror or type(error).__name__
+    return f"{name}: {reason}" if name else f"{reason} ({error})"
+
+
+def _folder_to_create(out: str | None) -> Path | None:
+    """The outermost folder of ``--out`` that does not exist yet (the command will create it)."""
+    if not out:
+        return None
+    try:
+        path = Path(out).absolute()
+        if os.path.lexists(path):
+            return None
+        while not os.path.lexists(path.parent):
+            path = path.parent
+        return path
+    except (OSError, ValueError):
+        return None
+
+
+#: What a command leaves in its --out folder before it has written any output.
+_BOOKKEEPING = {".lock", ".write-test"}
+
+
+def _remove_if_left_empty(folder: Path) -> None:
+    """Remove ``folder`` (created by the failed command) if it holds only bookkeeping files."""
+    try:
+        if not folder.is_dir() or folder.is_symlink():
+            return
+        tree = list(os.walk(folder, topdown=False))
+        if any(set(files) - _BOOKKEEPING for _, _, files in tree):
+            return
+        for root, dirs, files in tree:
+            for name in files:
+                os.unlink(os.path.join(root, name))
+            for name in dirs:
+                os.rmdir(os.path.join(root, name))
+        os.rmdir(folder)
+    except OSError:
+        pass
 
 
 if __name__ == "__main__":

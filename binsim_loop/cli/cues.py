@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from binsim_loop.cli.options import out_folder
 from binsim_loop.errors import AudioFileError, UserError
 
 __all__ = ["add_parser", "run"]
@@ -50,17 +51,34 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="SOFA SimpleFreeFieldHRIR (or HRTF) file to calibrate on (default: the shipped "
         "MIT KEMAR set)",
     )
-    parser.add_argument("--out", required=True, help="output folder (created)")
+    parser.add_argument("--out", required=True, type=out_folder, help="output folder (created)")
     parser.add_argument(
         "--extractor",
         choices=("hrtf", "gcc"),
         default="hrtf",
-        help="pseudo-likelihood: HRTF criterion (Portello et al. 2013) or GCC-PHAT at ITD(θ)",
+        help="pseudo-likelihood: HRTF criterion (Portello et al. 2013) or GCC-PHAT at ITD(θ) (default %(default)s)",
     )
-    parser.add_argument("--frame-s", type=float, default=0.02, help="frame length, s")
-    parser.add_argument("--window-s", type=float, default=0.25, help="pseudo-likelihood window, s")
-    parser.add_argument("--center-hz", type=float, default=1000.0, help="source band centre, Hz")
-    parser.add_argument("--bandwidth-hz", type=float, default=1000.0, help="source band width, Hz")
+    parser.add_argument(
+        "--frame-s", type=float, default=0.02, help="frame length, s (default %(default)s)"
+    )
+    parser.add_argument(
+        "--window-s",
+        type=float,
+        default=0.25,
+        help="pseudo-likelihood window, s (default %(default)s)",
+    )
+    parser.add_argument(
+        "--center-hz",
+        type=float,
+        default=1000.0,
+        help="source band centre, Hz (default %(default)s)",
+    )
+    parser.add_argument(
+        "--bandwidth-hz",
+        type=float,
+        default=1000.0,
+        help="source band width, Hz (default %(default)s)",
+    )
     parser.set_defaults(func=run)
     return parser
 

@@ -3,18 +3,20 @@
 from __future__ import annotations
 
 import argparse
+import os
+from pathlib import Path
 
 from binsim_loop.errors import UserError
 from binsim_loop.simulation.batch import dask_executor, local_executor
 
-__all__ = ["add_batch_arguments", "add_scenario_arguments", "batch_executor"]
+__all__ = ["add_batch_arguments", "add_scenario_arguments", "batch_executor", "out_folder"]
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser, scenario: bool = True) -> None:
     """``SCENARIO``, ``--out DIR`` and ``--set KEY=VALUE`` (repeatable)."""
     if scenario:
         parser.add_argument("scenario", help="scenario TOML file")
-    parser.add_argument("--out", required=True, help="output folder (created)")
+    parser.add_argument("--out", required=True, type=out_folder, help="output folder (created)")
     if scenario:
         parser.add_argument(
             "--set",
@@ -23,6 +25,27 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, scenario: bool = Tru
             metavar="KEY=VALUE",
             help="override a scenario key (TOML value; a bare word is a string)",
         )
+
+
+def out_folder(text: str) -> str:
+    """``--out``: a folder name the system can create (no NUL, no control character, not too long).
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        One line, before any work.
+    """
+    if not text:
+        raise argparse.ArgumentTypeError("must name a folder")
+    if "\0" in text or any(ord(c) < 32 or ord(c) == 127 for c in text):
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: must not hold a NUL, newline or other control character"
+        )
+    if len(os.fsencode(text)) > 4096 or any(len(os.fsencode(p)) > 255 for p in Path(text).parts):
+        raise argparse.ArgumentTypeError(
+            f"{text[:60]!r}...: too long (at most 4096 bytes, 255 per name)"
+        )
+    return text
 
 
 def add_batch_arguments(parser: argparse.ArgumentParser, runs: int, runs_help: str) -> None:

@@ -19,7 +19,7 @@ from binsim_loop.outputs import (
 )
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario
-from binsim_loop.simulation.scene import run_scenario
+from binsim_loop.simulation.scene import check_run, run_scenario
 
 __all__ = ["add_parser", "run"]
 
@@ -89,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(
             '--video: model mode has no sound to put in a video; use run.measurement = "audio"'
         )
+    check_run(scenario)  # before the --out folder is made
     out = output_dir(args.out)
     writes = {"steps.csv", "summary.json", "trajectory.png", "entropy.png"}
     if audio:

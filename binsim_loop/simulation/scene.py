@@ -34,7 +34,12 @@ from binsim_loop.estimation.gmukf import MixtureSettings, mixture_from_gaussian
 from binsim_loop.estimation.ukf import UnscentedParams
 from binsim_loop.geometry import head_to_world
 from binsim_loop.planning.planner import OptimiserSettings
-from binsim_loop.scenario import RoomConfig, Scenario
+from binsim_loop.scenario import (
+    MAX_DURATION_S,
+    RoomConfig,
+    Scenario,
+    check_waypoints_in_room,
+)
 from binsim_loop.simulation.loop import LoopSettings, RunResult, run_audio_loop, run_model_loop
 from binsim_loop.simulation.memo import Memo
 from binsim_loop.simulation.records import RunIdentity, file_sha256
@@ -43,6 +48,8 @@ __all__ = [
     "CueCalibrationInputs",
     "RenderResult",
     "calibrate_cues",
+    "check_render",
+    "check_run",
     "cue_model",
     "initial_pose",
     "itd_model_for",
@@ -156,6 +163,94 @@ def render_duration_s(scenario: Scenario) -> float:
     return scenario.run.steps * scenario.run.dt
 
 
+def _refuse(scenario: Scenario, message: str) -> ScenarioError:
+    """A `ScenarioError` with the scenario file's prefix, as `load_scenario` writes them."""
+    return ScenarioError(f"{scenario.path}: {message}" if scenario.path else message)
+
+
+def _delay_s(scenario: Scenario, head_yz) -> float:
+    """Time the direct sound takes from the source to a head at ``head_yz`` (m), s."""
+    distance = float(np.hypot(*(np.asarray(scenario.source.position) - np.asarray(head_yz))))
+    return distance / scenario.planner.sound_speed
+
+
+def _check_source_file(scenario: Scenario) -> None:
+    """A source WAV that holds samples, read from its header before any work."""
+    if scenario.source.signal != "file":
+        return
+    import soundfile
+
+    path = scenario.source.file
+    try:
+        frames = soundfile.info(path).frames
+    except Exception as error:  # libsndfile's errors
+        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+        message = f"source.file: {path}: not a readable audio file ({reason})"
+        raise _refuse(scenario, message) from None
+    if frames == 0:
+        raise _refuse(scenario, f"source.file: {path}: the file holds no samples")
+
+
+def check_render(scenario: Scenario) -> None:
+    """What a render needs beyond the scenario's own checks: a length, a source heard in it.
+
+    Raises
+    ------
+    ScenarioError
+        The render is longer than `MAX_DURATION_S`, shorter than one block, or the sound
+        reaches the head only in its second half (it would be mostly silent).
+    """
+    key = (
+        "head.duration_s"
+        if scenario.head.duration_s is not None
+        else ("head.waypoints" if scenario.head.waypoints else "run.steps")
+    )
+    duration = render_duration_s(scenario)
+    if duration > MAX_DURATION_S:
+        raise _refuse(
+            scenario, f"{key}: a render of {duration:g} s is longer than {MAX_DURATION_S:g} s"
+        )
+    block_s = scenario.audio.block / scenario.audio.fs
+    if duration < block_s:
+        raise _refuse(
+            scenario,
+            f"{key}: a render of {duration:g} s is shorter than one audio.block ({block_s:.3g} s)",
+        )
+    check_waypoints_in_room(scenario)
+    _check_source_file(scenario)
+    start = scripted_track(scenario).poses[0, :2]
+    delay = _delay_s(scenario, start)
+    if delay > duration / 2:
+        raise _refuse(
+            scenario,
+            f"source.position: its sound takes {delay:.3g} s to reach the head, more than half "
+            f"the render ({duration:g} s); bring it closer or render longer",
+        )
+
+
+def check_run(scenario: Scenario) -> None:
+    """What a run in audio mode needs beyond the scenario's checks: the first listen hears.
+
+    Raises
+    ------
+    ScenarioError
+        The direct sound reaches the head after the middle of the first listening window.
+    """
+    if scenario.run.measurement != "audio":
+        return
+    _check_source_file(scenario)
+    r = scenario.run
+    first = 0.0 if scenario.prior.kind == "listen" else r.dt - r.listen_s
+    delay = _delay_s(scenario, scenario.head.position)
+    if delay > first + r.listen_s / 2:
+        raise _refuse(
+            scenario,
+            f"source.position: its sound takes {delay:.3g} s to reach the head, after the "
+            f"middle of the first listening window ({first:g}-{first + r.listen_s:g} s); "
+            "bring it closer or lengthen run.dt",
+        )
+
+
 def scripted_track(scenario: Scenario) -> PoseTrack:
     """The head's scripted motion: the waypoints, or the initial pose held still."""
     if not scenario.head.waypoints:
@@ -239,6 +334,7 @@ def render_scenario(scenario: Scenario) -> RenderResult:
     -------
     RenderResult
     """
+    check_render(scenario)
     rng = np.random.default_rng(scenario.seed)
     fs = scenario.audio.fs
     hrir_set = load_scenario_hrirs(scenario)
@@ -539,6 +635,7 @@ def run_scenario(
     RunResult
         Its record carries the run's `RunIdentity`.
     """
+    check_run(scenario)
     identity = run_identity(scenario, job)
     result = _run(scenario, progress, memo)
     goal = scenario.planner.goal
