@@ -583,7 +583,10 @@ class CuesConfig:
 
     extractor: str = _key('"hrtf" (Portello et al.) or "gcc"', "hrtf", _choice("hrtf", "gcc"))
     frame_s: float = _key(
-        "analysis frame (4 x the 1 ms lag at least; <= run.listen_s)", 0.02, _number(0.004, 1), "s"
+        "analysis frame (4 x the 1 ms lag, rounded up to samples, at least; <= run.listen_s)",
+        0.02,
+        _number(0.005, 1),
+        "s",
     )
     hrir: str | None = _key(
         "the listener's model of its own head: SOFA file the cue extractor is calibrated on and "

@@ -83,6 +83,7 @@ FUZZ_FOUND = [
     ("room.max_order=12", r"room\.max_order: .*order 12 means 2625 image sources; at most 400"),
     ("room.max_order=30", r"room\.max_order: .*order 30 means 37881 image sources"),
     ("seed=-1", r"seed: must be an integer >= 0"),
+    ("cues.frame_s=0.004", r"cues\.frame_s: must be a number >= 0\.005"),
 ]
 
 
@@ -97,6 +98,16 @@ def test_out_of_range_numbers_are_refused_naming_the_key(
         tmp_path,
         [command, FIG2, *sets, *(["--quiet"] if command == "run" else [])],
         message,
+    )
+
+
+def test_a_band_too_narrow_for_the_cue_frames_is_refused_before_the_calibration(capsys, tmp_path):
+    """100 Hz at 1 kHz holds 2 FFT bins of a 20 ms frame: the calibration raised ValueError."""
+    refused(
+        capsys,
+        tmp_path,
+        ["run", FIG2, "--set", "source.bandwidth_hz=100", "--quiet"],
+        r"paper_fig2\.toml: source\.bandwidth_hz: the band 950-1050 Hz holds fewer than 3 bins",
     )
 
 

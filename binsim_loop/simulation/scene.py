@@ -191,6 +191,21 @@ def _check_source_file(scenario: Scenario) -> None:
         raise _refuse(scenario, f"source.file: {path}: the file holds no samples")
 
 
+def _check_cue_layout(scenario: Scenario) -> None:
+    """The cue calibration's frame and band (`calibration.analysis_layout`), before any work."""
+    from binsim_loop.cues.calibration import _analysis_layout
+    from binsim_loop.cues.itd import MAX_LAG_S
+
+    src, frame_s = scenario.source, scenario.cues.frame_s
+    try:
+        _analysis_layout(scenario.audio.fs, frame_s, src.center_hz, src.bandwidth_hz, MAX_LAG_S)
+    except ValueError as error:
+        key = "cues.frame_s" if "frames of" in str(error) else "source.bandwidth_hz"
+        raise _refuse(
+            scenario, f"{key}: {error} (cues.frame_s = {frame_s:g} s, the cues' analysis frame)"
+        ) from None
+
+
 def check_render(scenario: Scenario) -> None:
     """What a render needs beyond the scenario's own checks: a length, a source heard in it.
 
@@ -236,6 +251,9 @@ def check_run(scenario: Scenario) -> None:
     ScenarioError
         The direct sound reaches the head after the middle of the first listening window.
     """
+    calibrated = scenario.run.measurement == "audio" or scenario.planner.itd_model != "woodworth"
+    if calibrated:
+        _check_cue_layout(scenario)
     if scenario.run.measurement != "audio":
         return
     _check_source_file(scenario)
