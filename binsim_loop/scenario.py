@@ -862,6 +862,18 @@ def _check_room_geometry(s: Scenario) -> None:
             )
     if room.rt60_s is not None and room.materials is not None:
         raise ScenarioError("room.materials: give room.rt60_s or room.materials, not both")
+    if room.rt60_s is None and room.materials is None:
+        raise ScenarioError("room.rt60_s: give room.rt60_s (a target RT60) or room.materials")
+    if room.rt60_s is not None:  # inverse Sabine (as pyroomacoustics, c = 343 m/s)
+        volume = length * width * height
+        surface = 2 * (length * width + length * height + width * height)
+        shortest = 24 * math.log(10) * volume / (343.0 * surface)
+        if room.rt60_s < shortest:
+            raise ScenarioError(
+                f"room.rt60_s: {room.rt60_s:g} s is too short for a {length:g} x {width:g} x "
+                f"{height:g} m room (at least {shortest:.3g} s: walls cannot absorb more than "
+                "everything)"
+            )
 
 
 def check_waypoints_in_room(s: Scenario) -> None:

@@ -354,6 +354,10 @@ def _deep_override(rng) -> list[str]:
     return options[rng.integers(len(options))]
 
 
+#: Keys whose legal values ask for more work (250 steps take minutes): not scaled up.
+MORE_WORK = {"run.steps", "planner.random_starts", "filter.max_components", "prior.n_ranges"}
+
+
 def _scaled_mutation(rng) -> tuple[str, str, list[str]]:
     """A numeric key's default times 0.1, 0.5, 2 or 10 (often within range: the numerics run)."""
     from binsim_loop.scenario import SECTIONS
@@ -362,7 +366,10 @@ def _scaled_mutation(rng) -> tuple[str, str, list[str]]:
         (f"{name}.{f.name}", f.default)
         for name, cls in SECTIONS.items()
         for f in dataclasses.fields(cls)
-        if isinstance(f.default, int | float) and not isinstance(f.default, bool) and f.default
+        if isinstance(f.default, int | float)
+        and not isinstance(f.default, bool)
+        and f.default
+        and f"{name}.{f.name}" not in MORE_WORK
     ]
     key, default = keys[rng.integers(len(keys))]
     factor = float(rng.choice([0.1, 0.5, 2.0, 10.0]))

@@ -239,6 +239,23 @@ def test_outside_the_room_is_refused_at_once_naming_the_key(
     refused(capsys, tmp_path, argv, message)
 
 
+@pytest.mark.parametrize(
+    ("sets", "message"),
+    [
+        (["room.ear_height_m=0.6"], r"paper_fig2\.toml: room\.rt60_s: give room\.rt60_s"),
+        (["room.rt60_s=0.05"], r"room\.rt60_s: 0\.05 s is too short for a 5 x 4 x 3 m room"),
+        (["room.rt60_s=0.4", "room.materials=x"], r"room\.materials: give room\.rt60_s or"),
+        (['room.materials="brick"'], r"paper_fig2\.toml: room\.materials: 'brick' is not a"),
+    ],
+)
+@pytest.mark.parametrize("command", ["run", "render"])
+def test_a_room_made_by_set_is_checked_before_any_work(capsys, tmp_path, command, sets, message):
+    """``--set room.ear_height_m=0.6`` on a free-field scenario makes a room without walls."""
+    argv = [command, FIG2, *(a for s in sets for a in ("--set", s))]
+    argv += ["--quiet"] if command == "run" else ["--set", "head.duration_s=0.3"]
+    refused(capsys, tmp_path, argv, message)
+
+
 def test_a_render_leaving_the_room_is_refused_naming_head_waypoints(capsys, tmp_path):
     """A run does not follow the waypoints (they are not checked for it); a render does."""
     argv = ["render", OFFICE, "--set", "head.waypoints=[[0,0,0,0],[1,0,9,0]]"]

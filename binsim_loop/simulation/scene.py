@@ -206,6 +206,16 @@ def _check_cue_layout(scenario: Scenario) -> None:
         ) from None
 
 
+def _check_room_materials(scenario: Scenario) -> None:
+    """A room's walls can be built (room.materials names a pyroomacoustics material)."""
+    if scenario.room is None:
+        return
+    try:
+        check_room(scenario.room, np.array(scenario.source.position), [initial_pose(scenario)[:2]])
+    except ScenarioError as error:
+        raise _refuse(scenario, str(error)) from None
+
+
 def check_render(scenario: Scenario) -> None:
     """What a render needs beyond the scenario's own checks: a length, a source heard in it.
 
@@ -232,6 +242,7 @@ def check_render(scenario: Scenario) -> None:
             f"{key}: a render of {duration:g} s is shorter than one audio.block ({block_s:.3g} s)",
         )
     check_waypoints_in_room(scenario)
+    _check_room_materials(scenario)
     _check_source_file(scenario)
     start = scripted_track(scenario).poses[0, :2]
     delay = _delay_s(scenario, start)
@@ -256,6 +267,7 @@ def check_run(scenario: Scenario) -> None:
         _check_cue_layout(scenario)
     if scenario.run.measurement != "audio":
         return
+    _check_room_materials(scenario)
     _check_source_file(scenario)
     r = scenario.run
     first = 0.0 if scenario.prior.kind == "listen" else r.dt - r.listen_s
