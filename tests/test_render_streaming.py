@@ -105,18 +105,18 @@ def test_gain_is_fixed_up_front_and_nothing_clips(tmp_path, kemar_sofa):
 
 
 def test_a_source_too_far_to_be_heard_is_refused(tmp_path, kemar_sofa, capsys):
-    """500 m away, its sound arrives after 1.5 s: a 0.5 s render would be silent."""
+    """500 m away, its sound arrives after 1.5 s: a 0.5 s render would be silent (refused at once)."""
     path = scenario_file(tmp_path, kemar_sofa, 0.5, snr=30, y=500.0)
     out = tmp_path / "o"
     assert main(["render", str(path), "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "audio.snr_db" in err and "500.0 m" in err
-    assert not (out / "binaural.wav").exists()
+    assert err.count("\n") == 1 and "source.position" in err and "1.46 s to reach" in err
+    assert not out.exists()  # refused before any work
     path.write_text(path.read_text().replace("snr_db = 30\n", ""))
     assert main(["render", str(path), "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert "the rendered ears are silent" in err and "arrives after" in err
-    assert not (out / "binaural.wav").exists() and not list(out.glob(".*tmp*"))
+    assert err.count("\n") == 1 and "source.position" in err
+    assert not out.exists()
 
 
 def test_non_finite_output_is_refused():
@@ -129,6 +129,19 @@ def test_non_finite_output_is_refused():
         render, PoseTrack.static([0, 0, 0]), 44100.0, 9000, 0, None, 1.0, 1.0, 0.0
     )
     with pytest.raises(UserError, match="not finite"):
+        stream.collect(block=4096)
+
+
+def test_silent_output_is_refused():
+    """A render whose clean ears are all zero (the sound never arrives) is an error, not a WAV."""
+
+    def render(track, start, stop):
+        return np.zeros((2, stop - start))
+
+    stream = RenderStream(
+        render, PoseTrack.static([0, 0, 0]), 44100.0, 9000, 0, None, 1.0, 400.0, 1.2
+    )
+    with pytest.raises(UserError, match="silent"):
         stream.collect(block=4096)
 
 

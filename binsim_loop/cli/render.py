@@ -16,6 +16,7 @@ from binsim_loop.outputs import (
 )
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario
+from binsim_loop.simulation.scene import check_render
 from binsim_loop.simulation.streaming import render_stream
 
 __all__ = ["add_parser", "run"]
@@ -49,6 +50,7 @@ def run(args: argparse.Namespace) -> int:
 
         require_video()
     scenario = load_scenario(args.scenario, args.set)
+    check_render(scenario)  # before the --out folder is made
     out = output_dir(args.out)
     writes = {"binaural.wav", "render.json"} | ({"run.mp4"} if args.video else set())
     with folder_lock(out):

@@ -235,6 +235,7 @@ def render_stream(scenario: Scenario) -> RenderStream:
         ``audio.snr_db`` is set but the clean ears are silent over the SNR's reference.
     """
     from binsim_loop.simulation.scene import (
+        check_render,
         initial_pose,
         load_scenario_hrirs,
         render_duration_s,
@@ -243,6 +244,7 @@ def render_stream(scenario: Scenario) -> RenderStream:
         source_signal,
     )
 
+    check_render(scenario)
     rng = np.random.default_rng(scenario.seed)
     fs = float(scenario.audio.fs)
     hrir_set = load_scenario_hrirs(scenario)
