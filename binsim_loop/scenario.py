@@ -653,6 +653,38 @@ class RoomConfig:
     air_absorption: bool = _key("air absorption of the paths", True, _boolean)
     tail: bool = _key("add the late reverberant tail", True, _boolean)
 
+    def shoebox(self, sound_speed: float = 343.0):
+        """The room as the room numerics take it: plain SI units, nothing of the scenario.
+
+        Parameters
+        ----------
+        sound_speed : float, m/s
+            For turning a target ``rt60_s`` into the walls' absorption (inverse Sabine).
+
+        Returns
+        -------
+        binsim_loop.audio.room.Shoebox
+        """
+        import pyroomacoustics as pra
+
+        from binsim_loop.audio.room import Shoebox
+
+        absorption = None
+        if self.rt60_s is not None:
+            absorption, _ = pra.inverse_sabine(self.rt60_s, self.dimensions_m, c=sound_speed)
+        return Shoebox(
+            dimensions_m=tuple(float(d) for d in self.dimensions_m),
+            origin_m=tuple(float(d) for d in self.origin_m),
+            heading_rad=float(np.deg2rad(self.heading_deg)),
+            ear_height_m=float(self.ear_height_m),
+            source_height_m=float(self.source_height_m),
+            absorption=None if absorption is None else float(absorption),
+            material=self.materials,
+            max_order=int(self.max_order),
+            air_absorption=bool(self.air_absorption),
+            tail=bool(self.tail),
+        )
+
 
 SECTIONS = {
     "audio": AudioConfig,
@@ -864,10 +896,20 @@ def _check_room_geometry(s: Scenario) -> None:
         raise ScenarioError("room.materials: give room.rt60_s or room.materials, not both")
     if room.rt60_s is None and room.materials is None:
         raise ScenarioError("room.rt60_s: give room.rt60_s (a target RT60) or room.materials")
-    if room.rt60_s is not None:  # inverse Sabine (as pyroomacoustics, c = 343 m/s)
+    if room.materials is not None:
+        import pyroomacoustics as pra
+
+        names = [name for group in pra.materials_data["absorption"].values() for name in group]
+        if room.materials not in names:
+            close = difflib.get_close_matches(room.materials, names, n=3)
+            hint = f" (did you mean {', '.join(close)}?)" if close else ""
+            raise ScenarioError(
+                f"room.materials: {room.materials!r} is not a pyroomacoustics material{hint}"
+            )
+    if room.rt60_s is not None:  # inverse Sabine, as pyroomacoustics computes it
         volume = length * width * height
         surface = 2 * (length * width + length * height + width * height)
-        shortest = 24 * math.log(10) * volume / (343.0 * surface)
+        shortest = 24 * math.log(10) * volume / (s.planner.sound_speed * surface)
         if room.rt60_s < shortest:
             raise ScenarioError(
                 f"room.rt60_s: {room.rt60_s:g} s is too short for a {length:g} x {width:g} x "

@@ -6,7 +6,6 @@ import pytest
 from binsim_loop.audio.room import (
     WALL_CLEARANCE_M,
     band_fir,
-    check_room,
     image_sources,
     room_floor,
     room_to_world,
@@ -14,7 +13,7 @@ from binsim_loop.audio.room import (
     world_to_room,
 )
 from binsim_loop.errors import ScenarioError
-from binsim_loop.scenario import RoomConfig
+from binsim_loop.scenario import RoomConfig, check_waypoints_in_room, load_scenario
 
 FS = 44100
 C = 343.0
@@ -26,7 +25,7 @@ GAIN_TOL = 1e-6
 #: 125-500 Hz bands are smeared; above 1 kHz the magnitude is within 0.5 dB of the target.
 BAND_FIR_TOL_DB = 0.5
 
-OFFICE = RoomConfig(
+OFFICE_CFG = RoomConfig(
     dimensions_m=(5.0, 4.0, 3.0),
     origin_m=(2.0, 1.5),
     heading_deg=30.0,
@@ -38,6 +37,7 @@ OFFICE = RoomConfig(
     air_absorption=False,
     tail=False,
 )
+OFFICE = OFFICE_CFG.shoebox(C)
 
 
 def test_frames_put_the_left_axis_to_the_left_of_the_front():
@@ -102,8 +102,13 @@ def test_order_one_images_match_a_hand_computation():
 def test_band_dependent_walls_get_a_minimum_phase_filter():
     """A named material and air absorption: per-band magnitudes, energy up front."""
     cfg = RoomConfig(
-        **{**OFFICE.__dict__, "rt60_s": None, "materials": "carpet_cotton", "air_absorption": True}
-    )
+        **{
+            **OFFICE_CFG.__dict__,
+            "rt60_s": None,
+            "materials": "carpet_cotton",
+            "air_absorption": True,
+        }
+    ).shoebox(C)
     images = image_sources(cfg, [1.5, 1.5], FS, C)
     sources = room_virtual_sources(cfg, [1.5, 1.5], FS, C)
     reflected = [s for s in sources if s.fir is not None]
@@ -121,28 +126,43 @@ def test_band_dependent_walls_get_a_minimum_phase_filter():
     assert energy[8] > 0.9  # minimum phase: no delay to speak of
 
 
+def office_file(tmp_path, room: str, source=(1.0, 1.0), head: str = "", origin=(2.0, 1.5)):
+    """A scenario file of the office with extra ``[room]`` lines and ``[head]`` lines."""
+    path = tmp_path / "office.toml"
+    path.write_text(
+        f"[source]\nposition = {list(source)}\n[head]\n{head}\n"
+        f"[room]\ndimensions_m = [5.0, 4.0, 3.0]\norigin_m = {list(origin)}\n"
+        f"heading_deg = 30.0\n{room}\n"
+    )
+    return str(path)
+
+
 @pytest.mark.parametrize(
-    ("changes", "source", "key"),
+    ("room", "source", "key"),
     [
-        ({"origin_m": (5.5, 1.0)}, [0.0, 1.0], "room.origin_m"),
-        ({}, [0.0, 4.0], "source.position"),
-        ({"ear_height_m": 3.5}, [1.0, 1.0], "room.ear_height_m"),
-        ({"source_height_m": 0.02}, [1.0, 1.0], "room.source_height_m"),
-        ({"rt60_s": 0.05}, [1.0, 1.0], "room.rt60_s"),
-        ({"rt60_s": None}, [1.0, 1.0], "room.rt60_s"),
-        ({"rt60_s": None, "materials": "brickwrok"}, [1.0, 1.0], "room.materials"),
-        ({"materials": "brickwork"}, [1.0, 1.0], "room.materials"),
+        ("rt60_s = 0.4", (0.0, 1.0), "head.position"),  # the start: origin_m = [5.5, 1.0]
+        ("rt60_s = 0.4", (0.0, 4.0), "source.position"),
+        ("rt60_s = 0.4\near_height_m = 3.5", (1.0, 1.0), "room.ear_height_m"),
+        ("rt60_s = 0.4\nsource_height_m = 0.02", (1.0, 1.0), "room.source_height_m"),
+        ("rt60_s = 0.05", (1.0, 1.0), "room.rt60_s"),
+        ("", (1.0, 1.0), "room.rt60_s"),
+        ('materials = "brickwrok"', (1.0, 1.0), "room.materials"),
+        ('rt60_s = 0.4\nmaterials = "brickwork"', (1.0, 1.0), "room.materials"),
     ],
 )
-def test_bad_rooms_name_the_key(changes, source, key):
-    cfg = RoomConfig(**{**OFFICE.__dict__, **changes})
+def test_bad_rooms_name_the_key(tmp_path, room, source, key):
+    """The checks that name keys live in the scenario (the room numerics know none)."""
+    origin = (5.5, 1.0) if key == "head.position" else (2.0, 1.5)
+    path = office_file(tmp_path, room, source, origin=origin)
     with pytest.raises(ScenarioError, match=key.replace(".", r"\.")):
-        check_room(cfg, source)
+        load_scenario(path)
 
 
-def test_head_waypoints_outside_the_room_are_named():
+def test_head_waypoints_outside_the_room_are_named(tmp_path):
+    head = "waypoints = [[0.0, 0.0, 0.0, 0.0], [2.0, 0.0, 3.5, 0.0]]"
+    scenario = load_scenario(office_file(tmp_path, "rt60_s = 0.4", head=head))
     with pytest.raises(ScenarioError, match=r"head\.waypoints"):
-        check_room(OFFICE, [1.0, 1.0], head_world=[[0.0, 0.0], [0.0, 3.5]])
+        check_waypoints_in_room(scenario)
 
 
 def test_room_floor_is_the_floor_plan_short_of_the_walls():

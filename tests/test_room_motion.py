@@ -16,7 +16,7 @@ C = 343.0
 CLICK_TOL_DB = 3.0
 
 #: The shipped office (5 x 4 x 3 m, RT60 0.4 s, order 3).
-OFFICE = load_scenario(shipped_scenario("room_office.toml")).room
+OFFICE = load_scenario(shipped_scenario("room_office.toml")).room.shoebox()
 
 
 @pytest.fixture(scope="module")

@@ -32,7 +32,7 @@ TAIL_LEVEL_TOL_DB = 2.0
 PRA_FRACTIONAL_DELAY = 40
 PAD = 1000
 
-ROOM = RoomConfig(
+ROOM_CFG = RoomConfig(
     dimensions_m=(5.0, 4.0, 3.0),
     origin_m=(2.0, 1.5),
     heading_deg=30.0,
@@ -44,6 +44,7 @@ ROOM = RoomConfig(
     air_absorption=True,
     tail=True,
 )
+ROOM = ROOM_CFG.shoebox(C)
 SOURCE = np.array([1.5, 1.5])
 
 
@@ -71,7 +72,7 @@ def pyroomacoustics_rirs(kemar_sofa, fs, room_cfg, max_order):
 
     room = shoebox(room_cfg, SOURCE, fs, C, max_order=max_order)
     hrtf = MeasuredDirectivityFile(kemar_sofa, fs=fs, file_reader_callback=sofar_reader)
-    turn = Rotation3D([room_cfg.heading_deg], "z", degrees=True)
+    turn = Rotation3D([np.rad2deg(room_cfg.heading_rad)], "z", degrees=True)
     head = np.array([*room_cfg.origin_m, room_cfg.ear_height_m])
     room.add_microphone_array(
         np.c_[head, head],
@@ -106,7 +107,9 @@ def shift_samples(kemar):
 
 @pytest.mark.parametrize("heading_deg", [30.0, 90.0])
 def test_early_part_matches_pyroomacoustics(kemar, kemar_sofa, rings, heading_deg):
-    room_cfg = RoomConfig(**{**ROOM.__dict__, "heading_deg": heading_deg, "tail": False})
+    room_cfg = RoomConfig(
+        **{**ROOM_CFG.__dict__, "heading_deg": heading_deg, "tail": False}
+    ).shoebox(C)
     fs = kemar.fs
     reference = pyroomacoustics_rirs(kemar_sofa, fs, room_cfg, room_cfg.max_order)
     ours = our_response(kemar, rings, room_cfg)

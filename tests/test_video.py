@@ -251,7 +251,7 @@ def test_room_walls_enclose_the_scene_with_the_room_s_edges():
     from binsim_loop.scenario import load_scenario
 
     office = load_scenario(ROOT / "scenarios" / "room_office.toml")
-    walls = room_walls(office.room)
+    walls = room_walls(office.room.shoebox())
     length, width, _ = office.room.dimensions_m
     edges = np.linalg.norm(np.diff(np.vstack([walls, walls[:1]]), axis=0), axis=1)
     np.testing.assert_allclose(edges, [length, width, length, width], atol=1e-12)

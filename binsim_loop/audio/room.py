@@ -6,7 +6,7 @@ sources; no file is opened here.
 **Frames.** The room's frame has its origin in a floor corner, x along its length, y along its
 width, z up (pyroomacoustics' frame). The world frame F_0 (the head frame at k = 0, see
 `binsim_loop.geometry`) sits at ``origin_m`` on the floor plan, at the ears' height, its front
-(z) axis at ``heading_deg`` from the room's x axis towards its y axis and its y axis to the
+(z) axis at ``heading_rad`` from the room's x axis towards its y axis and its y axis to the
 head's **left** (the front turned by +90°):
 ``room_xy = origin + z_w·(cos h, sin h) + y_w·(-sin h, cos h)``.
 
@@ -50,7 +50,6 @@ Times follow the renderer: output sample ``n`` holds what arrived along a path o
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,16 +58,15 @@ import scipy.fft as sfft
 from binsim_loop.audio.hrir import HrirRings, HrirSet
 from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource
 from binsim_loop.audio.signals import padded_slice
-from binsim_loop.errors import ScenarioError
 from binsim_loop.geometry import Rectangle
-from binsim_loop.scenario import RoomConfig
 
 __all__ = [
     "ImageSources",
     "LateTail",
     "RoomModel",
+    "Shoebox",
     "band_fir",
-    "check_room",
+    "on_floor",
     "image_sources",
     "late_tail",
     "render_room",
@@ -92,23 +90,69 @@ ENVELOPE_SMOOTHING_S = 5e-3
 LATTICE_SPAN = 1.3
 
 
+# --------------------------------------------------------------------------- the room
+
+
+@dataclass(frozen=True)
+class Shoebox:
+    """A shoebox room in SI units: all the room numerics read.
+
+    Built from a scenario's ``[room]`` by `binsim_loop.scenario.RoomConfig.shoebox`; the checks
+    that name scenario keys are the scenario's (`binsim_loop.scenario.load_scenario`), and
+    nothing here knows the scenario.
+
+    Attributes
+    ----------
+    dimensions_m : tuple of 3 float, m
+        Length (x), width (y) and height of the room.
+    origin_m : tuple of 2 float, m
+        F_0's origin (the head's start) on the floor plan, ``(x, y)`` in the room's frame.
+    heading_rad : float, rad
+        Direction F_0's front (z) axis faces, from the room's x axis towards its y axis.
+    ear_height_m, source_height_m : float, m
+        Above the floor.
+    absorption : float or None
+        Energy absorption coefficient of every wall, frequency independent (from a target
+        RT60 by inverse Sabine); None when ``material`` is given.
+    material : str or None
+        A pyroomacoustics material of every wall (band-dependent absorption), or None.
+    max_order : int
+        Image-source order.
+    air_absorption : bool
+        Air absorption of the paths.
+    tail : bool
+        Add the late reverberant tail.
+    """
+
+    dimensions_m: tuple
+    origin_m: tuple
+    heading_rad: float
+    ear_height_m: float
+    source_height_m: float
+    absorption: float | None = None
+    material: str | None = None
+    max_order: int = 3
+    air_absorption: bool = True
+    tail: bool = True
+
+
 # --------------------------------------------------------------------------- frames
 
 
-def _axes(room_cfg: RoomConfig) -> tuple[np.ndarray, np.ndarray]:
+def _axes(room: Shoebox) -> tuple[np.ndarray, np.ndarray]:
     """F_0's front (z) and left (y) axes on the room's floor plan, unit vectors (x, y)."""
-    h = np.deg2rad(room_cfg.heading_deg)
+    h = room.heading_rad
     return np.array([np.cos(h), np.sin(h)]), np.array([-np.sin(h), np.cos(h)])
 
 
-def world_to_room(points, room_cfg: RoomConfig) -> np.ndarray:
+def world_to_room(points, room: Shoebox) -> np.ndarray:
     """World-frame (F_0) points on the room's floor plan.
 
     Parameters
     ----------
     points : array_like, shape (..., 2), m
         ``(y, z)`` in F_0.
-    room_cfg : RoomConfig
+    room : Shoebox
 
     Returns
     -------
@@ -116,150 +160,98 @@ def world_to_room(points, room_cfg: RoomConfig) -> np.ndarray:
         ``(x, y)`` in the room's frame.
     """
     points = np.asarray(points, dtype=float)
-    front, left = _axes(room_cfg)
-    return np.asarray(room_cfg.origin_m) + points[..., 1:2] * front + points[..., 0:1] * left
+    front, left = _axes(room)
+    return np.asarray(room.origin_m) + points[..., 1:2] * front + points[..., 0:1] * left
 
 
-def room_to_world(points, room_cfg: RoomConfig) -> np.ndarray:
+def room_to_world(points, room: Shoebox) -> np.ndarray:
     """Room floor-plan points in the world frame F_0 (inverse of `world_to_room`).
 
     Parameters
     ----------
     points : array_like, shape (..., 2), m
         ``(x, y)`` in the room's frame.
-    room_cfg : RoomConfig
+    room : Shoebox
 
     Returns
     -------
     ndarray, shape (..., 2), m
         ``(y, z)`` in F_0.
     """
-    d = np.asarray(points, dtype=float) - np.asarray(room_cfg.origin_m)
-    front, left = _axes(room_cfg)
+    d = np.asarray(points, dtype=float) - np.asarray(room.origin_m)
+    front, left = _axes(room)
     return np.stack([d @ left, d @ front], axis=-1)
 
 
-def room_floor(room_cfg: RoomConfig) -> Rectangle:
+def room_floor(room: Shoebox) -> Rectangle:
     """Where the head's centre may go: the floor plan, `WALL_CLEARANCE_M` from the walls, in F_0.
 
     Parameters
     ----------
-    room_cfg : RoomConfig
+    room : Shoebox
 
     Returns
     -------
     Rectangle
         In F_0 ``(y, z)`` coordinates, edges along the room's x and y axes.
     """
-    length, width, _ = room_cfg.dimensions_m
+    length, width, _ = room.dimensions_m
     lo = WALL_CLEARANCE_M
-    corner = room_to_world(np.array([lo, lo]), room_cfg)
-    axes = room_to_world(np.array([[lo + 1, lo], [lo, lo + 1]]), room_cfg) - corner
+    corner = room_to_world(np.array([lo, lo]), room)
+    axes = room_to_world(np.array([[lo + 1, lo], [lo, lo + 1]]), room) - corner
     return Rectangle(corner, axes, np.array([length - 2 * lo, width - 2 * lo]))
 
 
 # --------------------------------------------------------------------------- checks
 
 
-def check_room(room_cfg: RoomConfig, source_world, head_world=()) -> None:
-    """Check that the room can be built and the head and the source are inside it.
+def on_floor(room: Shoebox, points_world) -> np.ndarray:
+    """Whether world points are on the floor plan, `WALL_CLEARANCE_M` from every wall.
 
     Parameters
     ----------
-    room_cfg : RoomConfig
-    source_world : array_like, shape (2,), m
-        The source's ``(y, z)`` in F_0.
-    head_world : array_like, shape (k, 2), m, optional
-        Further head positions in F_0 (the scripted waypoints) that must be inside too.
+    room : Shoebox
+    points_world : array_like, shape (..., 2), m
+        ``(y, z)`` in F_0.
 
-    Raises
-    ------
-    ScenarioError
-        Naming the key: ``room.origin_m``, ``source.position``, ``head.waypoints``,
-        ``room.ear_height_m``, ``room.source_height_m``, ``room.rt60_s`` or ``room.materials``.
+    Returns
+    -------
+    ndarray of bool, shape (...)
     """
-    length, width, height = room_cfg.dimensions_m
+    length, width, _ = room.dimensions_m
     lo = WALL_CLEARANCE_M
-
-    def inside(xy):
-        return bool(lo <= xy[0] <= length - lo and lo <= xy[1] <= width - lo)
-
-    box = f"the {length:g} x {width:g} m floor plan ({lo:g} m from the walls)"
-    if not inside(room_cfg.origin_m):
-        raise ScenarioError(
-            f"room.origin_m: the head's start {list(room_cfg.origin_m)} is not inside {box}"
-        )
-    source_room = world_to_room(source_world, room_cfg)
-    if not inside(source_room):
-        raise ScenarioError(
-            f"source.position: {np.asarray(source_world, float).tolist()} is at room (x, y) = "
-            f"({source_room[0]:.2f}, {source_room[1]:.2f}), not inside {box}"
-        )
-    for point in np.atleast_2d(np.asarray(head_world, dtype=float)).reshape(-1, 2):
-        xy = world_to_room(point, room_cfg)
-        if not inside(xy):
-            raise ScenarioError(
-                f"head.waypoints: the head passes {point.tolist()}, room (x, y) = "
-                f"({xy[0]:.2f}, {xy[1]:.2f}), outside {box}"
-            )
-    for key, value in (
-        ("ear_height_m", room_cfg.ear_height_m),
-        ("source_height_m", room_cfg.source_height_m),
-    ):
-        if not lo <= value <= height - lo:
-            raise ScenarioError(
-                f"room.{key}: must be between {lo:g} and {height - lo:g} m in a room "
-                f"{height:g} m high, got {value:g}"
-            )
-    _material(room_cfg, 343.0)
+    xy = world_to_room(points_world, room)
+    return (
+        (lo <= xy[..., 0])
+        & (xy[..., 0] <= length - lo)
+        & (lo <= xy[..., 1])
+        & (xy[..., 1] <= width - lo)
+    )
 
 
-def _material(room_cfg: RoomConfig, sound_speed: float):
+def _material(room: Shoebox):
     """The pyroomacoustics material of every wall."""
     import pyroomacoustics as pra
 
-    if room_cfg.rt60_s is not None and room_cfg.materials is not None:
-        raise ScenarioError("room.materials: give room.rt60_s or room.materials, not both")
-    if room_cfg.rt60_s is not None:
-        try:
-            absorption, _ = pra.inverse_sabine(
-                room_cfg.rt60_s, room_cfg.dimensions_m, c=sound_speed
-            )
-        except ValueError:
-            absorption = np.inf
-        if not absorption <= 1:
-            raise ScenarioError(
-                f"room.rt60_s: {room_cfg.rt60_s:g} s is too short for a "
-                f"{' x '.join(f'{d:g}' for d in room_cfg.dimensions_m)} m room "
-                "(it would need walls absorbing more than everything)"
-            )
-        return pra.Material(float(absorption))
-    if room_cfg.materials is None:
-        raise ScenarioError("room.rt60_s: give room.rt60_s (a target RT60) or room.materials")
-    names = [name for group in pra.materials_data["absorption"].values() for name in group]
-    if room_cfg.materials not in names:
-        close = difflib.get_close_matches(room_cfg.materials, names, n=3)
-        hint = f" (did you mean {', '.join(close)}?)" if close else ""
-        raise ScenarioError(
-            f"room.materials: {room_cfg.materials!r} is not a pyroomacoustics material{hint}"
-        )
-    return pra.Material(room_cfg.materials)
+    if room.absorption is not None:
+        return pra.Material(float(room.absorption))
+    return pra.Material(room.material)
 
 
 # --------------------------------------------------------------------------- image sources
 
 
-def shoebox(room_cfg: RoomConfig, source_world, fs: float, sound_speed: float, max_order=None):
+def shoebox(room: Shoebox, source_world, fs: float, sound_speed: float, max_order=None):
     """The pyroomacoustics room with the source in it.
 
     Parameters
     ----------
-    room_cfg : RoomConfig
+    room : Shoebox
     source_world : array_like, shape (2,), m
     fs : float, Hz
     sound_speed : float, m/s
     max_order : int, optional
-        Image-source order (default ``room_cfg.max_order``).
+        Image-source order (default ``room.max_order``).
 
     Returns
     -------
@@ -268,17 +260,18 @@ def shoebox(room_cfg: RoomConfig, source_world, fs: float, sound_speed: float, m
     """
     import pyroomacoustics as pra
 
-    check_room(room_cfg, source_world)
-    room = pra.ShoeBox(
-        list(room_cfg.dimensions_m),
+    if not on_floor(room, source_world):
+        raise ValueError(f"the source {np.asarray(source_world).tolist()} is not inside the room")
+    pra_room = pra.ShoeBox(
+        list(room.dimensions_m),
         fs=int(round(fs)),
-        materials=_material(room_cfg, sound_speed),
-        max_order=room_cfg.max_order if max_order is None else max_order,
-        air_absorption=room_cfg.air_absorption,
+        materials=_material(room),
+        max_order=room.max_order if max_order is None else max_order,
+        air_absorption=room.air_absorption,
     )
-    room.set_sound_speed(sound_speed)
-    room.add_source(list(world_to_room(source_world, room_cfg)) + [room_cfg.source_height_m])
-    return room
+    pra_room.set_sound_speed(sound_speed)
+    pra_room.add_source(list(world_to_room(source_world, room)) + [room.source_height_m])
+    return pra_room
 
 
 @dataclass(frozen=True)
@@ -312,14 +305,12 @@ class ImageSources:
     air: np.ndarray
 
 
-def image_sources(
-    room_cfg: RoomConfig, source_world, fs: float, sound_speed: float
-) -> ImageSources:
+def image_sources(room: Shoebox, source_world, fs: float, sound_speed: float) -> ImageSources:
     """The source's image sources (pyroomacoustics), seen from the head's initial position.
 
     Parameters
     ----------
-    room_cfg : RoomConfig
+    room : Shoebox
     source_world : array_like, shape (2,), m
     fs : float, Hz
     sound_speed : float, m/s
@@ -328,22 +319,27 @@ def image_sources(
     -------
     ImageSources
     """
-    room = shoebox(room_cfg, source_world, fs, sound_speed)
-    head = np.array([*room_cfg.origin_m, room_cfg.ear_height_m])
-    room.add_microphone(head[:, None])
-    room.image_source_model()
-    src = room.sources[0]
-    n_bands = room.octave_bands.n_bands
+    pra_room = shoebox(room, source_world, fs, sound_speed)
+    head = np.array([*room.origin_m, room.ear_height_m])
+    pra_room.add_microphone(head[:, None])
+    pra_room.image_source_model()
+    src = pra_room.sources[0]
+    n_bands = pra_room.octave_bands.n_bands
     positions = np.asarray(src.images, dtype=float).T
     distances = np.linalg.norm(positions - head, axis=1)
-    air = np.zeros(n_bands) if room.air_absorption is None else np.asarray(room.air_absorption)
+    air = (
+        np.zeros(n_bands)
+        if pra_room.air_absorption is None
+        else np.asarray(pra_room.air_absorption)
+    )
     damping = np.broadcast_to(np.asarray(src.damping, dtype=float), (n_bands, len(positions)))
-    absorption = np.broadcast_to(np.asarray(room.walls[0].absorption, dtype=float), (n_bands,))
+    walls = np.asarray(pra_room.walls[0].absorption, dtype=float)
+    absorption = np.broadcast_to(walls, (n_bands,))
     return ImageSources(
         positions=positions,
         orders=np.asarray(src.orders, dtype=int),
         band_gains=damping * np.exp(-0.5 * air[:, None] * distances),
-        band_centres_hz=np.asarray(room.octave_bands.centers, dtype=float),
+        band_centres_hz=np.asarray(pra_room.octave_bands.centers, dtype=float),
         distances_m=distances,
         reflection=np.sqrt(1 - absorption),
         air=air,
@@ -389,7 +385,7 @@ def band_fir(
 
 
 def room_virtual_sources(
-    room_cfg: RoomConfig,
+    room: Shoebox,
     source_world,
     fs: float,
     sound_speed: float,
@@ -399,7 +395,7 @@ def room_virtual_sources(
 
     Parameters
     ----------
-    room_cfg : RoomConfig
+    room : Shoebox
     source_world : array_like, shape (2,), m
         The source's ``(y, z)`` in F_0.
     fs : float, Hz
@@ -416,10 +412,10 @@ def room_virtual_sources(
         Direct path first (gain 1, no FIR: without reflections and air absorption this is the
         free field).
     """
-    images = image_sources(room_cfg, source_world, fs, sound_speed)
-    world = room_to_world(images.positions[:, :2], room_cfg)
-    heights = images.positions[:, 2] - room_cfg.ear_height_m
-    planar = np.hypot(*(images.positions[:, :2] - np.asarray(room_cfg.origin_m)).T)
+    images = image_sources(room, source_world, fs, sound_speed)
+    world = room_to_world(images.positions[:, :2], room)
+    heights = images.positions[:, 2] - room.ear_height_m
+    planar = np.hypot(*(images.positions[:, :2] - np.asarray(room.origin_m)).T)
     elevations = np.arctan2(heights, planar)
     order = np.argsort(images.orders, kind="stable")
     sources = []
@@ -496,7 +492,7 @@ class LateTail:
 
 
 def late_tail(
-    room_cfg: RoomConfig,
+    room: Shoebox,
     source_world,
     hrir_set: HrirSet,
     sound_speed: float,
@@ -507,7 +503,7 @@ def late_tail(
 
     Parameters
     ----------
-    room_cfg : RoomConfig
+    room : Shoebox
     source_world : array_like, shape (2,), m
     hrir_set : HrirSet
         At the rendering rate; its ring of directions makes the diffuse field.
@@ -525,9 +521,9 @@ def late_tail(
     c = sound_speed
     r0 = hrir_set.distance_m
     if images is None:
-        images = image_sources(room_cfg, source_world, fs, sound_speed)
-    dims = np.asarray(room_cfg.dimensions_m, dtype=float)
-    head = np.array([*room_cfg.origin_m, room_cfg.ear_height_m])
+        images = image_sources(room, source_world, fs, sound_speed)
+    dims = np.asarray(room.dimensions_m, dtype=float)
+    head = np.array([*room.origin_m, room.ear_height_m])
     source_room = images.positions[images.orders == 0][0]
     beta, air, centres = images.reflection, images.air, images.band_centres_hz
     volume = np.prod(dims)
@@ -541,7 +537,7 @@ def late_tail(
     r = np.linalg.norm(positions - head, axis=1)
     keep = r <= c * t_lat
     r, orders = r[keep], orders[keep]
-    start_s = float(r[orders > room_cfg.max_order].min() / c)
+    start_s = float(r[orders > room.max_order].min() / c)
     # energy per image and band, as the renderer plays it (amplitude r₀/r at the ear)
     energy = (beta[:, None] ** orders * np.exp(-0.5 * air[:, None] * r) * r0 / r) ** 2
 
@@ -551,10 +547,7 @@ def late_tail(
     edges = np.append(grid - step / 2, grid[-1] + step / 2)
     missing = (
         np.stack(
-            [
-                np.histogram(r / c, edges, weights=e * (orders > room_cfg.max_order))[0]
-                for e in energy
-            ]
+            [np.histogram(r / c, edges, weights=e * (orders > room.max_order))[0] for e in energy]
         )
         / step
     )
@@ -611,7 +604,7 @@ class RoomModel:
 
 
 def room_model(
-    room_cfg: RoomConfig,
+    room: Shoebox,
     source_world,
     hrir_set: HrirSet,
     sound_speed: float,
@@ -622,7 +615,7 @@ def room_model(
 
     Parameters
     ----------
-    room_cfg : RoomConfig
+    room : Shoebox
     source_world : array_like, shape (2,), m
     hrir_set : HrirSet
         At the rendering rate.
@@ -638,10 +631,10 @@ def room_model(
     RoomModel
     """
     fs = hrir_set.fs
-    sources = room_virtual_sources(room_cfg, source_world, fs, sound_speed, rings)
+    sources = room_virtual_sources(room, source_world, fs, sound_speed, rings)
     tail = None
-    if room_cfg.tail:
-        tail = late_tail(room_cfg, source_world, hrir_set, sound_speed, rng)
+    if room.tail:
+        tail = late_tail(room, source_world, hrir_set, sound_speed, rng)
     return RoomModel(sources, tail)
 
 

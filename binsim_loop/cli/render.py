@@ -16,7 +16,7 @@ from binsim_loop.outputs import (
 )
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario
-from binsim_loop.simulation.scene import check_render
+from binsim_loop.simulation.scene import check_render, scenario_shoebox
 from binsim_loop.simulation.streaming import render_stream
 
 __all__ = ["add_parser", "run"]
@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
                 stream.fs,
                 gain,
                 scenario.source.position,
-                walls=room_walls(scenario.room),
+                walls=room_walls(scenario_shoebox(scenario)),
                 title=f"{scenario.name}: the scripted head motion, heard",
                 progress=ProgressBar("run.mp4"),
             )

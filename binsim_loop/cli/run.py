@@ -22,7 +22,7 @@ from binsim_loop.outputs import (
 )
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario
-from binsim_loop.simulation.scene import check_run, run_scenario
+from binsim_loop.simulation.scene import check_run, run_scenario, scenario_shoebox
 
 __all__ = ["add_parser", "run", "run_wav_gain"]
 
@@ -157,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
                 gain,
                 record.source_world,
                 record,
-                walls=room_walls(scenario.room),
+                walls=room_walls(scenario_shoebox(scenario)),
                 title=_video_title(scenario),
                 progress=ProgressBar("run.mp4", enabled=not args.quiet),
             )

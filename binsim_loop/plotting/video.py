@@ -760,7 +760,7 @@ def room_walls(room_cfg) -> np.ndarray | None:
 
     Parameters
     ----------
-    room_cfg : binsim_loop.scenario.RoomConfig or None
+    room_cfg : binsim_loop.audio.room.Shoebox or None
 
     Returns
     -------

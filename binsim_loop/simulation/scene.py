@@ -15,7 +15,7 @@ import numpy as np
 
 from binsim_loop.audio.hrir import HrirSet
 from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource, add_sensor_noise
-from binsim_loop.audio.room import check_room, render_room, room_floor, room_model
+from binsim_loop.audio.room import Shoebox, on_floor, render_room, room_floor, room_model
 from binsim_loop.audio.signals import BandpassNoise, bandpass_noise, noise_key, noise_rms_for_snr
 from binsim_loop.audio.sofa_io import load_hrir_rings, load_hrir_set
 from binsim_loop.audio.wav import open_wav_signal
@@ -36,7 +36,6 @@ from binsim_loop.geometry import head_to_world
 from binsim_loop.planning.planner import OptimiserSettings
 from binsim_loop.scenario import (
     MAX_DURATION_S,
-    RoomConfig,
     Scenario,
     check_waypoints_in_room,
 )
@@ -206,14 +205,11 @@ def _check_cue_layout(scenario: Scenario) -> None:
         ) from None
 
 
-def _check_room_materials(scenario: Scenario) -> None:
-    """A room's walls can be built (room.materials names a pyroomacoustics material)."""
+def scenario_shoebox(scenario: Scenario) -> Shoebox | None:
+    """The scenario's room for the room numerics (SI units), or None in free field."""
     if scenario.room is None:
-        return
-    try:
-        check_room(scenario.room, np.array(scenario.source.position), [initial_pose(scenario)[:2]])
-    except ScenarioError as error:
-        raise _refuse(scenario, str(error)) from None
+        return None
+    return scenario.room.shoebox(scenario.planner.sound_speed)
 
 
 def check_render(scenario: Scenario) -> None:
@@ -242,7 +238,6 @@ def check_render(scenario: Scenario) -> None:
             f"{key}: a render of {duration:g} s is shorter than one audio.block ({block_s:.3g} s)",
         )
     check_waypoints_in_room(scenario)
-    _check_room_materials(scenario)
     _check_source_file(scenario)
     start = scripted_track(scenario).poses[0, :2]
     delay = _delay_s(scenario, start)
@@ -267,7 +262,6 @@ def check_run(scenario: Scenario) -> None:
         _check_cue_layout(scenario)
     if scenario.run.measurement != "audio":
         return
-    _check_room_materials(scenario)
     _check_source_file(scenario)
     r = scenario.run
     first = 0.0 if scenario.prior.kind == "listen" else r.dt - r.listen_s
@@ -322,9 +316,9 @@ def scene_renderer(
     if scenario.room is None:
         sources = [VirtualSource(source)]
         return lambda track, start, stop: renderer.render(signal, sources, track, start, stop)
-    check_room(scenario.room, source, [initial_pose(scenario)[:2]])
     rings = scenario_rings(scenario, memo)
-    model = room_model(scenario.room, source, hrir_set, renderer.sound_speed, rng, rings)
+    room = scenario_shoebox(scenario)
+    model = room_model(room, source, hrir_set, renderer.sound_speed, rng, rings)
     return lambda track, start, stop: render_room(renderer, signal, model, track, start, stop)
 
 
@@ -403,7 +397,7 @@ class CueCalibrationInputs:
     sound_speed : float, m/s
     snr_db : float or None, dB
         Sensor noise of the sharpness calibration (None: `SHARPNESS_SNR_NO_NOISE_DB`).
-    room : RoomConfig or None
+    room : binsim_loop.audio.room.Shoebox or None
     source_position : tuple or None, m
         In a room: where the source is (the listening distance and the reflections).
     head_pose : tuple or None
@@ -421,7 +415,7 @@ class CueCalibrationInputs:
     frame_s: float
     sound_speed: float
     snr_db: float | None
-    room: RoomConfig | None = None
+    room: Shoebox | None = None
     source_position: tuple | None = None
     head_pose: tuple | None = None
     block: int | None = None
@@ -430,7 +424,7 @@ class CueCalibrationInputs:
     @classmethod
     def of(cls, scenario: Scenario) -> CueCalibrationInputs:
         """The inputs of ``scenario``'s calibration (the room's only in a room)."""
-        room = scenario.room
+        room = scenario_shoebox(scenario)
         model_sha256 = file_sha256(scenario.cue_hrir_path)
         min_sigma = scenario.cues.min_sigma_deg
         if min_sigma is None:  # exact when the listener's model is the head that hears
@@ -526,11 +520,8 @@ def room_listening(inputs: CueCalibrationInputs, hrir_set: HrirSet, rings):
         direction = np.array([-np.sin(theta), np.cos(theta)])
         for r in distance * 0.8 ** np.arange(12):  # the farthest spot inside the room
             source = head_to_world(r * direction, pose)
-            try:
-                check_room(room, source, [pose[:2]])
+            if on_floor(room, source) and on_floor(room, pose[:2]):
                 break
-            except ScenarioError:
-                continue
         else:  # a wall nearer still (a head close to it): 90 % of the way there
             far = head_to_world(100.0 * direction, pose)
             source = pose[:2] + 0.9 * floor.reach(pose[:2], far) * (far - pose[:2])
@@ -580,7 +571,7 @@ def loop_settings(scenario: Scenario) -> LoopSettings:
         mixture=MixtureSettings(f.prune_below, f.merge_distance, f.max_components, params),
         source_world=np.array(scenario.source.position, dtype=float),
         initial_pose=initial_pose(scenario),
-        floor=None if scenario.room is None else room_floor(scenario.room),
+        floor=None if scenario.room is None else room_floor(scenario_shoebox(scenario)),
         reward=p.reward,
         belief=p.belief,
         optimiser=OptimiserSettings(n_starts=p.random_starts),

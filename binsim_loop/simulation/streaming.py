@@ -31,7 +31,6 @@ import numpy as np
 
 from binsim_loop.audio.hrir import HrirSet, peak_gain
 from binsim_loop.audio.render import MIN_DISTANCE_M, PoseTrack
-from binsim_loop.audio.room import check_room
 from binsim_loop.audio.signals import WhiteNoise, noise_key, noise_rms_for_snr
 from binsim_loop.audio.wav import HEADROOM_DB, WavSignal, gain_for_level
 from binsim_loop.errors import UserError
@@ -252,8 +251,6 @@ def render_stream(scenario: Scenario) -> RenderStream:
     signal = source_signal(scenario, n + int(round(SOURCE_RUN_ON_S * fs)), rng)
     track = scripted_track(scenario)
     source = np.array(scenario.source.position, dtype=float)
-    if scenario.room is not None:
-        check_room(scenario.room, source, track.poses[:, :2])
     render = scene_renderer(scenario, hrir_set, signal, rng)
     distance = float(np.hypot(*(source - initial_pose(scenario)[:2])))
     arrival = max(distance - hrir_set.distance_m, 0.0) / scenario.planner.sound_speed
