@@ -164,3 +164,21 @@ def test_figures_command_writes_every_figure_and_its_data(tmp_path, capsys):
     # a resume that finds every run saved keeps the computation's timings
     assert main(["figures", "--out", str(out), "--runs", "3", "--jobs", "2", "--quiet"]) == 0
     assert json.loads((out / "figures.json").read_text())["timings_s"] == figures["timings_s"]
+
+
+def test_a_run_nearing_the_source_is_scaled_down_not_clipped():
+    """The start's gain holds while the ears stay within it; a louder peak (the head walked up
+    to the source) lowers the gain to put that peak at -1 dBFS."""
+    from binsim_loop.audio.wav import PEAK_LEVEL
+    from binsim_loop.cli.run import run_wav_gain
+    from binsim_loop.scenario import load_scenario
+
+    scenario = load_scenario(ROOT / "scenarios" / "paper_fig2.toml")
+    quiet = np.full((2, 100), 1e-6)
+    start_gain = run_wav_gain(scenario, 0.0, quiet)
+    assert start_gain * 1e-6 < PEAK_LEVEL  # the fixed rule
+    loud = quiet.copy()
+    loud[1, 50] = -10.0 / start_gain  # ten times full scale at the start's gain
+    gain = run_wav_gain(scenario, 0.0, loud)
+    assert gain * 10.0 / start_gain == pytest.approx(PEAK_LEVEL, rel=1e-12)
+    assert gain < start_gain

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from binsim_loop.audio.wav import write_binaural_wav
+from binsim_loop.audio.wav import PEAK_LEVEL, write_binaural_wav
 from binsim_loop.cli.options import add_scenario_arguments
 from binsim_loop.errors import UserError
 from binsim_loop.notices import note
@@ -27,13 +27,29 @@ from binsim_loop.simulation.scene import check_run, run_scenario, scenario_shoeb
 __all__ = ["add_parser", "run", "run_wav_gain"]
 
 
-def run_wav_gain(scenario, noise_rms: float) -> float:
-    """The WAV's scale of a closed-loop run: the render's rule, at the start's distance."""
+def run_wav_gain(scenario, noise_rms: float, ears: np.ndarray) -> float:
+    """The WAV's scale of a closed-loop run: the render's rule at the start's distance, lowered
+    to put the peak at `PEAK_LEVEL` where the head came nearer the source (never clipped).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    noise_rms : float
+        The run's sensor noise.
+    ears : ndarray, shape (2, n)
+        The whole run's ear signals (a run holds them in memory for its WAV and video).
+
+    Returns
+    -------
+    float
+    """
     from binsim_loop.simulation.scene import initial_pose, load_scenario_hrirs
     from binsim_loop.simulation.streaming import wav_gain
 
     start = np.hypot(*(np.array(scenario.source.position) - initial_pose(scenario)[:2]))
-    return wav_gain(scenario, load_scenario_hrirs(scenario), float(start), noise_rms)
+    gain = wav_gain(scenario, load_scenario_hrirs(scenario), float(start), noise_rms)
+    peak = float(np.max(np.abs(ears))) if ears.size else 0.0
+    return min(gain, PEAK_LEVEL / peak) if peak > 0 else gain
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -118,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
         summary["identity"] = record.identity.to_json()
         summary.update(record.extra)
         if audio:
-            gain = run_wav_gain(scenario, record.extra.get("noise_rms", 0.0))
+            gain = run_wav_gain(scenario, record.extra.get("noise_rms", 0.0), result.ears)
             stats = write_binaural_wav(out / "binaural.wav", result.ears, result.fs, gain)
             if stats.clipped:
                 note(f"binaural.wav: {stats.clipped} samples clipped at full scale")
