@@ -291,6 +291,7 @@ def _selection(columns: tuple, n_steps: int) -> np.ndarray:
     """One-hot (M, D): trajectory m takes its offsets from column ``columns[m]`` of L."""
     out = np.zeros((len(columns), n_steps))
     out[np.arange(len(columns)), list(columns)] = 1.0
+    out.flags.writeable = False  # cached: shared by every caller
     return out
 
 

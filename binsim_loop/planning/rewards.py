@@ -297,12 +297,14 @@ def _paper_layout(horizon: int, alpha: float, beta: float, kappa: float) -> _Pap
             horizons.append(i)
     horizons_arr = np.array(horizons, dtype=int)
     n_ge = tuple(int(np.sum(horizons_arr >= lvl)) for lvl in range(horizon + 2))
-    return _PaperLayout(
+    arrays = (
         np.array(weights, dtype=float),
         np.array(columns, dtype=int),
         np.array(coefs, dtype=float).reshape(len(weights), horizon - 1),
-        n_ge,
     )
+    for array in arrays:
+        array.flags.writeable = False  # cached: shared by every caller
+    return _PaperLayout(*arrays, n_ge)
 
 
 def paper_expected_entropy(
@@ -395,7 +397,10 @@ def _filter_layout(horizon: int, alpha: float, beta: float, kappa: float):
         weights.append(w.mean[j])
         columns.append(0 if j == 0 else (j - 1) % horizon)
         coefs.append(0.0 if j == 0 else (1.0 if j <= horizon else -1.0) * w.scale)
-    return np.array(weights), np.array(columns, dtype=int), np.array(coefs)
+    arrays = np.array(weights), np.array(columns, dtype=int), np.array(coefs)
+    for array in arrays:
+        array.flags.writeable = False  # cached: shared by every caller
+    return arrays
 
 
 def filter_expected_entropy(
