@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
-__all__ = ["AudioFileError", "HrirFileError", "Interrupted", "ScenarioError", "UserError"]
+__all__ = [
+    "AudioFileError",
+    "HrirFileError",
+    "Interrupted",
+    "ScenarioError",
+    "UserError",
+    "one_line",
+]
 
 
 class UserError(Exception):
@@ -26,3 +33,12 @@ class AudioFileError(UserError):
 
 class Interrupted(Exception):
     """The user stopped a command (Ctrl-C); the message says what was kept and how to resume."""
+
+
+#: Newlines, tabs, NUL and the other control characters, each as its Python escape.
+_CONTROL_ESCAPES = {c: repr(chr(c))[1:-1] for c in [*range(32), 127]}
+
+
+def one_line(text: object) -> str:
+    """``text`` on one line: newlines, tabs, NUL and other control characters escaped."""
+    return str(text).translate(_CONTROL_ESCAPES)

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from binsim_loop.errors import ScenarioError
+from binsim_loop.errors import ScenarioError, one_line
 
 __all__ = [
     "Scenario",
@@ -306,7 +306,7 @@ _FILE_KINDS = {"audio.hrir": "SOFA ", "cues.hrir": "SOFA ", "source.file": "audi
 
 def path_text(path: str | Path) -> str:
     """A file name for a one-line message: control characters escaped, long names cut."""
-    text = str(path).translate({c: repr(chr(c))[1:-1] for c in [*range(32), 127]})
+    text = one_line(path)
     return text if len(text) <= 200 else text[:100] + "..." + text[-60:]
 
 

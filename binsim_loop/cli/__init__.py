@@ -28,7 +28,7 @@ import traceback
 from pathlib import Path
 
 from binsim_loop._version import __version__
-from binsim_loop.errors import Interrupted, UserError
+from binsim_loop.errors import Interrupted, UserError, one_line
 from binsim_loop.notices import LOGGER
 
 __all__ = ["main"]
@@ -79,14 +79,6 @@ def _show_notes(command: str) -> logging.Handler:
     LOGGER.addHandler(handler)
     LOGGER.propagate = False
     return handler
-
-
-def one_line(text: object) -> str:
-    """``text`` on one line: newlines, tabs, NUL and other control characters escaped."""
-    return str(text).translate(_CONTROL_ESCAPES)
-
-
-_CONTROL_ESCAPES = {c: repr(chr(c))[1:-1] for c in [*range(32), 127]}
 
 
 class _OneLineParser(argparse.ArgumentParser):

@@ -28,8 +28,10 @@ __all__ = ["add_parser", "run", "run_wav_gain"]
 
 
 def run_wav_gain(scenario, noise_rms: float, ears: np.ndarray) -> float:
-    """The WAV's scale of a closed-loop run: the render's rule at the start's distance, lowered
-    to put the peak at `PEAK_LEVEL` where the head came nearer the source (never clipped).
+    """The WAV's scale of a closed-loop run, which never clips.
+
+    The render's rule at the start's distance, lowered to put the peak at `PEAK_LEVEL` where
+    the head came nearer the source than its start.
 
     Parameters
     ----------
