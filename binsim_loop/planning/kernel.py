@@ -201,6 +201,21 @@ def _predict_back(tape, adj, w2):
     return (bar_y.sum(-1), bar_zc.sum(-1), bar_p00, bar_p10, bar_p11)
 
 
+def _step_back(ptape, moved, ctrl, bar_pred, bar_state, w2, grad, step):
+    """Adjoint of one step's motion (eq. (3)) and time update: the prior state's adjoint.
+
+    ``bar_pred`` and ``bar_state`` are the adjoints of the step's predicted quantities and of
+    the moved state; the control's part, d/du_step, is added into ``grad[..., step, :]``.
+    """
+    back = _predict_back(ptape, bar_pred, w2)
+    bar_moved = tuple(x + y for x, y in zip(back, bar_state, strict=True))
+    bar_prior, gty, gtz, gphi = _move_back(moved, bar_moved, *ctrl[:2])
+    grad[..., step, 0] += gty
+    grad[..., step, 1] += gtz
+    grad[..., step, 2] += gphi
+    return bar_prior
+
+
 def _update(state, pred, z):
     """Eq. (7): ``m + K (z - ẑ)``, ``P - P_xz P_xzᵀ / S``, ``K = P_xz / S``."""
     my, mz, p00, p10, p11 = state
@@ -360,12 +375,9 @@ def _paper(controls, mean, sqrt_cov, measurement, params, slope):
                     acc += x.sum(-1, keepdims=True)
                 else:
                     acc[..., :k] += x
-        back = _predict_back(ptapes[step], bar_pred, w2)
-        bar_moved = tuple(x + y for x, y in zip(back, bar_state, strict=True))
-        bar_prior, gty, gtz, gphi = _move_back(moved[step], bar_moved, *ctrl[step][:2])
-        grad[..., step, 0] += gty
-        grad[..., step, 1] += gtz
-        grad[..., step, 2] += gphi
+        bar_prior = _step_back(
+            ptapes[step], moved[step], ctrl[step], bar_pred, bar_state, w2, grad, step
+        )
         if step == 0:
             break
         keep = lay.n_ge[step + 1]
@@ -432,12 +444,9 @@ def _filter(controls, mean, sqrt_cov, measurement, params, slope):
         bar_state, bar_pred, bar_z = _update_back(bar_state, preds[step], utapes[step])
         if step < n_used:
             bar_points[..., step] = bar_z
-        back = _predict_back(ptapes[step], bar_pred, w2)
-        bar_moved = tuple(x + y for x, y in zip(back, bar_state, strict=True))
-        bar_state, gty, gtz, gphi = _move_back(moved[step], bar_moved, *ctrl[step][:2])
-        grad[..., step, 0] += gty
-        grad[..., step, 1] += gtz
-        grad[..., step, 2] += gphi
+        bar_state = _step_back(
+            ptapes[step], moved[step], ctrl[step], bar_pred, bar_state, w2, grad, step
+        )
     if n_used:
         bar_zhat = bar_points.sum(-2)
         sel = _selection(tuple(int(i) for i in cols), n_used)
