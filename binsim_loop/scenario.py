@@ -653,13 +653,14 @@ class RoomConfig:
     air_absorption: bool = _key("air absorption of the paths", True, _boolean)
     tail: bool = _key("add the late reverberant tail", True, _boolean)
 
-    def shoebox(self, sound_speed: float = 343.0):
+    def shoebox(self, sound_speed: float | None = 343.0):
         """The room as the room numerics take it: plain SI units, nothing of the scenario.
 
         Parameters
         ----------
-        sound_speed : float, m/s
-            For turning a target ``rt60_s`` into the walls' absorption (inverse Sabine).
+        sound_speed : float or None, m/s
+            For turning a target ``rt60_s`` into the walls' absorption (inverse Sabine); None:
+            the geometry alone, the absorption left unresolved.
 
         Returns
         -------
@@ -670,7 +671,7 @@ class RoomConfig:
         from binsim_loop.audio.room import Shoebox
 
         absorption = None
-        if self.rt60_s is not None:
+        if self.rt60_s is not None and sound_speed is not None:
             absorption, _ = pra.inverse_sabine(self.rt60_s, self.dimensions_m, c=sound_speed)
         return Shoebox(
             dimensions_m=tuple(float(d) for d in self.dimensions_m),
@@ -877,6 +878,8 @@ def _check_together(s: Scenario) -> None:
 
 def _check_room_geometry(s: Scenario) -> None:
     """Head's start, source and goal inside the room's floor plan, 0.1 m in; the heights."""
+    from binsim_loop.audio.room import WALL_CLEARANCE_M
+
     room = s.room
     check = _room_point_check(room)
     check("head.position", s.head.position, "the head's start")  # where a run starts
@@ -884,7 +887,7 @@ def _check_room_geometry(s: Scenario) -> None:
     if s.planner.goal is not None:
         check("planner.goal", s.planner.goal, "the goal")
     length, width, height = room.dimensions_m
-    clearance = 0.1  # = binsim_loop.audio.room.WALL_CLEARANCE_M
+    clearance = WALL_CLEARANCE_M
     for key in ("ear_height_m", "source_height_m"):
         value = getattr(room, key)
         if not clearance <= value <= height - clearance:
@@ -938,15 +941,15 @@ def check_waypoints_in_room(s: Scenario) -> None:
 
 def _room_point_check(room):
     """``check(key, yz, what)``: `ScenarioError` unless world point ``yz`` is in the room."""
-    length, width, height = room.dimensions_m
-    clearance = 0.1  # = binsim_loop.audio.room.WALL_CLEARANCE_M
-    h = math.radians(room.heading_deg)
-    front, left = np.array([math.cos(h), math.sin(h)]), np.array([-math.sin(h), math.cos(h)])
-    box = f"the {length:g} x {width:g} m floor plan ({clearance:g} m from the walls)"
+    from binsim_loop.audio.room import WALL_CLEARANCE_M, on_floor, world_to_room
+
+    geometry = room.shoebox(sound_speed=None)
+    length, width, _ = room.dimensions_m
+    box = f"the {length:g} x {width:g} m floor plan ({WALL_CLEARANCE_M:g} m from the walls)"
 
     def check(key: str, yz, what: str) -> None:
-        x, y = np.asarray(room.origin_m) + yz[1] * front + yz[0] * left
-        if not (clearance <= x <= length - clearance and clearance <= y <= width - clearance):
+        if not on_floor(geometry, yz):
+            x, y = world_to_room(yz, geometry)
             raise ScenarioError(
                 f"{key}: {what} {[float(v) for v in yz]} is at room (x, y) = ({x:.2f}, {y:.2f}), "
                 f"not inside {box}"
