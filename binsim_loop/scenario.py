@@ -560,6 +560,13 @@ class PlannerConfig:
         True,
         _boolean,
     )
+    min_source_distance_m: float = _key(
+        "plan every step to keep the head this far from where it believes the source is (0: "
+        "the head may drive onto it)",
+        0.3,
+        _number(0, 100),
+        "m",
+    )
 
 
 @dataclass(frozen=True)

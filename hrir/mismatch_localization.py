@@ -8,7 +8,7 @@ cues and fitting its ITD model on the shipped set (mismatched). Prints one row p
 count within ``--tolerance-m`` with front/back right.
 
 Usage: ``python hrir/mismatch_localization.py --out /tmp/mismatch [--sources held-out|development|all]
-[--jobs 2]`` (about 2 min per six sources).
+[--jobs 2] [--hears OTHER.sofa]`` (about 1 min per six sources on 2 cores).
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ HEARS = {
 }
 
 
-def run(out: Path, condition: str, theta_deg: float, range_m: float) -> dict:
+def run(out: Path, hears: dict, condition: str, theta_deg: float, range_m: float) -> dict:
     theta = np.deg2rad(theta_deg)
     y, z = -range_m * np.sin(theta), range_m * np.cos(theta)
     folder = out / f"{condition}_{theta_deg:+.0f}_{range_m:g}"
@@ -49,7 +49,7 @@ def run(out: Path, condition: str, theta_deg: float, range_m: float) -> dict:
         sys.executable, "-c", "import sys; from binsim_loop.cli import main; sys.exit(main())",
         "run", str(SCENARIO), "--out", str(folder),
         "--quiet", "--set", f"source.position=[{y:.4f}, {z:.4f}]",
-        "--set", f"audio.hrir={HEARS[condition]}",
+        "--set", f"audio.hrir={hears[condition]}",
         "--set", "cues.hrir=../hrir/mit_kemar_normal_pinna.sofa",
     ]  # fmt: skip
     subprocess.run(command, check=True)
@@ -63,13 +63,21 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--tolerance-m", type=float, default=0.15)
     parser.add_argument("--sources", choices=[*SOURCES, "all"], default="held-out")
+    parser.add_argument(
+        "--hears",
+        help="SOFA file of the head that hears in the mismatched condition (default: "
+        "hrir/kemar_mismatched_head.sofa), e.g. a real head of another person",
+    )
     args = parser.parse_args(argv)
     out = Path(args.out)
+    hears = dict(HEARS)
+    if args.hears:
+        hears["mismatched"] = str(Path(args.hears).resolve())
     chosen = [s for name, group in SOURCES.items() if args.sources in (name, "all") for s in group]
-    jobs = [(c, t, r) for c in HEARS for t, r in chosen]
+    jobs = [(c, t, r) for c in hears for t, r in chosen]
     with ThreadPoolExecutor(args.jobs) as pool:
-        results = list(pool.map(lambda job: run(out, *job), jobs))
-    for condition in HEARS:
+        results = list(pool.map(lambda job: run(out, hears, *job), jobs))
+    for condition in hears:
         rows = [r for r in results if r["condition"] == condition]
         good = 0
         for r in rows:
@@ -77,7 +85,7 @@ def main(argv=None) -> int:
             good += ok
             print(
                 f"{condition:10s} theta {r['theta_deg']:+6.0f} deg, {r['range_m']:.1f} m: "
-                f"error {r['final_error_m'] * 100:6.1f} cm, front/back "
+                f"error {r['final_error_m'] * 100:6.2f} cm, front/back "
                 f"{'right' if r['front_back_correct'] else 'WRONG'}, entropy "
                 f"{r['final_entropy_nats']:.2f} nats"
             )

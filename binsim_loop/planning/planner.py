@@ -56,7 +56,8 @@ from binsim_loop.planning.rewards import (
     reward_function,
     value_and_gradient,
 )
-from binsim_loop.planning.walls import FloorInFrame, project_on_floor, stays_on_floor
+from binsim_loop.planning.keepout import KeepOut
+from binsim_loop.planning.walls import FloorInFrame, project_on_floor, stays_admissible
 
 __all__ = [
     "ControlLimits",
@@ -79,7 +80,8 @@ expected_entropy_and_gradient = value_and_gradient
 class ControlLimits:
     """The admissible set of eq. (14): ``|T| ≤ r_max``, ``|φ| ≤ phi_max`` per step.
 
-    In a room, also: every step keeps the head on the floor (`binsim_loop.planning.walls`).
+    In a room, also: every step keeps the head on the floor (`binsim_loop.planning.walls`); and
+    the head keeps out of a disc around the believed source (`binsim_loop.planning.keepout`).
 
     Parameters
     ----------
@@ -90,11 +92,15 @@ class ControlLimits:
     floor : FloorInFrame, optional
         Where the head's centre may go, in the head frame the plan starts from; None: the
         plane is unbounded.
+    keep_out : KeepOut, optional
+        The disc around the believed source the head's centre keeps out of, in the same frame;
+        None: none.
     """
 
     r_max: float = 0.1
     phi_max: float = float(np.deg2rad(15.0))
     floor: FloorInFrame | None = None
+    keep_out: KeepOut | None = None
 
     def project(self, controls: np.ndarray) -> np.ndarray:
         """The projection of eq. (14) onto this set (composed along the horizon with walls).
@@ -108,9 +114,9 @@ class ControlLimits:
         -------
         ndarray, shape (..., N, 3)
         """
-        if self.floor is None:
+        if not self.bounded:
             return project_controls(controls, self.r_max, self.phi_max)
-        return project_on_floor(controls, self.r_max, self.phi_max, self.floor)
+        return project_on_floor(controls, self.r_max, self.phi_max, self.floor, self.keep_out)
 
     def project_scaled(self, v: np.ndarray) -> np.ndarray:
         """`project` in the scaled variables ``v = u / (r_max, r_max, φ_max)`` of the descent.
@@ -119,13 +125,20 @@ class ControlLimits:
         computed in those variables (bit for bit the plane's).
         """
         plain = project_controls(v, 1.0, 1.0)
-        if self.floor is None:
+        if not self.bounded:
             return plain
-        on_floor = stays_on_floor(plain * self.scale, self.floor)
-        if np.all(on_floor):
+        admitted = stays_admissible(plain * self.scale, self.floor, self.keep_out)
+        if np.all(admitted):
             return plain
-        walls = project_on_floor(v * self.scale, self.r_max, self.phi_max, self.floor)
-        return np.where(on_floor[..., None, None], plain, walls / self.scale)
+        bounded = project_on_floor(
+            v * self.scale, self.r_max, self.phi_max, self.floor, self.keep_out
+        )
+        return np.where(admitted[..., None, None], plain, bounded / self.scale)
+
+    @property
+    def bounded(self) -> bool:
+        """Whether walls or a keep-out disc cut into eq. (14)'s set."""
+        return self.floor is not None or self.keep_out is not None
 
     def __post_init__(self) -> None:
         for name in ("r_max", "phi_max"):
@@ -878,7 +891,7 @@ def _plan(
     if initial_controls is not None:
         extra = limits.project(np.asarray(initial_controls, float).reshape(horizon, 3))
     aim = np.einsum("c,ci->i", weights, means)
-    walls = None if limits.floor is None else limits.project
+    walls = limits.project if limits.bounded else None
     starts, j_zero = _starts(
         aim, horizon, r_max, phi_max, s.n_starts, n_screen, rng, objective, extra, walls
     )

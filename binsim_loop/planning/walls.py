@@ -7,7 +7,8 @@ seen from the step's predicted pose; the projection of eq. (14) becomes, step af
 the horizon, the Euclidean projection of ``T_i`` onto that convex set (`project_box_disc`),
 with the poses predicted from the controls already projected (the rotation is clipped to
 ``|φ| ≤ φ_max`` as before). Without a floor this is the disc × interval projection of eq. (14)
-exactly.
+exactly. The same pass also keeps the head out of the disc around the believed source
+(`binsim_loop.planning.keepout`), with or without a floor.
 """
 
 from __future__ import annotations
@@ -17,8 +18,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from binsim_loop.geometry import Rectangle
+from binsim_loop.planning.keepout import KeepOut, avoid_disc, stays_clear
 
-__all__ = ["FloorInFrame", "project_box_disc", "project_on_floor", "stays_on_floor"]
+__all__ = [
+    "FloorInFrame",
+    "project_box_disc",
+    "project_on_floor",
+    "stays_admissible",
+    "stays_on_floor",
+]
 
 
 def _clip_to_box(y: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -117,7 +125,11 @@ class FloorInFrame:
 
 
 def project_on_floor(
-    controls: np.ndarray, r_max: float, phi_max: float, floor: FloorInFrame
+    controls: np.ndarray,
+    r_max: float,
+    phi_max: float,
+    floor: FloorInFrame | None,
+    keep_out: KeepOut | None = None,
 ) -> np.ndarray:
     """Project control sequences onto the admissible set with walls, step after step.
 
@@ -127,27 +139,43 @@ def project_on_floor(
         ``(T_y, T_z, φ)`` per step (m, m, rad), each in the head frame of its step.
     r_max : float, m
     phi_max : float, rad
-    floor : FloorInFrame
-        Where the head's centre may be, in the frame of the plan's first pose.
+    floor : FloorInFrame or None
+        Where the head's centre may be, in the frame of the plan's first pose; None: anywhere.
+    keep_out : KeepOut, optional
+        A disc around the believed source the head's centre keeps out of
+        (`binsim_loop.planning.keepout`), in the same frame.
 
     Returns
     -------
     ndarray, shape (..., N, 3)
         Each ``T_i`` the nearest point of the disc ``|T| ≤ r_max`` that keeps the head on the
-        floor from the pose the projected ``T_0 … T_{i-1}``, ``φ_0 … φ_{i-1}`` lead to; each
-        ``φ_i`` clipped to ``[-φ_max, φ_max]``. A sequence whose disc × interval projection
-        (eq. (14)) already keeps the head on the floor is that projection, bit for bit (then
-        it is also the nearest point of the smaller set): far from the walls, plans are those
-        of the plane.
+        floor (and out of ``keep_out``) from the pose the projected ``T_0 … T_{i-1}``,
+        ``φ_0 … φ_{i-1}`` lead to; each ``φ_i`` clipped to ``[-φ_max, φ_max]``. A sequence
+        whose disc × interval projection (eq. (14)) already keeps the head on the floor and
+        clear is that projection, bit for bit (then it is also the nearest point of the smaller
+        set): far from the walls and the source, plans are those of the plane.
     """
     from binsim_loop.planning.planner import project_controls
 
     plain = project_controls(controls, r_max, phi_max)
-    on_floor = stays_on_floor(plain, floor)
-    if np.all(on_floor):
+    admitted = stays_admissible(plain, floor, keep_out)
+    if np.all(admitted):
         return plain
-    out = _project_step_by_step(np.asarray(controls, dtype=float), r_max, phi_max, floor)
-    return np.where(on_floor[..., None, None], plain, out)
+    controls = np.asarray(controls, dtype=float)
+    out = _project_step_by_step(controls, r_max, phi_max, floor, keep_out)
+    return np.where(admitted[..., None, None], plain, out)
+
+
+def stays_admissible(
+    controls: np.ndarray, floor: FloorInFrame | None, keep_out: KeepOut | None = None
+) -> np.ndarray:
+    """Whether each sequence keeps the head on the floor (and clear of ``keep_out``), shape (...)."""
+    admitted = np.ones(controls.shape[:-2], dtype=bool)
+    if floor is not None:
+        admitted &= stays_on_floor(controls, floor)
+    if keep_out is not None:
+        admitted &= stays_clear(controls, keep_out)
+    return admitted
 
 
 def stays_on_floor(controls: np.ndarray, floor: FloorInFrame, tol: float = 1e-12) -> np.ndarray:
@@ -174,9 +202,23 @@ def stays_on_floor(controls: np.ndarray, floor: FloorInFrame, tol: float = 1e-12
 
 
 def _project_step_by_step(
-    controls: np.ndarray, r_max: float, phi_max: float, floor: FloorInFrame
+    controls: np.ndarray,
+    r_max: float,
+    phi_max: float,
+    floor: FloorInFrame | None,
+    keep_out: KeepOut | None,
 ) -> np.ndarray:
-    """`project_on_floor`'s sequential projection, for every sequence."""
+    """`project_on_floor`'s sequential projection, for every sequence.
+
+    Each step is projected in the floor's own coordinates (F_k itself without a floor), where
+    the floor is the box ``[0, extent]``.
+    """
+    from binsim_loop.planning.planner import project_controls
+
+    corner = np.zeros(2) if floor is None else floor.corner
+    floor_axes = np.eye(2) if floor is None else floor.axes
+    if keep_out is not None:
+        keep_center = (keep_out.center - corner) @ floor_axes.T
     out = np.empty_like(controls)
     batch = controls.shape[:-2]
     position = np.zeros(batch + (2,))
@@ -187,10 +229,18 @@ def _project_step_by_step(
         # of the step's frame are (position + R(ψ) q - corner) · axes; row a of the floor's
         # axes seen in the step's frame is R(ψ)ᵀ axes[a]
         rot_t = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], -2)  # (..., 2, 2)
-        axes = np.einsum("...ij,aj->...ai", rot_t, floor.axes)
-        origin = np.einsum("...j,aj->...a", position - floor.corner, floor.axes)
+        axes = np.einsum("...ij,aj->...ai", rot_t, floor_axes)
+        origin = np.einsum("...j,aj->...a", position - corner, floor_axes)
         local = origin + np.einsum("...ai,...i->...a", axes, controls[..., i, :2])
-        projected = project_box_disc(local, floor.extent, origin, r_max)
+        if floor is None:  # eq. (14)'s disc about the step's start
+            flat = np.concatenate([local - origin, np.zeros(batch + (1,))], -1)
+            projected = origin + project_controls(flat, r_max, phi_max)[..., :2]
+        else:
+            projected = project_box_disc(local, floor.extent, origin, r_max)
+        if keep_out is not None:
+            hi = None if floor is None else floor.extent
+            step = (origin, r_max)
+            projected = avoid_disc(local, projected, (keep_center, keep_out.radius), step, hi)
         t = np.einsum("...ai,...a->...i", axes, projected - origin)  # back to the step's frame
         out[..., i, :2] = t
         out[..., i, 2] = np.clip(controls[..., i, 2], -phi_max, phi_max)
@@ -199,3 +249,4 @@ def _project_step_by_step(
         )
         heading = heading + out[..., i, 2]
     return out
+

@@ -39,6 +39,7 @@ from binsim_loop.geometry import (
     world_to_head,
 )
 from binsim_loop.planning.goal import Goal
+from binsim_loop.planning.keepout import KeepOut
 from binsim_loop.planning.measurement import MeasurementModel
 from binsim_loop.planning.planner import (
     ControlLimits,
@@ -111,6 +112,9 @@ class LoopSettings:
     plan_walls : bool
         Whether the planner knows the floor (``planner.walls``); the loop's cut stays either
         way, as a last guard.
+    min_source_distance : float, m
+        How far the planned head keeps from the belief's mean (``planner.min_source_distance_m``;
+        0: no limit). It is what the head believes, so the loop does not cut on the truth.
 
     In a room the planner knows the walls (``floor``): each step of a plan keeps the head on
     the floor (`binsim_loop.planning.walls`), so a plan is not spoilt by the loop's cut.
@@ -139,13 +143,23 @@ class LoopSettings:
     goal_weight: float = 0.0
     goal_tolerance_m: float = 0.1
     plan_walls: bool = True
+    min_source_distance: float = 0.0
 
-    def limits(self, pose: np.ndarray | None = None) -> ControlLimits:
-        """The planner's admissible set (eq. (14)) at ``pose``, the walls included."""
+    def limits(
+        self, pose: np.ndarray | None = None, mean: np.ndarray | None = None
+    ) -> ControlLimits:
+        """The planner's admissible set (eq. (14)) at ``pose``, the walls included.
+
+        With ``mean`` (the belief's, head frame) and ``min_source_distance > 0``, the head
+        also keeps that far from it (`binsim_loop.planning.keepout`).
+        """
         floor = None
         if self.floor is not None and self.plan_walls and pose is not None:
             floor = FloorInFrame.of(self.floor, pose)
-        return ControlLimits(self.r_max, self.phi_max, floor)
+        keep_out = None
+        if mean is not None and self.min_source_distance > 0:
+            keep_out = KeepOut(np.array(mean, dtype=float), self.min_source_distance)
+        return ControlLimits(self.r_max, self.phi_max, floor, keep_out)
 
     def goal(self, pose: np.ndarray | None) -> Goal | None:
         """The goal seen from the head at ``pose`` (None without one, or with λ = 0)."""
@@ -223,7 +237,7 @@ def choose_controls(
     if settings.strategy == "nstep":
         common = dict(
             measurement=settings.measurement(itd_model),
-            limits=settings.limits(pose),
+            limits=settings.limits(pose, mean),
             params=settings.params,
             reward=settings.reward,
             settings=settings.optimiser,
@@ -265,7 +279,8 @@ def _plan_key(settings: LoopSettings, itd_model: ItdModel, mean, cov, warm, mixt
         )
     planner = (settings.strategy, settings.horizon, settings.r_max, settings.phi_max,
                settings.itd_noise_s, settings.params, settings.reward, settings.belief,
-               settings.optimiser, settings.goal_weight)  # fmt: skip
+               settings.optimiser, settings.goal_weight,
+               settings.min_source_distance)  # fmt: skip
     where = tuple(
         None if a is None else np.asarray(a, float).tobytes()
         for a in (

@@ -579,6 +579,7 @@ def loop_settings(scenario: Scenario) -> LoopSettings:
         goal_weight=p.goal_weight,
         goal_tolerance_m=p.goal_tolerance_m,
         plan_walls=p.walls,
+        min_source_distance=p.min_source_distance_m,
     )
 
 
