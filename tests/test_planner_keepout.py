@@ -113,7 +113,9 @@ def test_a_run_keeps_its_distance_from_the_estimate(distance):
     )
     record = run_scenario(scenario).record
     head, estimate = record.pose[:, :2], record.estimate_world
-    gaps = np.linalg.norm(head[1:] - estimate[:-1], axis=-1)  # each step from the belief it planned on
+    gaps = np.linalg.norm(
+        head[1:] - estimate[:-1], axis=-1
+    )  # each step from the belief it planned on
     if distance == 0:
         assert gaps.min() < 0.3  # left alone, the head walks up to the source
     else:

@@ -49,6 +49,7 @@ from binsim_loop.estimation.ukf import DEFAULT_PARAMS, UnscentedParams, entropy
 from binsim_loop.geometry import motion
 from binsim_loop.planning import kernel
 from binsim_loop.planning.goal import Goal, goal_cost
+from binsim_loop.planning.keepout import KeepOut
 from binsim_loop.planning.measurement import MeasurementModel
 from binsim_loop.planning.rewards import (
     Reward,
@@ -56,7 +57,6 @@ from binsim_loop.planning.rewards import (
     reward_function,
     value_and_gradient,
 )
-from binsim_loop.planning.keepout import KeepOut
 from binsim_loop.planning.walls import FloorInFrame, project_on_floor, stays_admissible
 
 __all__ = [
@@ -80,8 +80,9 @@ expected_entropy_and_gradient = value_and_gradient
 class ControlLimits:
     """The admissible set of eq. (14): ``|T| ≤ r_max``, ``|φ| ≤ phi_max`` per step.
 
-    In a room, also: every step keeps the head on the floor (`binsim_loop.planning.walls`); and
-    the head keeps out of a disc around the believed source (`binsim_loop.planning.keepout`).
+    In a room, also: every step keeps the head on the floor (`binsim_loop.planning.walls`). With
+    a ``keep_out``, every step also keeps the head out of a disc around the believed source
+    (`binsim_loop.planning.keepout`).
 
     Parameters
     ----------

@@ -249,4 +249,3 @@ def _project_step_by_step(
         )
         heading = heading + out[..., i, 2]
     return out
-
