@@ -39,7 +39,7 @@ from binsim_loop.cues.itd_model import sine_series_itd, woodworth_itd
 from binsim_loop.estimation.ukf import UnscentedParams, entropy, sigma_points
 from binsim_loop.planning.measurement import MeasurementModel
 
-__all__ = ["KERNEL_REWARDS", "kernel_value", "kernel_value_and_gradient"]
+__all__ = ["KERNEL_REWARDS", "Belief", "kernel_value", "kernel_value_and_gradient"]
 
 LOG_2PI_E = float(np.log(2.0 * np.pi * np.e))
 _VAR_FLOOR = float(np.finfo(float).eps)  # as in `binsim_loop.planning.rewards`
@@ -171,25 +171,34 @@ def _predict(state, measurement, w2, slope):
 
 
 def _predict_back(tape, adj, w2):
-    """Adjoint of `_predict`: from (ẑ̄, S̄, P̄_xz,y, P̄_xz,z) to the state's adjoint."""
+    """Adjoint of `_predict`: from (ẑ̄, S̄, P̄_xz,y, P̄_xz,z) to the state's adjoint.
+
+    ``ẑ̄``, ``P̄_xz,y`` and ``P̄_xz,z`` may be None together (zero: only S̄ is read).
+    """
     a, b, d, use_q, sa, sb, sd, h_y, h_z, dz, g1, g2 = tape
     zb, sbar, py, pz = adj
-    bar_sa = py * g1
-    bar_sb = pz * g1
-    bar_sd = pz * g2
-    bar_g1 = py * sa + pz * sb
-    bar_g2 = pz * sd
-    # d̄z_s = w_c,s (2 S̄ dz_s + ḡ(s)), ḡ = (0, ḡ1, ḡ2, -ḡ1, -ḡ2)
-    bar_dz = w2.cov * (
-        (2.0 * sbar)[..., None] * dz + bar_g1[..., None] * _DEV_A + bar_g2[..., None] * _DEV_D
-    )
-    zb_total = zb - bar_dz.sum(-1)
-    bar_z = bar_dz + zb_total[..., None] * w2.mean
-    bar_y = bar_z * h_y
-    bar_zc = bar_z * h_z
-    bar_sa = bar_sa + bar_y @ _DEV_A
-    bar_sb = bar_sb + bar_zc @ _DEV_A
-    bar_sd = bar_sd + bar_zc @ _DEV_D
+    if zb is None:  # S̄ alone (a trajectory's last prediction): the other terms are zero
+        bar_dz = w2.cov * ((2.0 * sbar)[..., None] * dz)
+        bar_z = bar_dz - bar_dz.sum(-1)[..., None] * w2.mean
+        bar_y = bar_z * h_y
+        bar_zc = bar_z * h_z
+        bar_sa = bar_y @ _DEV_A
+        bar_sb = bar_zc @ _DEV_A
+        bar_sd = bar_zc @ _DEV_D
+    else:
+        bar_g1 = py * sa + pz * sb
+        bar_g2 = pz * sd
+        # d̄z_s = w_c,s (2 S̄ dz_s + ḡ(s)), ḡ = (0, ḡ1, ḡ2, -ḡ1, -ḡ2)
+        bar_dz = w2.cov * (
+            (2.0 * sbar)[..., None] * dz + bar_g1[..., None] * _DEV_A + bar_g2[..., None] * _DEV_D
+        )
+        zb_total = zb - bar_dz.sum(-1)
+        bar_z = bar_dz + zb_total[..., None] * w2.mean
+        bar_y = bar_z * h_y
+        bar_zc = bar_z * h_z
+        bar_sa = py * g1 + bar_y @ _DEV_A
+        bar_sb = pz * g1 + bar_zc @ _DEV_A
+        bar_sd = pz * g2 + bar_zc @ _DEV_D
     bar_a, bar_b, bar_d = w2.scale * bar_sa, w2.scale * bar_sb, w2.scale * bar_sd
     bar_v = bar_d / (2.0 * d)
     bar_q = np.where(use_q, bar_v, 0.0)
@@ -205,10 +214,14 @@ def _step_back(ptape, moved, ctrl, bar_pred, bar_state, w2, grad, step):
     """Adjoint of one step's motion (eq. (3)) and time update: the prior state's adjoint.
 
     ``bar_pred`` and ``bar_state`` are the adjoints of the step's predicted quantities and of
-    the moved state; the control's part, d/du_step, is added into ``grad[..., step, :]``.
+    the moved state (None: zero); the control's part, d/du_step, is added into
+    ``grad[..., step, :]``.
     """
     back = _predict_back(ptape, bar_pred, w2)
-    bar_moved = tuple(x + y for x, y in zip(back, bar_state, strict=True))
+    if bar_state is None:
+        bar_moved = back
+    else:
+        bar_moved = tuple(x + y for x, y in zip(back, bar_state, strict=True))
     bar_prior, gty, gtz, gphi = _move_back(moved, bar_moved, *ctrl[:2])
     grad[..., step, 0] += gty
     grad[..., step, 1] += gtz
@@ -238,11 +251,10 @@ def _update_back(state_adj, pred, tape):
     return state_adj, (-bar_nu, bar_s, bar_py, bar_pz), bar_nu
 
 
-def _future(controls, c, s, mean, sqrt_cov, measurement, params, n_steps, slope):
+def _future(controls, c, s, belief, n_steps, slope):
     """Eq. (8): ``ẑ`` (..., D) and the Cholesky factor L (..., D, D) of C, and the tape."""
-    w2 = params.weights(2)
-    x = sigma_points(np.asarray(mean, float), np.asarray(sqrt_cov, float), params)  # (5, 2)
-    py, pz = x[:, 0], x[:, 1]
+    w2, measurement = belief.w2, belief.measurement
+    py, pz = belief.sigma[:, 0], belief.sigma[:, 1]
     ys, zs = [], []
     for step in range(n_steps):
         dy = py - controls[..., step, 0, None]
@@ -257,10 +269,18 @@ def _future(controls, c, s, mean, sqrt_cov, measurement, params, n_steps, slope)
     z_hat = np.einsum("s,...sl->...l", w2.mean, itd)
     dev = itd - z_hat[..., None, :]
     cov = np.einsum("...sa,...sb->...ab", dev * w2.cov[:, None], dev)
+    r = measurement.noise_variance_s2
     if n_steps == 1:  # a 1 × 1 factor is a square root (LAPACK's call costs more)
-        chol = np.sqrt(cov + measurement.noise_variance_s2)
+        chol = np.sqrt(cov + r)
+    elif n_steps == 2:  # 2 × 2: in closed form, the operations of LAPACK's unblocked potrf
+        l00 = np.sqrt(cov[..., 0, 0] + r)
+        l10 = cov[..., 1, 0] * (1.0 / l00)
+        chol = np.zeros(cov.shape)
+        chol[..., 0, 0] = l00
+        chol[..., 1, 0] = l10
+        chol[..., 1, 1] = np.sqrt((cov[..., 1, 1] + r) - l10 * l10)
     else:
-        chol = np.linalg.cholesky(cov + measurement.noise_variance_s2 * np.eye(n_steps))
+        chol = np.linalg.cholesky(cov + r * np.eye(n_steps))
     tape = (y, z, h_y, h_z, dev, chol) if slope else None
     return z_hat, chol, tape
 
@@ -295,12 +315,6 @@ def _future_back(tape, bar_zhat, bar_chol, c, s, w2, grad):
         grad[..., step, 1] -= gz.sum(-1)
 
 
-def _initial_state(mean, sqrt_cov, batch, m):
-    cov = sqrt_cov @ sqrt_cov.T
-    values = (mean[0], mean[1], cov[0, 0], cov[1, 0], cov[1, 1])
-    return tuple(np.full(batch + (m,), float(v)) for v in values)
-
-
 @functools.lru_cache(maxsize=64)
 def _selection(columns: tuple, n_steps: int) -> np.ndarray:
     """One-hot (M, D): trajectory m takes its offsets from column ``columns[m]`` of L."""
@@ -313,25 +327,22 @@ def _selection(columns: tuple, n_steps: int) -> np.ndarray:
 # ------------------------------------------------------------------------------------------------
 # the two rewards
 # ------------------------------------------------------------------------------------------------
-def _paper(controls, mean, sqrt_cov, measurement, params, slope):
+def _paper(belief, controls, slope):
     from binsim_loop.planning.rewards import _paper_layout
 
     horizon = controls.shape[-2]
     batch = controls.shape[:-2]
+    params, measurement, w2 = belief.params, belief.measurement, belief.w2
     lay = _paper_layout(horizon, float(params.alpha), float(params.beta), float(params.kappa))
-    w2 = params.weights(2)
-    r = measurement.noise_variance_s2
     c, s = np.cos(controls[..., 2]), np.sin(controls[..., 2])
-    const = float(entropy(sqrt_cov)) + 0.5 * horizon * np.log(2.0 * np.pi * np.e * r)
+    const = belief.entropy + 0.5 * horizon * belief.log_2pie_r
     if horizon >= 2:
-        z_hat, chol, fut_tape = _future(
-            controls, c, s, mean, sqrt_cov, measurement, params, horizon - 1, slope
-        )
+        z_hat, chol, fut_tape = _future(controls, c, s, belief, horizon - 1, slope)
         offsets = np.swapaxes(chol[..., :, lay.column], -1, -2)  # (..., M, N-1)
         z_points = z_hat[..., None, :] + lay.coefficient * offsets
     ctrl = [tuple(a[..., i, None] for a in (c, s, controls[..., 0], controls[..., 1]))
             for i in range(horizon)]  # fmt: skip
-    state = _move(_initial_state(mean, sqrt_cov, batch, 1), *ctrl[0])
+    state = _move(belief.state, *ctrl[0])
     pred, ptape = _predict(state, measurement, w2, slope)
     moved, preds, ptapes, utapes = [state], [pred], [ptape], [None]
     value = 0.5 * (LOG_2PI_E + np.log(pred[1][..., 0]))
@@ -355,26 +366,28 @@ def _paper(controls, mean, sqrt_cov, measurement, params, slope):
         return value, None
 
     grad = np.zeros(controls.shape)
-    carry_pred = carry_state = None
+    carry = None  # the adjoints (ẑ̄, S̄, P̄_xz, then the state's) from the update of step + 1
     bar_points = np.zeros(z_points.shape) if horizon >= 2 else None
     for step in range(horizon - 1, -1, -1):
         pred = preds[step]
-        size = pred[1].shape[-1]
-        zero = np.zeros(batch + (size,))
-        bar_pred = [zero, zero.copy(), zero.copy(), zero.copy()]
-        if step == 0:
-            bar_pred[1] = bar_pred[1] - 0.5 / pred[1]
+        if step == 0:  # F_1's one trajectory, which branched into all others
+            bar_s = -0.5 / pred[1]
+            if carry is None:
+                bar_pred, bar_state = (None, bar_s, None, None), None
+            else:
+                sums = [x.sum(-1, keepdims=True) for x in carry]
+                bar_pred, bar_state = (sums[0], bar_s + sums[1], sums[2], sums[3]), sums[4:]
         else:
             lo, hi = lay.n_ge[step + 2], lay.n_ge[step + 1]
-            bar_pred[1][..., lo:hi] -= 0.5 * lay.weight[lo:hi] / pred[1][..., lo:hi]
-        bar_state = [np.zeros(moved[step][i].shape[:-1] + (size,)) for i in range(5)]
-        if carry_pred is not None:  # from the update of step + 1 (a prefix, or a branching)
-            k = carry_pred[0].shape[-1]
-            for acc, x in zip(bar_pred + bar_state, carry_pred + carry_state, strict=True):
-                if step == 0:
-                    acc += x.sum(-1, keepdims=True)
-                else:
-                    acc[..., :k] += x
+            bar_s = -0.5 * lay.weight[lo:hi] / pred[1][..., lo:hi]  # the F_i ending here
+            if carry is None:  # (lo = 0: every trajectory ends here)
+                bar_pred, bar_state = (None, bar_s, None, None), None
+            else:  # trajectories 0..lo-1 go on to step + 1, lo..hi-1 end here
+                bars = np.zeros((9,) + batch + (hi,))
+                for acc, x in zip(bars, carry, strict=True):
+                    acc[..., :lo] = x
+                bars[1, ..., lo:] = bar_s
+                bar_pred, bar_state = tuple(bars[:4]), tuple(bars[4:])
         bar_prior = _step_back(
             ptapes[step], moved[step], ctrl[step], bar_pred, bar_state, w2, grad, step
         )
@@ -383,7 +396,7 @@ def _paper(controls, mean, sqrt_cov, measurement, params, slope):
         keep = lay.n_ge[step + 1]
         prev = tuple(x[..., :keep] for x in preds[step - 1]) if step > 1 else preds[0]
         carry_state, carry_pred, bar_z = _update_back(bar_prior, prev, utapes[step])
-        carry_state, carry_pred = list(carry_state), list(carry_pred)
+        carry = carry_pred + carry_state
         bar_points[..., :keep, step - 1] += bar_z
     if horizon >= 2:
         bar_zhat = bar_points.sum(-2)
@@ -393,31 +406,28 @@ def _paper(controls, mean, sqrt_cov, measurement, params, slope):
     return value, grad
 
 
-def _filter(controls, mean, sqrt_cov, measurement, params, slope):
+def _filter(belief, controls, slope):
     from binsim_loop.planning.rewards import _filter_layout
 
     horizon = controls.shape[-2]
-    batch = controls.shape[:-2]
+    params, measurement, w2 = belief.params, belief.measurement, belief.w2
     weights, columns, coefs = _filter_layout(
         horizon, float(params.alpha), float(params.beta), float(params.kappa)
     )
-    w2 = params.weights(2)
     c, s = np.cos(controls[..., 2]), np.sin(controls[..., 2])
     # the N-th measurement moves only the mean, which no term reads: the UT of z_1 … z_{N-1}
     # suffices, and the leading block of C's factor is the factor of its leading block, so
     # the sigma points Z_j of dimension N are ẑ ± sqrt(N+λ) L[:, c] there, with 0 for c = N-1
     n_used = horizon - 1
     if n_used:
-        z_hat, chol, fut_tape = _future(
-            controls, c, s, mean, sqrt_cov, measurement, params, n_used, slope
-        )
+        z_hat, chol, fut_tape = _future(controls, c, s, belief, n_used, slope)
         used = (columns < n_used).astype(float)
         cols = np.minimum(columns, n_used - 1)
         offsets = np.swapaxes(chol[..., :, cols], -1, -2) * used[:, None]  # (..., B, N-1)
         z_points = z_hat[..., None, :] + coefs[:, None] * offsets
     ctrl = [tuple(a[..., i, None] for a in (c, s, controls[..., 0], controls[..., 1]))
             for i in range(horizon)]  # fmt: skip
-    state = _initial_state(mean, sqrt_cov, batch, 1)  # branches into one per Z_j at step 0
+    state = belief.state  # branches into one per Z_j at step 0
     moved, preds, ptapes, utapes = [], [], [], []
     for step in range(horizon):
         state = _move(state, *ctrl[step])
@@ -458,6 +468,47 @@ def _filter(controls, mean, sqrt_cov, measurement, params, slope):
 _KERNELS = {"paper": _paper, "filter": _filter}
 
 
+class Belief:
+    """A Gaussian belief and the models, with what every evaluation of a reward reads done once.
+
+    The planner evaluates the same belief's reward at many control sequences; the prior's
+    sigma points, its entropy (eq. (4)) and its state ``(m_y, m_z, P_00, P_10, P_11)`` do not
+    depend on them.
+
+    Parameters
+    ----------
+    mean : ndarray, shape (2,), m
+    sqrt_cov : ndarray, shape (2, 2), m
+        Lower Cholesky factor of the belief covariance.
+    measurement : MeasurementModel
+    params : UnscentedParams
+    """
+
+    def __init__(
+        self,
+        mean: np.ndarray,
+        sqrt_cov: np.ndarray,
+        measurement: MeasurementModel,
+        params: UnscentedParams,
+    ) -> None:
+        mean, sqrt_cov = np.asarray(mean, float), np.asarray(sqrt_cov, float)
+        self.measurement, self.params = measurement, params
+        self.w2 = params.weights(2)
+        self.sigma = sigma_points(mean, sqrt_cov, params)  # (5, 2), m
+        self.entropy = float(entropy(sqrt_cov))
+        self.log_2pie_r = np.log(2.0 * np.pi * np.e * measurement.noise_variance_s2)
+        cov = sqrt_cov @ sqrt_cov.T
+        self.state = tuple(float(x) for x in (mean[0], mean[1], cov[0, 0], cov[1, 0], cov[1, 1]))
+
+    def value(self, controls: np.ndarray, reward: str) -> np.ndarray:
+        """`kernel_value` of this belief: nats, shape (...) for controls (..., N, 3)."""
+        return _KERNELS[reward](self, np.asarray(controls, dtype=float), False)[0]
+
+    def value_and_gradient(self, controls: np.ndarray, reward: str) -> tuple[np.ndarray, np.ndarray]:
+        """`kernel_value_and_gradient` of this belief: (..., ) nats and (..., N, 3) nats/m, /rad."""
+        return _KERNELS[reward](self, np.asarray(controls, dtype=float), True)
+
+
 def kernel_value(
     controls: np.ndarray,
     mean: np.ndarray,
@@ -483,11 +534,7 @@ def kernel_value(
     -------
     ndarray, shape (...), nats
     """
-    controls = np.asarray(controls, dtype=float)
-    value, _ = _KERNELS[reward](
-        controls, np.asarray(mean, float), np.asarray(sqrt_cov, float), measurement, params, False
-    )
-    return value
+    return Belief(mean, sqrt_cov, measurement, params).value(controls, reward)
 
 
 def kernel_value_and_gradient(
@@ -506,10 +553,7 @@ def kernel_value_and_gradient(
     gradient : ndarray, shape (..., N, 3)
         nats per m (translations) and per rad (rotations).
     """
-    controls = np.asarray(controls, dtype=float)
-    return _KERNELS[reward](
-        controls, np.asarray(mean, float), np.asarray(sqrt_cov, float), measurement, params, True
-    )
+    return Belief(mean, sqrt_cov, measurement, params).value_and_gradient(controls, reward)
 
 
 def supports(reward: Any) -> str | None:

@@ -373,7 +373,8 @@ def _bfgs_inverse_update(h_inv: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.
     ok = sy > 1e-10 * np.sqrt(np.einsum("bi,bi->b", s, s) * yy)
     if not ok.any():
         return h_inv
-    h, s, y, sy = h_inv[ok], s[ok], y[ok], sy[ok]
+    every = ok.all()
+    h, s, y, sy = (h_inv, s, y, sy) if every else (h_inv[ok], s[ok], y[ok], sy[ok])
     rho = 1.0 / sy
     hy = np.einsum("bij,bj->bi", h, y)
     yhy = np.einsum("bi,bi->b", y, hy)
@@ -383,6 +384,8 @@ def _bfgs_inverse_update(h_inv: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.
         - rho[:, None, None] * (hy[:, :, None] * s[:, None, :] + s[:, :, None] * hy[:, None, :])
         + (rho * rho * yhy + rho)[:, None, None] * s[:, :, None] * s[:, None, :]
     )
+    if every:
+        return h
     out = h_inv.copy()
     out[ok] = h
     return out
@@ -407,15 +410,19 @@ def _reduced_gradient(v: np.ndarray, g: np.ndarray, tol: float = 1e-9) -> np.nda
     -------
     ndarray, shape (..., N, 3)
     """
-    t, gt = v[..., :2], g[..., :2]
-    radius = np.sqrt(np.sum(t * t, axis=-1, keepdims=True))
-    unit = t / np.maximum(radius, 1e-300)
-    radial = np.sum(gt * unit, axis=-1, keepdims=True)
-    bound = (radius >= 1.0 - tol) & (radial < 0.0)
-    gt = np.where(bound, gt - radial * unit, gt)
-    gp = g[..., 2:]
-    gp = np.where((np.abs(v[..., 2:]) >= 1.0 - tol) & (gp * v[..., 2:] < 0.0), 0.0, gp)
-    return np.concatenate([gt, gp], axis=-1)
+    ty, tz, phi = v[..., 0], v[..., 1], v[..., 2]
+    gy, gz, gp = g[..., 0], g[..., 1], g[..., 2]
+    radius = np.sqrt(ty * ty + tz * tz)
+    safe = np.maximum(radius, 1e-300)
+    uy, uz = ty / safe, tz / safe
+    radial = gy * uy + gz * uz
+    # the radial part off where the point is on the circle and -g points out of the disc
+    cut = np.where((radius >= 1.0 - tol) & (radial < 0.0), radial, 0.0)
+    out = np.empty(np.shape(g))
+    out[..., 0] = gy - cut * uy
+    out[..., 1] = gz - cut * uz
+    out[..., 2] = np.where((np.abs(phi) >= 1.0 - tol) & (gp * phi < 0.0), 0.0, gp)
+    return out
 
 
 def _minimise(
@@ -502,7 +509,11 @@ def _minimise(
     step = 0.5 / np.maximum(np.sqrt(np.sum(grad * grad, axis=(1, 2))), 1e-12)
     h_inv = step[:, None, None] * np.eye(n)
     fresh = np.ones(n_starts, dtype=bool)  # H not yet updated: scale it at the first pair
+    free = _reduced_gradient(v, grad)  # at the current points, kept with them
     shrink = 0.5 ** np.arange(1, s.n_backtracks + 1)
+    # the step length of each trial move in units of the Barzilai-Borwein step (0: quasi-Newton)
+    lengths = np.array([0.0] * len(newton_scales) + list(gradient_scales))
+    eye = np.eye(n)
     for iteration in range(s.max_iterations):
         if iteration == s.keep_after and np.count_nonzero(active) > 1:
             # the cost of a pass grows with the batch: only the most promising start goes on
@@ -513,7 +524,7 @@ def _minimise(
         if idx.size == 0:
             break
         g = grad[idx]
-        g_free = _reduced_gradient(v[idx], g)
+        g_free = free[idx]
         newton = -np.einsum("bij,bj->bi", h_inv[idx], g_free.reshape(-1, n)).reshape(g.shape)
         gradient_step = -step[idx, None, None] * g
         moves = [a * newton for a in newton_scales] + [b * gradient_step for b in gradient_scales]
@@ -527,9 +538,7 @@ def _minimise(
         pick = np.argmin(np.where(ok, j_trial, np.inf), axis=1)
         rows = np.arange(idx.size)
         v_new, j_new, g_new = trial[rows, pick], j_trial[rows, pick], g_trial[rows, pick]
-        # the step length of a gradient move (0 for a quasi-Newton one)
-        lengths = np.array([0.0] * len(newton_scales) + list(gradient_scales))
-        taken = step[idx] * lengths[pick]
+        taken = step[idx] * lengths[pick]  # the step length of a gradient move
         if not has.all():
             # neither point acceptable: shorter steps on both arcs, values only, one pass
             bad = np.flatnonzero(~has)
@@ -569,7 +578,8 @@ def _minimise(
             v[moved] = v_new
             iterations[moved] += 1
             y_vec = g_new - grad[moved]
-            y_free = _reduced_gradient(v_new, g_new) - g_free[sel]  # g_free: at the old point
+            free_new = _reduced_gradient(v_new, g_new)
+            y_free = free_new - g_free[sel]  # g_free: at the old point
             sy = np.sum(s_vec * y_vec, axis=(1, 2))
             ss = np.sum(s_vec * s_vec, axis=(1, 2))
             # Barzilai-Borwein step for the next iteration (spectral projected gradient)
@@ -581,7 +591,7 @@ def _minimise(
             yy_free = np.sum(y_free * y_free, axis=(1, 2))
             first = fresh[moved] & (sy_free > 0)
             if first.any():
-                h_inv[moved[first]] = (sy_free[first] / yy_free[first])[:, None, None] * np.eye(n)
+                h_inv[moved[first]] = (sy_free[first] / yy_free[first])[:, None, None] * eye
                 fresh[moved[first]] = False
             h_inv[moved] = _bfgs_inverse_update(
                 h_inv[moved], s_vec.reshape(-1, n), y_free.reshape(-1, n)
@@ -593,6 +603,7 @@ def _minimise(
             best_it[bm] = iterations[bm]
             j_val[moved] = j_new
             grad[moved] = g_new
+            free[moved] = free_new
             active[moved[ss < 1e-16]] = False  # a negligible move: converged
         if trace is not None:
             trace.append(best_j.copy())
@@ -604,7 +615,7 @@ def _minimise(
             break
         lead = int(np.argmin(np.where(active, j_val, np.inf)))
         if active[lead] and overall[-2] - overall[-1] < s.ftol_nats:
-            gf = _reduced_gradient(v[lead], grad[lead]).reshape(n)
+            gf = free[lead].reshape(n)
             if 0.5 * gf @ h_inv[lead] @ gf < s.ftol_nats:
                 break
 
@@ -668,6 +679,12 @@ def _reward_name(reward: str | Reward) -> str:
     return reward if isinstance(reward, str) else getattr(reward, "__name__", repr(reward))
 
 
+def _accumulate(total: np.ndarray | None, weight: float, term: np.ndarray) -> np.ndarray:
+    """``total + weight · term`` (``total`` None: the first term; a weight of one: no product)."""
+    term = term if weight == 1.0 else weight * term
+    return term if total is None else total + term
+
+
 class _Objective:
     """The weight-averaged reward of a set of Gaussians plus the goal's cost, counted.
 
@@ -683,36 +700,36 @@ class _Objective:
         self.measurement, self.params = measurement, params
         self.reward = reward_function(reward)
         self.kernel = kernel.supports(reward) if fast else None
+        if self.kernel is not None:  # each Gaussian's controls-free part, computed once
+            self.beliefs = [kernel.Belief(m, s, measurement, params) for _, m, s in self.parts]
         self.goal = goal if goal is not None and goal.weight > 0 else None
         self.n_values = 0
         self.n_gradients = 0
 
     def __call__(self, controls: np.ndarray) -> np.ndarray:
         self.n_values += math.prod(np.shape(controls)[:-2])
-        total = 0.0
-        for w, m, s in self.parts:
+        total = None
+        for i, (w, m, s) in enumerate(self.parts):
             if self.kernel is not None:
-                j = kernel.kernel_value(controls, m, s, self.measurement, self.params, self.kernel)
+                j = self.beliefs[i].value(controls, self.kernel)
             else:
                 j = np.asarray(self.reward(controls, m, s, self.measurement, self.params))
-            total = total + w * j
+            total = _accumulate(total, w, j)
         if self.goal is not None:
             total = total + goal_cost(np.asarray(controls, dtype=float), self.goal)
         return np.asarray(total)
 
     def with_gradient(self, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         self.n_gradients += math.prod(np.shape(controls)[:-2])
-        j_total, g_total = 0.0, 0.0
-        for w, m, s in self.parts:
+        j_total = g_total = None
+        for i, (w, m, s) in enumerate(self.parts):
             if self.kernel is not None:
-                j, g = kernel.kernel_value_and_gradient(
-                    controls, m, s, self.measurement, self.params, self.kernel
-                )
+                j, g = self.beliefs[i].value_and_gradient(controls, self.kernel)
             else:
                 j, g = value_and_gradient(
                     controls, m, s, self.measurement, self.params, self.reward
                 )
-            j_total, g_total = j_total + w * j, g_total + w * g
+            j_total, g_total = _accumulate(j_total, w, j), _accumulate(g_total, w, g)
         if self.goal is not None:  # the same forward-mode duals as the reward's
             controls = np.asarray(controls, dtype=float)
             cost = goal_cost(dual.seed(controls, batch_ndim=controls.ndim - 2), self.goal)
