@@ -513,6 +513,8 @@ def _minimise(
     shrink = 0.5 ** np.arange(1, s.n_backtracks + 1)
     # the step length of each trial move in units of the Barzilai-Borwein step (0: quasi-Newton)
     lengths = np.array([0.0] * len(newton_scales) + list(gradient_scales))
+    newton_factors = np.array(newton_scales)[:, None, None]
+    gradient_factors = np.array(gradient_scales)[:, None, None]
     eye = np.eye(n)
     for iteration in range(s.max_iterations):
         if iteration == s.keep_after and np.count_nonzero(active) > 1:
@@ -527,17 +529,18 @@ def _minimise(
         g_free = free[idx]
         newton = -np.einsum("bij,bj->bi", h_inv[idx], g_free.reshape(-1, n)).reshape(g.shape)
         gradient_step = -step[idx, None, None] * g
-        moves = [a * newton for a in newton_scales] + [b * gradient_step for b in gradient_scales]
-        trial = project(v[idx, None] + np.stack(moves, 1))
-        j_trial, g_trial = objective_and_gradient(trial * scale)  # (b, 2), (b, 2, N, 3)
-        g_trial = g_trial * scale
+        moves = np.concatenate(
+            [newton[:, None] * newton_factors, gradient_step[:, None] * gradient_factors], axis=1
+        )
+        trial = project(v[idx, None] + moves)
+        j_trial, g_trial = objective_and_gradient(trial * scale)  # (b, k), (b, k, N, 3)
         reference = history[idx].max(axis=1)
-        decrease = np.sum(g[:, None] * (v[idx, None] - trial), axis=(-2, -1))
+        decrease = (g[:, None] * (v[idx, None] - trial)).sum(axis=(-2, -1))
         ok = (j_trial <= reference[:, None] - s.armijo * decrease) & (decrease > 0)
         has = ok.any(axis=1)
         pick = np.argmin(np.where(ok, j_trial, np.inf), axis=1)
         rows = np.arange(idx.size)
-        v_new, j_new, g_new = trial[rows, pick], j_trial[rows, pick], g_trial[rows, pick]
+        v_new, j_new, g_new = trial[rows, pick], j_trial[rows, pick], g_trial[rows, pick] * scale
         taken = step[idx] * lengths[pick]  # the step length of a gradient move
         if not has.all():
             # neither point acceptable: shorter steps on both arcs, values only, one pass
@@ -551,7 +554,7 @@ def _minimise(
             )
             shorter = project(v[idx[bad], None] + arcs)  # (b', 2K, N, 3)
             j_short = np.asarray(objective(shorter * scale))
-            dec = np.sum(g[bad, None] * (v[idx[bad], None] - shorter), axis=(-2, -1))
+            dec = (g[bad, None] * (v[idx[bad], None] - shorter)).sum(axis=(-2, -1))
             ok2 = (j_short <= reference[bad, None] - s.armijo * dec) & (dec > 0)
             found = ok2.any(axis=1)
             pick2 = np.argmin(np.where(ok2, j_short, np.inf), axis=1)
@@ -573,22 +576,23 @@ def _minimise(
         moved = idx[has]
         if moved.size > 0:
             sel = np.flatnonzero(has)
-            v_new, j_new, g_new = v_new[sel], j_new[sel], g_new[sel]
+            if sel.size < has.size:
+                v_new, j_new, g_new = v_new[sel], j_new[sel], g_new[sel]
             s_vec = v_new - v[moved]
             v[moved] = v_new
             iterations[moved] += 1
             y_vec = g_new - grad[moved]
             free_new = _reduced_gradient(v_new, g_new)
             y_free = free_new - g_free[sel]  # g_free: at the old point
-            sy = np.sum(s_vec * y_vec, axis=(1, 2))
-            ss = np.sum(s_vec * s_vec, axis=(1, 2))
+            sy = (s_vec * y_vec).sum(axis=(1, 2))
+            ss = (s_vec * s_vec).sum(axis=(1, 2))
             # Barzilai-Borwein step for the next iteration (spectral projected gradient)
             fallback = 4.0 * np.where(taken[sel] > 0, taken[sel], step[moved])
             bb = np.where(sy > 0, ss / np.where(sy > 0, sy, 1.0), fallback)
-            step[moved] = np.clip(bb, 1e-6, 1e3)
+            step[moved] = np.minimum(np.maximum(bb, 1e-6), 1e3)
             # inverse-Hessian approximation: scaled by sᵀy/yᵀy before its first update
-            sy_free = np.sum(s_vec * y_free, axis=(1, 2))
-            yy_free = np.sum(y_free * y_free, axis=(1, 2))
+            sy_free = (s_vec * y_free).sum(axis=(1, 2))
+            yy_free = (y_free * y_free).sum(axis=(1, 2))
             first = fresh[moved] & (sy_free > 0)
             if first.any():
                 h_inv[moved[first]] = (sy_free[first] / yy_free[first])[:, None, None] * eye
