@@ -173,18 +173,12 @@ def _predict(state, measurement, w2, slope):
 def _predict_back(tape, adj, w2):
     """Adjoint of `_predict`: from (ẑ̄, S̄, P̄_xz,y, P̄_xz,z) to the state's adjoint.
 
-    ``ẑ̄``, ``P̄_xz,y`` and ``P̄_xz,z`` may be None together (zero: only S̄ is read).
+    None stands for a zero adjoint: ``ẑ̄``, or ``P̄_xz,y`` and ``P̄_xz,z`` together.
     """
     a, b, d, use_q, sa, sb, sd, h_y, h_z, dz, g1, g2 = tape
     zb, sbar, py, pz = adj
-    if zb is None:  # S̄ alone (a trajectory's last prediction): the other terms are zero
+    if py is None:
         bar_dz = w2.cov * ((2.0 * sbar)[..., None] * dz)
-        bar_z = bar_dz - bar_dz.sum(-1)[..., None] * w2.mean
-        bar_y = bar_z * h_y
-        bar_zc = bar_z * h_z
-        bar_sa = bar_y @ _DEV_A
-        bar_sb = bar_zc @ _DEV_A
-        bar_sd = bar_zc @ _DEV_D
     else:
         bar_g1 = py * sa + pz * sb
         bar_g2 = pz * sd
@@ -192,13 +186,20 @@ def _predict_back(tape, adj, w2):
         bar_dz = w2.cov * (
             (2.0 * sbar)[..., None] * dz + bar_g1[..., None] * _DEV_A + bar_g2[..., None] * _DEV_D
         )
-        zb_total = zb - bar_dz.sum(-1)
-        bar_z = bar_dz + zb_total[..., None] * w2.mean
-        bar_y = bar_z * h_y
-        bar_zc = bar_z * h_z
-        bar_sa = py * g1 + bar_y @ _DEV_A
-        bar_sb = pz * g1 + bar_zc @ _DEV_A
-        bar_sd = pz * g2 + bar_zc @ _DEV_D
+    total = bar_dz.sum(-1)
+    if zb is None:
+        bar_z = bar_dz - total[..., None] * w2.mean
+    else:
+        bar_z = bar_dz + (zb - total)[..., None] * w2.mean
+    bar_y = bar_z * h_y
+    bar_zc = bar_z * h_z
+    bar_sa = bar_y @ _DEV_A
+    bar_sb = bar_zc @ _DEV_A
+    bar_sd = bar_zc @ _DEV_D
+    if py is not None:
+        bar_sa = py * g1 + bar_sa
+        bar_sb = pz * g1 + bar_sb
+        bar_sd = pz * g2 + bar_sd
     bar_a, bar_b, bar_d = w2.scale * bar_sa, w2.scale * bar_sb, w2.scale * bar_sd
     bar_v = bar_d / (2.0 * d)
     bar_q = np.where(use_q, bar_v, 0.0)
@@ -214,14 +215,14 @@ def _step_back(ptape, moved, ctrl, bar_pred, bar_state, w2, grad, step):
     """Adjoint of one step's motion (eq. (3)) and time update: the prior state's adjoint.
 
     ``bar_pred`` and ``bar_state`` are the adjoints of the step's predicted quantities and of
-    the moved state (None: zero); the control's part, d/du_step, is added into
+    the moved state (None, or None entries: zero); the control's part, d/du_step, is added into
     ``grad[..., step, :]``.
     """
     back = _predict_back(ptape, bar_pred, w2)
     if bar_state is None:
         bar_moved = back
     else:
-        bar_moved = tuple(x + y for x, y in zip(back, bar_state, strict=True))
+        bar_moved = tuple(x if y is None else x + y for x, y in zip(back, bar_state, strict=True))
     bar_prior, gty, gtz, gphi = _move_back(moved, bar_moved, *ctrl[:2])
     grad[..., step, 0] += gty
     grad[..., step, 1] += gtz
@@ -239,10 +240,18 @@ def _update(state, pred, z):
 
 
 def _update_back(state_adj, pred, tape):
-    """Adjoint of `_update`: adjoints of the prior state, of the prediction and of z."""
+    """Adjoint of `_update`: adjoints of the prior state, of the prediction and of z.
+
+    The mean's adjoint ``(m̄_y, m̄_z)`` may be None (zero): then so are those of ẑ and z.
+    """
     gy, gz, g00, g10, g11 = state_adj
     _, variance, py, pz = pred
     ky, kz, nu = tape
+    if gy is None:
+        bar_py = (-(2.0 * g00 * py) - g10 * pz) / variance
+        bar_pz = (-(g10 * py) - 2.0 * g11 * pz) / variance
+        bar_s = g00 * ky * ky + g10 * ky * kz + g11 * kz * kz
+        return state_adj, (None, bar_s, bar_py, bar_pz), None
     bar_ky, bar_kz = gy * nu, gz * nu
     bar_nu = gy * ky + gz * kz
     bar_py = (bar_ky - 2.0 * g00 * py - g10 * pz) / variance
@@ -447,8 +456,7 @@ def _filter(belief, controls, slope):
 
     grad = np.zeros(controls.shape)
     half = 0.5 * weights / det
-    zero = np.zeros_like(det)
-    bar_state = (zero, zero, half * p11, -2.0 * half * p10, half * p00)
+    bar_state = (None, None, half * p11, -2.0 * half * p10, half * p00)  # eq. (4) reads P alone
     bar_points = np.zeros(z_points.shape) if n_used else None
     for step in range(horizon - 1, -1, -1):
         bar_state, bar_pred, bar_z = _update_back(bar_state, preds[step], utapes[step])

@@ -516,6 +516,7 @@ def _minimise(
     newton_factors = np.array(newton_scales)[:, None, None]
     gradient_factors = np.array(gradient_scales)[:, None, None]
     eye = np.eye(n)
+    rows = np.arange(n_starts)
     for iteration in range(s.max_iterations):
         if iteration == s.keep_after and np.count_nonzero(active) > 1:
             # the cost of a pass grows with the batch: only the most promising start goes on
@@ -525,24 +526,26 @@ def _minimise(
         idx = np.flatnonzero(active)
         if idx.size == 0:
             break
-        g = grad[idx]
-        g_free = free[idx]
-        newton = -np.einsum("bij,bj->bi", h_inv[idx], g_free.reshape(-1, n)).reshape(g.shape)
-        gradient_step = -step[idx, None, None] * g
+        at = idx if idx.size < n_starts else slice(None)  # every start active: views
+        g = grad[at]
+        g_free = free[at]
+        newton = -np.einsum("bij,bj->bi", h_inv[at], g_free.reshape(-1, n)).reshape(g.shape)
+        gradient_step = -step[at, None, None] * g
         moves = np.concatenate(
             [newton[:, None] * newton_factors, gradient_step[:, None] * gradient_factors], axis=1
         )
-        trial = project(v[idx, None] + moves)
+        trial = project(v[at, None] + moves)
         j_trial, g_trial = objective_and_gradient(trial * scale)  # (b, k), (b, k, N, 3)
-        reference = history[idx].max(axis=1)
-        decrease = (g[:, None] * (v[idx, None] - trial)).sum(axis=(-2, -1))
+        reference = history[at].max(axis=1)
+        decrease = (g[:, None] * (v[at, None] - trial)).sum(axis=(-2, -1))
         ok = (j_trial <= reference[:, None] - s.armijo * decrease) & (decrease > 0)
         has = ok.any(axis=1)
         pick = np.argmin(np.where(ok, j_trial, np.inf), axis=1)
-        rows = np.arange(idx.size)
-        v_new, j_new, g_new = trial[rows, pick], j_trial[rows, pick], g_trial[rows, pick] * scale
-        taken = step[idx] * lengths[pick]  # the step length of a gradient move
-        if not has.all():
+        r = rows[: idx.size]
+        v_new, j_new, g_new = trial[r, pick], j_trial[r, pick], g_trial[r, pick] * scale
+        taken = step[at] * lengths[pick]  # the step length of a gradient move
+        every = has.all()
+        if not every:
             # neither point acceptable: shorter steps on both arcs, values only, one pass
             bad = np.flatnonzero(~has)
             arcs = np.concatenate(
@@ -573,42 +576,50 @@ def _minimise(
             step[failed] *= shrink[-1] * 0.5
             h_inv[failed] *= shrink[-1] * 0.5
             active[failed[step[failed] < 1e-8]] = False
-        moved = idx[has]
-        if moved.size > 0:
-            sel = np.flatnonzero(has)
-            if sel.size < has.size:
-                v_new, j_new, g_new = v_new[sel], j_new[sel], g_new[sel]
+            every = has.all()
+        moved_idx = idx[has]
+        if moved_idx.size > 0:
+            moved = at if every else moved_idx  # (every active start moved: views again)
+            if not every:
+                sel = np.flatnonzero(has)
+                v_new, j_new, g_new, taken, g_free = (
+                    v_new[sel], j_new[sel], g_new[sel], taken[sel], g_free[sel]
+                )
             s_vec = v_new - v[moved]
-            v[moved] = v_new
-            iterations[moved] += 1
             y_vec = g_new - grad[moved]
             free_new = _reduced_gradient(v_new, g_new)
-            y_free = free_new - g_free[sel]  # g_free: at the old point
+            y_free = free_new - g_free  # g_free: at the old point
             sy = (s_vec * y_vec).sum(axis=(1, 2))
             ss = (s_vec * s_vec).sum(axis=(1, 2))
             # Barzilai-Borwein step for the next iteration (spectral projected gradient)
-            fallback = 4.0 * np.where(taken[sel] > 0, taken[sel], step[moved])
+            fallback = 4.0 * np.where(taken > 0, taken, step[moved])
             bb = np.where(sy > 0, ss / np.where(sy > 0, sy, 1.0), fallback)
             step[moved] = np.minimum(np.maximum(bb, 1e-6), 1e3)
             # inverse-Hessian approximation: scaled by sᵀy/yᵀy before its first update
             sy_free = (s_vec * y_free).sum(axis=(1, 2))
-            yy_free = (y_free * y_free).sum(axis=(1, 2))
             first = fresh[moved] & (sy_free > 0)
             if first.any():
-                h_inv[moved[first]] = (sy_free[first] / yy_free[first])[:, None, None] * eye
-                fresh[moved[first]] = False
+                yy_free = (y_free * y_free).sum(axis=(1, 2))
+                ids = moved_idx[first]
+                h_inv[ids] = (sy_free[first] / yy_free[first])[:, None, None] * eye
+                fresh[ids] = False
             h_inv[moved] = _bfgs_inverse_update(
                 h_inv[moved], s_vec.reshape(-1, n), y_free.reshape(-1, n)
             )
             history[moved] = np.concatenate([history[moved, 1:], j_new[:, None]], axis=1)
-            better = j_new < best_j[moved]
-            bm = moved[better]
-            best_v[bm], best_j[bm], best_g[bm] = v_new[better], j_new[better], g_new[better]
-            best_it[bm] = iterations[bm]
+            v[moved] = v_new
+            iterations[moved] += 1
             j_val[moved] = j_new
             grad[moved] = g_new
             free[moved] = free_new
-            active[moved[ss < 1e-16]] = False  # a negligible move: converged
+            better = j_new < best_j[moved]
+            if better.any():
+                bm = moved_idx[better]
+                best_v[bm], best_j[bm], best_g[bm] = v_new[better], j_new[better], g_new[better]
+                best_it[bm] = iterations[bm]
+            negligible = ss < 1e-16
+            if negligible.any():
+                active[moved_idx[negligible]] = False  # a negligible move: converged
         if trace is not None:
             trace.append(best_j.copy())
         # stopping rules: the best value over all starts improved by less than ftol_nats over
