@@ -73,9 +73,10 @@ def _itd_of_points(measurement: MeasurementModel, y: np.ndarray, z: np.ndarray, 
     """h(x) of eq. (2) at head-frame points ``(y, z)`` (m) and, if ``slope``, ∂h/∂y, ∂h/∂z.
 
     ``θ = -atan2(y, z)``. For Woodworth-Schlosberg, ``θ_l = atan2(sin θ, |cos θ|)
-    = atan2(-y, |z|)`` and ``sin θ = -y/ρ``: one arctangent instead of two and a sine and a
-    cosine. Its slope ``(a/c)(sign(cos θ) + cos θ)`` takes ``sign(cos θ) = +1`` at ``z = 0``,
-    as the dual-number reference does (``cos(±π/2) > 0`` in floating point).
+    = arctan(-y/|z|)`` and ``sin θ = -y/ρ``: one arctangent (of one argument, half the cost
+    of atan2 in numpy) instead of two and a sine and a cosine. Its slope
+    ``(a/c)(sign(cos θ) + cos θ)`` takes ``sign(cos θ) = +1`` at ``z = 0``, as the dual-number
+    reference does (``cos(±π/2) > 0`` in floating point).
 
     Returns
     -------
@@ -89,7 +90,9 @@ def _itd_of_points(measurement: MeasurementModel, y: np.ndarray, z: np.ndarray, 
         )
         rho2 = y * y + z * z
         rho = np.sqrt(rho2)
-        itd = k * (np.arctan2(-y, np.abs(z)) - y / rho)
+        with np.errstate(divide="ignore"):  # z = 0: -y/0 = ∓inf, arctan(∓inf) = ∓π/2
+            lateral = np.arctan(-y / np.abs(z))
+        itd = k * (lateral - y / rho)
         if not slope:
             return itd, None, None
         hp = k * (np.where(z < 0.0, -1.0, 1.0) + z / rho) / rho2
@@ -133,11 +136,13 @@ def _move_back(moved, adj, c, s):
         2.0 * cs * (g00 - g11) + (cc - ss) * g10,
         ss * g00 + cs * g10 + cc * g11,
     )
-    return back, -dy.sum(-1), -dz.sum(-1), phi.sum(-1)
+    ones = np.ones(dy.shape[-1])  # sums over trajectories as products (cheaper on tiny arrays)
+    return back, -(dy @ ones), -(dz @ ones), phi @ ones
 
 
 _DEV_A = np.array([0.0, 1.0, 0.0, -1.0, 0.0])  # sigma points 0..4: m, m ± σ L[:, 0], ...
 _DEV_D = np.array([0.0, 0.0, 1.0, 0.0, -1.0])  # ... m ± σ L[:, 1]
+_ONES = np.ones(5)  # sums over the 5 sigma points as products (cheaper on tiny arrays)
 
 
 def _predict(state, measurement, w2, slope):
@@ -186,7 +191,7 @@ def _predict_back(tape, adj, w2):
         bar_dz = w2.cov * (
             (2.0 * sbar)[..., None] * dz + bar_g1[..., None] * _DEV_A + bar_g2[..., None] * _DEV_D
         )
-    total = bar_dz.sum(-1)
+    total = bar_dz @ _ONES
     if zb is None:
         bar_z = bar_dz - total[..., None] * w2.mean
     else:
@@ -208,7 +213,7 @@ def _predict_back(tape, adj, w2):
     bar_p10 = bar_b / a
     bar_a = bar_a - bar_b * b / a
     bar_p00 = bar_a / (2.0 * a)
-    return (bar_y.sum(-1), bar_zc.sum(-1), bar_p00, bar_p10, bar_p11)
+    return (bar_y @ _ONES, bar_zc @ _ONES, bar_p00, bar_p10, bar_p11)
 
 
 def _step_back(ptape, moved, ctrl, bar_pred, bar_state, w2, grad, step):
@@ -275,9 +280,9 @@ def _future(controls, c, s, belief, n_steps, slope):
     y = np.stack(ys, axis=-1)  # (..., 5, D)
     z = np.stack(zs, axis=-1)
     itd, h_y, h_z = _itd_of_points(measurement, y, z, slope)
-    z_hat = np.einsum("s,...sl->...l", w2.mean, itd)
+    z_hat = w2.mean @ itd
     dev = itd - z_hat[..., None, :]
-    cov = np.einsum("...sa,...sb->...ab", dev * w2.cov[:, None], dev)
+    cov = np.swapaxes(dev * w2.cov[:, None], -1, -2) @ dev  # Σ_s W^c_s dev_s dev_sᵀ
     r = measurement.noise_variance_s2
     if n_steps == 1:  # a 1 × 1 factor is a square root (LAPACK's call costs more)
         chol = np.sqrt(cov + r)
@@ -300,6 +305,8 @@ def _future_back(tape, bar_zhat, bar_chol, c, s, w2, grad):
     n_steps = chol.shape[-1]
     if n_steps == 1:  # L = sqrt(C): C̄ = L̄ / (2 L), counted twice below as C̄ + C̄ᵀ
         bar_cov = bar_chol / chol
+    elif n_steps == 2:  # Murray's formula below, written out for L = [[a, 0], [b, c]]
+        bar_cov = _murray_2x2(chol, bar_chol)
     else:
         linv = np.linalg.inv(chol)
         phi = np.tril(np.swapaxes(chol, -1, -2) @ bar_chol)
@@ -307,21 +314,43 @@ def _future_back(tape, bar_zhat, bar_chol, c, s, w2, grad):
         phi[..., idx, idx] *= 0.5
         bar_cov = np.swapaxes(linv, -1, -2) @ phi @ linv  # Murray (2016)
         bar_cov = bar_cov + np.swapaxes(bar_cov, -1, -2)
-    bar_dev = w2.cov[:, None] * np.einsum("...ab,...sb->...sa", bar_cov, dev)
-    total = bar_zhat - bar_dev.sum(-2)
+    bar_dev = w2.cov[:, None] * (dev @ bar_cov)  # (C̄ symmetric)
+    total = bar_zhat - _ONES @ bar_dev
     bar_itd = bar_dev + w2.mean[:, None] * total[..., None, :]
     bar_y = bar_itd * h_y
     bar_z = bar_itd * h_z
-    gy = np.zeros(bar_y.shape[:-1])
-    gz = np.zeros(bar_y.shape[:-1])
+    gy, gz = bar_y[..., -1], bar_z[..., -1]
+    ones = np.ones(gy.shape[-1])
     for step in range(n_steps - 1, -1, -1):
-        gy = gy + bar_y[..., step]
-        gz = gz + bar_z[..., step]
+        if step < n_steps - 1:
+            gy = gy + bar_y[..., step]
+            gz = gz + bar_z[..., step]
         cs, sn = c[..., step, None], s[..., step, None]
-        grad[..., step, 2] += np.sum(gy * z[..., step] - gz * y[..., step], axis=-1)
+        grad[..., step, 2] += (gy * z[..., step] - gz * y[..., step]) @ ones
         gy, gz = cs * gy - sn * gz, sn * gy + cs * gz
-        grad[..., step, 0] -= gy.sum(-1)
-        grad[..., step, 1] -= gz.sum(-1)
+        grad[..., step, 0] -= gy @ ones
+        grad[..., step, 1] -= gz @ ones
+
+
+def _murray_2x2(chol, bar_chol):
+    """``C̄ + C̄ᵀ`` of Murray's ``C̄ = L⁻ᵀ Φ(Lᵀ L̄) L⁻¹`` for 2 × 2 factors, elementwise.
+
+    ``Φ`` keeps the lower triangle and halves the diagonal; with ``L = [[a, 0], [b, c]]``,
+    ``L⁻¹ = [[p, 0], [q, r]]``, ``p = 1/a``, ``r = 1/c``, ``q = -b p r`` (L̄'s upper entry
+    meets ``L_01 = 0`` and drops out). Shapes (..., 2, 2).
+    """
+    a, b, c = chol[..., 0, 0], chol[..., 1, 0], chol[..., 1, 1]
+    p, r = 1.0 / a, 1.0 / c
+    q = -b * p * r
+    phi00 = 0.5 * (a * bar_chol[..., 0, 0] + b * bar_chol[..., 1, 0])
+    phi10 = c * bar_chol[..., 1, 0]
+    phi11 = 0.5 * c * bar_chol[..., 1, 1]
+    low = phi10 * p + phi11 * q  # (Φ L⁻¹)_10
+    out = np.empty(chol.shape)
+    out[..., 0, 0] = 2.0 * (p * phi00 * p + q * low)
+    out[..., 0, 1] = out[..., 1, 0] = q * phi11 * r + r * low
+    out[..., 1, 1] = 2.0 * (r * phi11 * r)
+    return out
 
 
 @functools.lru_cache(maxsize=64)
@@ -384,7 +413,7 @@ def _paper(belief, controls, slope):
             if carry is None:
                 bar_pred, bar_state = (None, bar_s, None, None), None
             else:
-                sums = [x.sum(-1, keepdims=True) for x in carry]
+                sums = (np.stack(carry) @ np.ones(carry[0].shape[-1]))[..., None]
                 bar_pred, bar_state = (sums[0], bar_s + sums[1], sums[2], sums[3]), sums[4:]
         else:
             lo, hi = lay.n_ge[step + 2], lay.n_ge[step + 1]
@@ -408,31 +437,47 @@ def _paper(belief, controls, slope):
         carry = carry_pred + carry_state
         bar_points[..., :keep, step - 1] += bar_z
     if horizon >= 2:
-        bar_zhat = bar_points.sum(-2)
+        bar_zhat = np.ones(bar_points.shape[-2]) @ bar_points
         sel = _selection(tuple(int(i) for i in lay.column), horizon - 1)
-        bar_chol = np.einsum("...ml,mc->...lc", bar_points * lay.coefficient, sel)
+        bar_chol = np.swapaxes(bar_points * lay.coefficient, -1, -2) @ sel
         _future_back(fut_tape, bar_zhat, bar_chol, c, s, w2, grad)
     return value, grad
 
 
-def _filter(belief, controls, slope):
+@functools.lru_cache(maxsize=64)
+def _filter_points(horizon: int, alpha: float, beta: float, kappa: float) -> tuple:
+    """The filter reward's distinct sigma points Z_j: weights (B,), columns of L (B,), ± scale (B,).
+
+    The N-th measurement moves only the mean, which no term reads: the UT of z_1 … z_{N-1}
+    suffices, and the leading block of C's factor is the factor of its leading block, so the
+    sigma points of dimension N are ``ẑ ± sqrt(N+λ) L[:, c]`` there, and ẑ itself for
+    ``c = N-1`` (and the centre). Those are one UKF trajectory, last, with their weights summed.
+    """
     from binsim_loop.planning.rewards import _filter_layout
 
+    weights, columns, coefs = _filter_layout(horizon, alpha, beta, kappa)
+    centre = (coefs == 0.0) | (columns >= horizon - 1)
+    arrays = (
+        np.append(weights[~centre], weights[centre].sum()),
+        np.append(columns[~centre], 0),
+        np.append(coefs[~centre], 0.0),
+    )
+    for array in arrays:
+        array.flags.writeable = False  # cached: shared by every caller
+    return arrays
+
+
+def _filter(belief, controls, slope):
     horizon = controls.shape[-2]
     params, measurement, w2 = belief.params, belief.measurement, belief.w2
-    weights, columns, coefs = _filter_layout(
+    weights, cols, coefs = _filter_points(
         horizon, float(params.alpha), float(params.beta), float(params.kappa)
     )
     c, s = np.cos(controls[..., 2]), np.sin(controls[..., 2])
-    # the N-th measurement moves only the mean, which no term reads: the UT of z_1 … z_{N-1}
-    # suffices, and the leading block of C's factor is the factor of its leading block, so
-    # the sigma points Z_j of dimension N are ẑ ± sqrt(N+λ) L[:, c] there, with 0 for c = N-1
-    n_used = horizon - 1
+    n_used = horizon - 1  # measurements whose sigma points differ from ẑ (`_filter_points`)
     if n_used:
         z_hat, chol, fut_tape = _future(controls, c, s, belief, n_used, slope)
-        used = (columns < n_used).astype(float)
-        cols = np.minimum(columns, n_used - 1)
-        offsets = np.swapaxes(chol[..., :, cols], -1, -2) * used[:, None]  # (..., B, N-1)
+        offsets = np.swapaxes(chol[..., :, cols], -1, -2)  # (..., B, N-1)
         z_points = z_hat[..., None, :] + coefs[:, None] * offsets
     ctrl = [tuple(a[..., i, None] for a in (c, s, controls[..., 0], controls[..., 1]))
             for i in range(horizon)]  # fmt: skip
@@ -450,7 +495,7 @@ def _filter(belief, controls, slope):
     _, _, p00, p10, p11 = state
     det = p00 * p11 - p10 * p10
     # eq. (4), n = 2 (for N = 1, P_N is one for all Z_j: the update does not read z)
-    value = np.sum((LOG_2PI_E + 0.5 * np.log(det)) * weights, axis=-1)
+    value = (LOG_2PI_E + 0.5 * np.log(det)) @ weights
     if not slope:
         return value, None
 
@@ -466,9 +511,9 @@ def _filter(belief, controls, slope):
             ptapes[step], moved[step], ctrl[step], bar_pred, bar_state, w2, grad, step
         )
     if n_used:
-        bar_zhat = bar_points.sum(-2)
+        bar_zhat = np.ones(bar_points.shape[-2]) @ bar_points
         sel = _selection(tuple(int(i) for i in cols), n_used)
-        bar_chol = np.einsum("...ml,mc->...lc", bar_points * (coefs * used)[:, None], sel)
+        bar_chol = np.swapaxes(bar_points * coefs[:, None], -1, -2) @ sel
         _future_back(fut_tape, bar_zhat, bar_chol, c, s, w2, grad)
     return value, grad
 

@@ -355,7 +355,9 @@ def _starts(
     return starts, float(j_pool[0])
 
 
-def _bfgs_inverse_update(h_inv: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
+def _bfgs_inverse_update(
+    h_inv: np.ndarray, s: np.ndarray, y: np.ndarray, sy: np.ndarray, ss: np.ndarray
+) -> np.ndarray:
     """BFGS update of inverse-Hessian approximations, batched; pairs with ``sᵀy ≤ 0`` skipped.
 
     Parameters
@@ -363,26 +365,27 @@ def _bfgs_inverse_update(h_inv: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.
     h_inv : ndarray, shape (b, n, n)
     s, y : ndarray, shape (b, n)
         Steps and gradient changes.
+    sy, ss : ndarray, shape (b,)
+        ``sᵀy`` and ``sᵀs`` (the caller has them).
 
     Returns
     -------
     ndarray, shape (b, n, n)
     """
-    sy = np.einsum("bi,bi->b", s, y)
-    yy = np.einsum("bi,bi->b", y, y)
-    ok = sy > 1e-10 * np.sqrt(np.einsum("bi,bi->b", s, s) * yy)
+    ok = sy > 1e-10 * np.sqrt(ss * (y * y).sum(axis=1))
     if not ok.any():
         return h_inv
     every = ok.all()
     h, s, y, sy = (h_inv, s, y, sy) if every else (h_inv[ok], s[ok], y[ok], sy[ok])
     rho = 1.0 / sy
-    hy = np.einsum("bij,bj->bi", h, y)
-    yhy = np.einsum("bi,bi->b", y, hy)
+    hy = (h @ y[:, :, None])[:, :, 0]
+    yhy = (y * hy).sum(axis=1)
     # H' = H - ρ (H y sᵀ + s yᵀ H) + (ρ² yᵀHy + ρ) s sᵀ   (H symmetric)
+    hys = hy[:, :, None] * s[:, None, :]
     h = (
         h
-        - rho[:, None, None] * (hy[:, :, None] * s[:, None, :] + s[:, :, None] * hy[:, None, :])
-        + (rho * rho * yhy + rho)[:, None, None] * s[:, :, None] * s[:, None, :]
+        - rho[:, None, None] * (hys + hys.transpose(0, 2, 1))
+        + (rho * rho * yhy + rho)[:, None, None] * (s[:, :, None] * s[:, None, :])
     )
     if every:
         return h
@@ -417,7 +420,7 @@ def _reduced_gradient(v: np.ndarray, g: np.ndarray, tol: float = 1e-9) -> np.nda
     uy, uz = ty / safe, tz / safe
     radial = gy * uy + gz * uz
     # the radial part off where the point is on the circle and -g points out of the disc
-    cut = np.where((radius >= 1.0 - tol) & (radial < 0.0), radial, 0.0)
+    cut = radial * ((radius >= 1.0 - tol) & (radial < 0.0))
     out = np.empty(np.shape(g))
     out[..., 0] = gy - cut * uy
     out[..., 1] = gz - cut * uz
@@ -604,7 +607,7 @@ def _minimise(
                 h_inv[ids] = (sy_free[first] / yy_free[first])[:, None, None] * eye
                 fresh[ids] = False
             h_inv[moved] = _bfgs_inverse_update(
-                h_inv[moved], s_vec.reshape(-1, n), y_free.reshape(-1, n)
+                h_inv[moved], s_vec.reshape(-1, n), y_free.reshape(-1, n), sy_free, ss
             )
             history[moved] = np.concatenate([history[moved, 1:], j_new[:, None]], axis=1)
             v[moved] = v_new
