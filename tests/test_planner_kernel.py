@@ -1,5 +1,7 @@
 """The float kernel with its adjoint gradient equals the dual-number reference and finite differences."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -110,15 +112,21 @@ def test_kernel_with_other_sigma_point_parameters():
 
 
 def test_kernel_is_finite_at_the_woodworth_kink():
-    # a sigma point exactly on θ = 90°: the slope there is the reference's (a subgradient)
+    # a sigma point exactly on θ = 90° (z = 0: the kernel's arctan(-y/|z|) must not divide by
+    # zero): the value is the reference's, the slope there too (a subgradient), no warning
     mean, sqrt_cov = np.array([-2.0, 0.0]), np.diag([0.1, 0.2])
     measurement = MeasurementModel(ItdModel.woodworth(), R)
     for reward in ("paper", "filter"):
-        j, g = kernel_value_and_gradient(
-            np.zeros((3, 3)), mean, sqrt_cov, measurement, DEFAULT_PARAMS, reward
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            j, g = kernel_value_and_gradient(
+                np.zeros((3, 3)), mean, sqrt_cov, measurement, DEFAULT_PARAMS, reward
+            )
+        j_ref, g_ref = value_and_gradient(
+            np.zeros((3, 3)), mean, sqrt_cov, measurement, reward=reward
         )
-        _, g_ref = value_and_gradient(np.zeros((3, 3)), mean, sqrt_cov, measurement, reward=reward)
         assert np.isfinite(j) and np.all(np.isfinite(g))
+        assert np.allclose(j, j_ref, rtol=RTOL_VALUE, atol=0)
         assert np.allclose(g, g_ref, rtol=0, atol=RTOL_GRADIENT * np.abs(g_ref).max())
 
 

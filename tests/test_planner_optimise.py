@@ -4,10 +4,13 @@ import numpy as np
 import pytest
 
 from binsim_loop.cues.itd_model import ItdModel
+from binsim_loop.estimation.ukf import DEFAULT_PARAMS
 from binsim_loop.planning.measurement import MeasurementModel
 from binsim_loop.planning.planner import (
     ControlLimits,
     OptimiserSettings,
+    _Objective,
+    _starts,
     admissible,
     expected_entropy,
     plan_controls,
@@ -94,3 +97,29 @@ def test_n2_near_random_search_on_lateral_beliefs_for_any_seed(prior):
         plan = plan_controls(mean, cov, 2, MODEL, LIMITS, seed=seed)
         assert plan.expected_entropy <= best + SEARCH_TOL_NATS, (seed, plan.expected_entropy, best)
         assert admissible(plan.controls, R_MAX, PHI_MAX, ADMISSIBLE_TOL)
+
+
+@pytest.mark.parametrize("horizon", [1, 3])
+@pytest.mark.parametrize("warm", [False, True])
+def test_screen_with_gradients_gives_the_same_starts(horizon, warm):
+    # up to N = 3 the screen's pass also gives the starts' gradients (`SCREEN_GRADIENT_MAX_N`):
+    # the same starts as the value-only screen, in the same order (a warm start first), with
+    # the values and gradients of the objective at them
+    mean, cov = PRIORS[1]
+    objective = _Objective(
+        [1.0], [mean], [np.linalg.cholesky(cov)], MODEL, DEFAULT_PARAMS, "paper"
+    )
+    extra = None
+    if warm:
+        extra = random_admissible_controls(np.random.default_rng(2), (horizon,), R_MAX, PHI_MAX)
+    args = (mean, horizon, R_MAX, PHI_MAX, 3, 64)
+    starts, j_zero, none = _starts(*args, np.random.default_rng(5), objective, extra)
+    fused, j_zero_fused, (j, g) = _starts(
+        *args, np.random.default_rng(5), objective, extra, None, objective.with_gradient
+    )
+    assert none is None and np.array_equal(fused, starts) and j_zero_fused == j_zero
+    if warm:
+        assert np.array_equal(fused[0], extra)
+    j_ref, g_ref = objective.with_gradient(starts)
+    assert np.allclose(j, j_ref, rtol=1e-12, atol=0)
+    assert np.allclose(g, g_ref, rtol=0, atol=1e-9 * np.abs(g_ref).max())

@@ -22,6 +22,12 @@ The adjoint of the rotation by φ uses ``dR(φ)/dφ = R(φ) Ω``: with ``x' = R(
 ``P' = R(φ)ᵀ P R(φ)``, ``dx'/dφ = Ωᵀ x' = (x'_z, -x'_y)`` and ``dP'/dφ = Ωᵀ P' + P' Ω``.
 The adjoint of the Cholesky factor is Murray's (2016): ``C̄ = L⁻ᵀ Φ(Lᵀ L̄) L⁻¹``.
 
+The arrays are tiny (a few sequences × a few trajectories × 5 sigma points), so a pass costs
+per numpy call rather than per number: what does not depend on the controls is done once
+per belief (`Belief`), factors and adjoints of size 1 and 2 are written out, sums are
+products with ones (cheaper than reductions on tiny arrays), and zero adjoints are None
+rather than arrays of zeros.
+
 Supported: the two named rewards with any `binsim_loop.cues.itd_model.ItdModel` (closed-form
 h̄' for Woodworth-Schlosberg and the sine series; a one-direction dual number through the
 model's own function otherwise).
@@ -90,9 +96,8 @@ def _itd_of_points(measurement: MeasurementModel, y: np.ndarray, z: np.ndarray, 
         )
         rho2 = y * y + z * z
         rho = np.sqrt(rho2)
-        with np.errstate(divide="ignore"):  # z = 0: -y/0 = ∓inf, arctan(∓inf) = ∓π/2
-            lateral = np.arctan(-y / np.abs(z))
-        itd = k * (lateral - y / rho)
+        # |z| + 1e-300 is |z| for any |z| > 1e-284, and keeps z = 0 finite: arctan(∓1e300) = ∓π/2
+        itd = k * (np.arctan(-y / (np.abs(z) + 1e-300)) - y / rho)
         if not slope:
             return itd, None, None
         hp = k * (np.where(z < 0.0, -1.0, 1.0) + z / rho) / rho2
@@ -170,7 +175,10 @@ def _predict(state, measurement, w2, slope):
     g2 = w2.cov[1] * (itd[..., 2] - itd[..., 4])
     pxz_y = sa * g1
     pxz_z = sb * g1 + sd * g2
-    use_q = q >= floor if slope else None
+    use_q = None
+    if slope:
+        use_q = q >= floor
+        use_q = None if use_q.all() else use_q  # None: no floor anywhere (nearly always)
     tape = (a, b, d, use_q, sa, sb, sd, h_y, h_z, dz, g1, g2) if slope else None
     return (z_mean, variance, pxz_y, pxz_z), tape
 
@@ -207,8 +215,11 @@ def _predict_back(tape, adj, w2):
         bar_sd = pz * g2 + bar_sd
     bar_a, bar_b, bar_d = w2.scale * bar_sa, w2.scale * bar_sb, w2.scale * bar_sd
     bar_v = bar_d / (2.0 * d)
-    bar_q = np.where(use_q, bar_v, 0.0)
-    bar_p11 = bar_q + np.where(use_q, 0.0, _VAR_FLOOR * bar_v)
+    if use_q is None:
+        bar_q = bar_p11 = bar_v
+    else:
+        bar_q = np.where(use_q, bar_v, 0.0)
+        bar_p11 = bar_q + np.where(use_q, 0.0, _VAR_FLOOR * bar_v)
     bar_b = bar_b - 2.0 * b * bar_q
     bar_p10 = bar_b / a
     bar_a = bar_a - bar_b * b / a

@@ -20,8 +20,8 @@ of those satisfying the (non-monotone) Armijo condition is taken, and only when 
 shorter steps tried, in one float pass (`_minimise`).
 **Starts**: the previous plan (``initial_controls``) if given, and the lowest of a screen of
 the zero sequence, towards the belief, ± full rotation and seeded random sequences (one
-batched float pass), run in lockstep as one batch; after ``keep_after`` iterations only the
-best goes on.
+batched float pass, which for N ≤ 3 also gives the starts' gradients), run in lockstep as one
+batch; after ``keep_after`` iterations only the best goes on.
 **Stopping rules** (`OptimiserSettings`): the best value improved by less than ``ftol_nats``
 over the last ``n_stall`` iterations, or over the last one while the quasi-Newton model
 promises less than ``ftol_nats`` more; at most ``max_iterations``. For N = 2 a derivative-free
@@ -149,7 +149,9 @@ class OptimiserSettings:
     n_starts : int
         Starts of the local descent besides ``initial_controls`` (always one if given): the
         lowest of a screen of the zero sequence, towards the belief, ± full rotation and
-        ``n_screen`` seeded random admissible sequences, in one batched float pass.
+        ``n_screen`` seeded random admissible sequences, in one batched float pass (with the
+        gradients the descent starts from, for N ≤ `SCREEN_GRADIENT_MAX_N` and
+        ``n_screen`` ≤ `SCREEN_GRADIENT_MAX`).
     n_screen : int or None
         Random sequences screened; None: `SCREEN_N2` for N = 2, else
         ``min(64, max(32, 4096 // N³))`` (the reward is rugged where sigma points cross the
@@ -321,13 +323,15 @@ def _starts(
     objective: Any,
     extra: np.ndarray | None = None,
     project: Any = None,
-) -> tuple[np.ndarray, float]:
+    with_gradient: Any = None,
+) -> tuple[np.ndarray, float, tuple | None]:
     """Starting sequences: the warm start, then the best of a screen (one batched float pass).
 
     The screen holds the zero sequence, towards the belief, ± full rotation at every step and
     ``n_screen`` seeded random admissible sequences (projected by ``project``, if given: the
     walls); the ``n_starts`` lowest of them are started from, after ``extra`` (e.g. the
-    previous plan shifted), which always is.
+    previous plan shifted), which always is. With ``with_gradient`` (value and gradient on
+    controls), the pass, ``extra`` included, also gives the starts' gradients.
 
     Returns
     -------
@@ -335,6 +339,8 @@ def _starts(
         m, m, rad.
     j_zero : float, nats
         The value of the zero sequence (the "do nothing" reference).
+    at_starts : (ndarray (B,), ndarray (B, N, 3)) or None
+        With ``with_gradient``: the value (nats) and gradient (nats per m, m, rad) at the starts.
     """
     pool = np.concatenate(
         [
@@ -347,12 +353,22 @@ def _starts(
     )
     if project is not None:  # walls: the screen's sequences kept on the floor
         pool = project(pool)
-    j_pool = np.asarray(objective(pool))
-    order = np.argsort(j_pool, kind="stable")[: max(1, n_starts)]
+    n_pool = len(pool)
+    if with_gradient is None:
+        j_all, g_all = np.asarray(objective(pool)), None
+    else:
+        if extra is not None:  # in the same pass
+            pool = np.concatenate([pool, extra.reshape(1, horizon, 3)])
+        j_all, g_all = with_gradient(pool)
+    order = np.argsort(j_all[:n_pool], kind="stable")[: max(1, n_starts)]
+    at_starts = None
+    if g_all is not None:
+        order = order if extra is None else np.concatenate([[n_pool], order])
+        at_starts = (j_all[order], g_all[order])
     starts = pool[order]
-    if extra is not None:
+    if extra is not None and g_all is None:
         starts = np.concatenate([extra.reshape(1, horizon, 3), starts])
-    return starts, float(j_pool[0])
+    return starts, float(j_all[0]), at_starts
 
 
 def _bfgs_inverse_update(
@@ -438,6 +454,7 @@ def _minimise(
     trace: list | None = None,
     project: Any = None,
     trial_scales: tuple | None = None,
+    initial: tuple | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Projected quasi-Newton descent in scaled variables, several starts in lockstep.
 
@@ -481,6 +498,9 @@ def _minimise(
     trial_scales : (tuple of float, tuple of float), optional
         Multiples of the quasi-Newton move and of the Barzilai-Borwein move tried at each
         iteration (all in the one batched pass); default `TRIAL_SCALES_N2`, one of each.
+    initial : (ndarray (B,), ndarray (B, N, 3)), optional
+        The value and gradient (per m, m, rad) at the starts ``v * scale`` if known (the
+        starts are admissible: their projection moves them by rounding at most).
 
     Returns
     -------
@@ -503,7 +523,7 @@ def _minimise(
     n = 3 * horizon
     active = np.ones(n_starts, dtype=bool)
     iterations = np.zeros(n_starts, dtype=int)
-    j_val, grad = objective_and_gradient(v * scale)
+    j_val, grad = objective_and_gradient(v * scale) if initial is None else initial
     grad = grad * scale
     best_v, best_j, best_g, best_it = v.copy(), j_val.copy(), grad.copy(), iterations.copy()
     history = np.tile(j_val[:, None], (1, s.n_memory))  # last values (non-monotone rule)
@@ -655,6 +675,12 @@ FTOL_LONG = 1e-3
 #: regression priors of ``tests/test_planner_optimise.py`` want the plain pair).
 TRIAL_SCALES_N2 = ((1.0,), (1.0,))
 TRIAL_SCALES = ((0.5, 1.0, 2.0), (0.3, 1.0, 3.0))
+
+#: The screen's pass also gives the starts' gradients (sparing the descent its first pass) up
+#: to this horizon and this many random sequences: there a pass costs per operation, hardly
+#: per sequence (measured in ``benchmarks/planner.py``; not for N = 2's `SCREEN_N2`).
+SCREEN_GRADIENT_MAX_N = 3
+SCREEN_GRADIENT_MAX = 64
 
 #: Random sequences screened for N = 2 (the lateral beliefs of the regression test need it:
 #: with 512, one of them misses a 20 000-sample search by 0.044 nats).
@@ -914,9 +940,11 @@ def _plan(
         extra = limits.project(np.asarray(initial_controls, float).reshape(horizon, 3))
     aim = np.einsum("c,ci->i", weights, means)
     walls = None if limits.floor is None else limits.project
-    starts, j_zero = _starts(
-        aim, horizon, r_max, phi_max, s.n_starts, n_screen, rng, objective, extra, walls
-    )
+    fused = horizon <= SCREEN_GRADIENT_MAX_N and n_screen <= SCREEN_GRADIENT_MAX
+    starts, j_zero, at_starts = _starts(
+        aim, horizon, r_max, phi_max, s.n_starts, n_screen, rng, objective, extra, walls,
+        objective.with_gradient if fused else None,
+    )  # fmt: skip
 
     v, j_val, grad, iterations = _minimise(
         starts / scale,
@@ -927,6 +955,7 @@ def _plan(
         n_stall,
         project=limits.project_scaled,
         trial_scales=TRIAL_SCALES_N2 if horizon == 2 else TRIAL_SCALES,
+        initial=at_starts,
     )
     best = int(np.argmin(j_val))
     controls = limits.project(v[best] * scale)
