@@ -10,7 +10,8 @@ For each reward and each horizon N = 1..7, over 20 seeded priors, one core:
   what the planner uses), and ``ref J+g``: the same on the forward dual numbers of
   `binsim_loop.planning.rewards` (the tested reference);
 - ``vals`` / ``grads``: control sequences whose value alone, and value and gradient, one
-  planning call computed (medians), and ``plan/J+g``: the call's time in units of one
+  planning call computed (medians; for N ≤ 3 the screen's sequences count as gradients: its
+  pass also gives the starts' gradients), and ``plan/J+g``: the call's time in units of one
   kernel value-and-gradient evaluation;
 - ``naive ms`` and ``plan/naive``: a plain loop-by-loop evaluation of the reward without
   gradient (covariance-form UKF, one trajectory and one sigma point at a time, written here

@@ -106,9 +106,7 @@ def test_screen_with_gradients_gives_the_same_starts(horizon, warm):
     # the same starts as the value-only screen, in the same order (a warm start first), with
     # the values and gradients of the objective at them
     mean, cov = PRIORS[1]
-    objective = _Objective(
-        [1.0], [mean], [np.linalg.cholesky(cov)], MODEL, DEFAULT_PARAMS, "paper"
-    )
+    objective = _Objective([1.0], [mean], [np.linalg.cholesky(cov)], MODEL, DEFAULT_PARAMS, "paper")
     extra = None
     if warm:
         extra = random_admissible_controls(np.random.default_rng(2), (horizon,), R_MAX, PHI_MAX)

@@ -164,8 +164,10 @@ def _predict(state, measurement, w2, slope):
     floor = _VAR_FLOOR * p11
     d = np.sqrt(np.maximum(q, floor))
     sa, sb, sd = w2.scale * a, w2.scale * b, w2.scale * d
-    y = my[..., None] + sa[..., None] * _DEV_A
-    z = (mz[..., None] + sb[..., None] * _DEV_A) + sd[..., None] * _DEV_D
+    # the 5 points m, m ± σ L[:, 0], m ± σ L[:, 1] (`_DEV_A`, `_DEV_D`), stacked last (the
+    # state's 5 arrays share one shape)
+    y = np.stack([my, my + sa, my, my - sa, my], axis=-1)
+    z = np.stack([mz, mz + sb, mz + sd, mz - sb, mz - sd], axis=-1)
     itd, h_y, h_z = _itd_of_points(measurement, y, z, slope)
     z_mean = itd @ w2.mean
     dz = itd - z_mean[..., None]
@@ -568,7 +570,9 @@ class Belief:
         """`kernel_value` of this belief: nats, shape (...) for controls (..., N, 3)."""
         return _KERNELS[reward](self, np.asarray(controls, dtype=float), False)[0]
 
-    def value_and_gradient(self, controls: np.ndarray, reward: str) -> tuple[np.ndarray, np.ndarray]:
+    def value_and_gradient(
+        self, controls: np.ndarray, reward: str
+    ) -> tuple[np.ndarray, np.ndarray]:
         """`kernel_value_and_gradient` of this belief: (..., ) nats and (..., N, 3) nats/m, /rad."""
         return _KERNELS[reward](self, np.asarray(controls, dtype=float), True)
 

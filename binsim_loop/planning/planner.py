@@ -605,9 +605,8 @@ def _minimise(
             moved = at if every else moved_idx  # (every active start moved: views again)
             if not every:
                 sel = np.flatnonzero(has)
-                v_new, j_new, g_new, taken, g_free = (
-                    v_new[sel], j_new[sel], g_new[sel], taken[sel], g_free[sel]
-                )
+                v_new, j_new, g_new = v_new[sel], j_new[sel], g_new[sel]
+                taken, g_free = taken[sel], g_free[sel]
             s_vec = v_new - v[moved]
             y_vec = g_new - grad[moved]
             free_new = _reduced_gradient(v_new, g_new)
@@ -942,9 +941,18 @@ def _plan(
     walls = None if limits.floor is None else limits.project
     fused = horizon <= SCREEN_GRADIENT_MAX_N and n_screen <= SCREEN_GRADIENT_MAX
     starts, j_zero, at_starts = _starts(
-        aim, horizon, r_max, phi_max, s.n_starts, n_screen, rng, objective, extra, walls,
-        objective.with_gradient if fused else None,
-    )  # fmt: skip
+        aim,
+        horizon,
+        r_max,
+        phi_max,
+        s.n_starts,
+        n_screen,
+        rng,
+        objective,
+        extra,
+        walls,
+        with_gradient=objective.with_gradient if fused else None,
+    )
 
     v, j_val, grad, iterations = _minimise(
         starts / scale,
