@@ -22,6 +22,12 @@ The adjoint of the rotation by φ uses ``dR(φ)/dφ = R(φ) Ω``: with ``x' = R(
 ``P' = R(φ)ᵀ P R(φ)``, ``dx'/dφ = Ωᵀ x' = (x'_z, -x'_y)`` and ``dP'/dφ = Ωᵀ P' + P' Ω``.
 The adjoint of the Cholesky factor is Murray's (2016): ``C̄ = L⁻ᵀ Φ(Lᵀ L̄) L⁻¹``.
 
+The arrays are tiny (a few sequences × a few trajectories × 5 sigma points), so a pass costs
+per numpy call rather than per number: what does not depend on the controls is done once
+per belief (`Belief`), factors and adjoints of size 1 and 2 are written out, sums are
+products with ones (cheaper than reductions on tiny arrays), and zero adjoints are None
+rather than arrays of zeros.
+
 Supported: the two named rewards with any `binsim_loop.cues.itd_model.ItdModel` (closed-form
 h̄' for Woodworth-Schlosberg and the sine series; a one-direction dual number through the
 model's own function otherwise).
@@ -39,7 +45,7 @@ from binsim_loop.cues.itd_model import sine_series_itd, woodworth_itd
 from binsim_loop.estimation.ukf import UnscentedParams, entropy, sigma_points
 from binsim_loop.planning.measurement import MeasurementModel
 
-__all__ = ["KERNEL_REWARDS", "kernel_value", "kernel_value_and_gradient"]
+__all__ = ["KERNEL_REWARDS", "Belief", "kernel_value", "kernel_value_and_gradient"]
 
 LOG_2PI_E = float(np.log(2.0 * np.pi * np.e))
 _VAR_FLOOR = float(np.finfo(float).eps)  # as in `binsim_loop.planning.rewards`
@@ -73,9 +79,10 @@ def _itd_of_points(measurement: MeasurementModel, y: np.ndarray, z: np.ndarray, 
     """h(x) of eq. (2) at head-frame points ``(y, z)`` (m) and, if ``slope``, ∂h/∂y, ∂h/∂z.
 
     ``θ = -atan2(y, z)``. For Woodworth-Schlosberg, ``θ_l = atan2(sin θ, |cos θ|)
-    = atan2(-y, |z|)`` and ``sin θ = -y/ρ``: one arctangent instead of two and a sine and a
-    cosine. Its slope ``(a/c)(sign(cos θ) + cos θ)`` takes ``sign(cos θ) = +1`` at ``z = 0``,
-    as the dual-number reference does (``cos(±π/2) > 0`` in floating point).
+    = arctan(-y/|z|)`` and ``sin θ = -y/ρ``: one arctangent (of one argument, half the cost
+    of atan2 in numpy) instead of two and a sine and a cosine. Its slope
+    ``(a/c)(sign(cos θ) + cos θ)`` takes ``sign(cos θ) = +1`` at ``z = 0``, as the dual-number
+    reference does (``cos(±π/2) > 0`` in floating point).
 
     Returns
     -------
@@ -89,7 +96,8 @@ def _itd_of_points(measurement: MeasurementModel, y: np.ndarray, z: np.ndarray, 
         )
         rho2 = y * y + z * z
         rho = np.sqrt(rho2)
-        itd = k * (np.arctan2(-y, np.abs(z)) - y / rho)
+        # |z| + 1e-300 is |z| for any |z| > 1e-284, and keeps z = 0 finite: arctan(∓1e300) = ∓π/2
+        itd = k * (np.arctan(-y / (np.abs(z) + 1e-300)) - y / rho)
         if not slope:
             return itd, None, None
         hp = k * (np.where(z < 0.0, -1.0, 1.0) + z / rho) / rho2
@@ -133,11 +141,13 @@ def _move_back(moved, adj, c, s):
         2.0 * cs * (g00 - g11) + (cc - ss) * g10,
         ss * g00 + cs * g10 + cc * g11,
     )
-    return back, -dy.sum(-1), -dz.sum(-1), phi.sum(-1)
+    ones = np.ones(dy.shape[-1])  # sums over trajectories as products (cheaper on tiny arrays)
+    return back, -(dy @ ones), -(dz @ ones), phi @ ones
 
 
 _DEV_A = np.array([0.0, 1.0, 0.0, -1.0, 0.0])  # sigma points 0..4: m, m ± σ L[:, 0], ...
 _DEV_D = np.array([0.0, 0.0, 1.0, 0.0, -1.0])  # ... m ± σ L[:, 1]
+_ONES = np.ones(5)  # sums over the 5 sigma points as products (cheaper on tiny arrays)
 
 
 def _predict(state, measurement, w2, slope):
@@ -154,8 +164,10 @@ def _predict(state, measurement, w2, slope):
     floor = _VAR_FLOOR * p11
     d = np.sqrt(np.maximum(q, floor))
     sa, sb, sd = w2.scale * a, w2.scale * b, w2.scale * d
-    y = my[..., None] + sa[..., None] * _DEV_A
-    z = (mz[..., None] + sb[..., None] * _DEV_A) + sd[..., None] * _DEV_D
+    # the 5 points m, m ± σ L[:, 0], m ± σ L[:, 1] (`_DEV_A`, `_DEV_D`), stacked last (the
+    # state's 5 arrays share one shape)
+    y = np.stack([my, my + sa, my, my - sa, my], axis=-1)
+    z = np.stack([mz, mz + sb, mz + sd, mz - sb, mz - sd], axis=-1)
     itd, h_y, h_z = _itd_of_points(measurement, y, z, slope)
     z_mean = itd @ w2.mean
     dz = itd - z_mean[..., None]
@@ -165,50 +177,70 @@ def _predict(state, measurement, w2, slope):
     g2 = w2.cov[1] * (itd[..., 2] - itd[..., 4])
     pxz_y = sa * g1
     pxz_z = sb * g1 + sd * g2
-    use_q = q >= floor if slope else None
+    use_q = None
+    if slope:
+        use_q = q >= floor
+        use_q = None if use_q.all() else use_q  # None: no floor anywhere (nearly always)
     tape = (a, b, d, use_q, sa, sb, sd, h_y, h_z, dz, g1, g2) if slope else None
     return (z_mean, variance, pxz_y, pxz_z), tape
 
 
 def _predict_back(tape, adj, w2):
-    """Adjoint of `_predict`: from (ẑ̄, S̄, P̄_xz,y, P̄_xz,z) to the state's adjoint."""
+    """Adjoint of `_predict`: from (ẑ̄, S̄, P̄_xz,y, P̄_xz,z) to the state's adjoint.
+
+    None stands for a zero adjoint: ``ẑ̄``, or ``P̄_xz,y`` and ``P̄_xz,z`` together.
+    """
     a, b, d, use_q, sa, sb, sd, h_y, h_z, dz, g1, g2 = tape
     zb, sbar, py, pz = adj
-    bar_sa = py * g1
-    bar_sb = pz * g1
-    bar_sd = pz * g2
-    bar_g1 = py * sa + pz * sb
-    bar_g2 = pz * sd
-    # d̄z_s = w_c,s (2 S̄ dz_s + ḡ(s)), ḡ = (0, ḡ1, ḡ2, -ḡ1, -ḡ2)
-    bar_dz = w2.cov * (
-        (2.0 * sbar)[..., None] * dz + bar_g1[..., None] * _DEV_A + bar_g2[..., None] * _DEV_D
-    )
-    zb_total = zb - bar_dz.sum(-1)
-    bar_z = bar_dz + zb_total[..., None] * w2.mean
+    if py is None:
+        bar_dz = w2.cov * ((2.0 * sbar)[..., None] * dz)
+    else:
+        bar_g1 = py * sa + pz * sb
+        bar_g2 = pz * sd
+        # d̄z_s = w_c,s (2 S̄ dz_s + ḡ(s)), ḡ = (0, ḡ1, ḡ2, -ḡ1, -ḡ2)
+        bar_dz = w2.cov * (
+            (2.0 * sbar)[..., None] * dz + bar_g1[..., None] * _DEV_A + bar_g2[..., None] * _DEV_D
+        )
+    total = bar_dz @ _ONES
+    if zb is None:
+        bar_z = bar_dz - total[..., None] * w2.mean
+    else:
+        bar_z = bar_dz + (zb - total)[..., None] * w2.mean
     bar_y = bar_z * h_y
     bar_zc = bar_z * h_z
-    bar_sa = bar_sa + bar_y @ _DEV_A
-    bar_sb = bar_sb + bar_zc @ _DEV_A
-    bar_sd = bar_sd + bar_zc @ _DEV_D
+    bar_sa = bar_y @ _DEV_A
+    bar_sb = bar_zc @ _DEV_A
+    bar_sd = bar_zc @ _DEV_D
+    if py is not None:
+        bar_sa = py * g1 + bar_sa
+        bar_sb = pz * g1 + bar_sb
+        bar_sd = pz * g2 + bar_sd
     bar_a, bar_b, bar_d = w2.scale * bar_sa, w2.scale * bar_sb, w2.scale * bar_sd
     bar_v = bar_d / (2.0 * d)
-    bar_q = np.where(use_q, bar_v, 0.0)
-    bar_p11 = bar_q + np.where(use_q, 0.0, _VAR_FLOOR * bar_v)
+    if use_q is None:
+        bar_q = bar_p11 = bar_v
+    else:
+        bar_q = np.where(use_q, bar_v, 0.0)
+        bar_p11 = bar_q + np.where(use_q, 0.0, _VAR_FLOOR * bar_v)
     bar_b = bar_b - 2.0 * b * bar_q
     bar_p10 = bar_b / a
     bar_a = bar_a - bar_b * b / a
     bar_p00 = bar_a / (2.0 * a)
-    return (bar_y.sum(-1), bar_zc.sum(-1), bar_p00, bar_p10, bar_p11)
+    return (bar_y @ _ONES, bar_zc @ _ONES, bar_p00, bar_p10, bar_p11)
 
 
 def _step_back(ptape, moved, ctrl, bar_pred, bar_state, w2, grad, step):
     """Adjoint of one step's motion (eq. (3)) and time update: the prior state's adjoint.
 
     ``bar_pred`` and ``bar_state`` are the adjoints of the step's predicted quantities and of
-    the moved state; the control's part, d/du_step, is added into ``grad[..., step, :]``.
+    the moved state (None, or None entries: zero); the control's part, d/du_step, is added into
+    ``grad[..., step, :]``.
     """
     back = _predict_back(ptape, bar_pred, w2)
-    bar_moved = tuple(x + y for x, y in zip(back, bar_state, strict=True))
+    if bar_state is None:
+        bar_moved = back
+    else:
+        bar_moved = tuple(x if y is None else x + y for x, y in zip(back, bar_state, strict=True))
     bar_prior, gty, gtz, gphi = _move_back(moved, bar_moved, *ctrl[:2])
     grad[..., step, 0] += gty
     grad[..., step, 1] += gtz
@@ -226,10 +258,18 @@ def _update(state, pred, z):
 
 
 def _update_back(state_adj, pred, tape):
-    """Adjoint of `_update`: adjoints of the prior state, of the prediction and of z."""
+    """Adjoint of `_update`: adjoints of the prior state, of the prediction and of z.
+
+    The mean's adjoint ``(m̄_y, m̄_z)`` may be None (zero): then so are those of ẑ and z.
+    """
     gy, gz, g00, g10, g11 = state_adj
     _, variance, py, pz = pred
     ky, kz, nu = tape
+    if gy is None:
+        bar_py = (-(2.0 * g00 * py) - g10 * pz) / variance
+        bar_pz = (-(g10 * py) - 2.0 * g11 * pz) / variance
+        bar_s = g00 * ky * ky + g10 * ky * kz + g11 * kz * kz
+        return state_adj, (None, bar_s, bar_py, bar_pz), None
     bar_ky, bar_kz = gy * nu, gz * nu
     bar_nu = gy * ky + gz * kz
     bar_py = (bar_ky - 2.0 * g00 * py - g10 * pz) / variance
@@ -238,11 +278,10 @@ def _update_back(state_adj, pred, tape):
     return state_adj, (-bar_nu, bar_s, bar_py, bar_pz), bar_nu
 
 
-def _future(controls, c, s, mean, sqrt_cov, measurement, params, n_steps, slope):
+def _future(controls, c, s, belief, n_steps, slope):
     """Eq. (8): ``ẑ`` (..., D) and the Cholesky factor L (..., D, D) of C, and the tape."""
-    w2 = params.weights(2)
-    x = sigma_points(np.asarray(mean, float), np.asarray(sqrt_cov, float), params)  # (5, 2)
-    py, pz = x[:, 0], x[:, 1]
+    w2, measurement = belief.w2, belief.measurement
+    py, pz = belief.sigma[:, 0], belief.sigma[:, 1]
     ys, zs = [], []
     for step in range(n_steps):
         dy = py - controls[..., step, 0, None]
@@ -254,13 +293,21 @@ def _future(controls, c, s, mean, sqrt_cov, measurement, params, n_steps, slope)
     y = np.stack(ys, axis=-1)  # (..., 5, D)
     z = np.stack(zs, axis=-1)
     itd, h_y, h_z = _itd_of_points(measurement, y, z, slope)
-    z_hat = np.einsum("s,...sl->...l", w2.mean, itd)
+    z_hat = w2.mean @ itd
     dev = itd - z_hat[..., None, :]
-    cov = np.einsum("...sa,...sb->...ab", dev * w2.cov[:, None], dev)
+    cov = np.swapaxes(dev * w2.cov[:, None], -1, -2) @ dev  # Σ_s W^c_s dev_s dev_sᵀ
+    r = measurement.noise_variance_s2
     if n_steps == 1:  # a 1 × 1 factor is a square root (LAPACK's call costs more)
-        chol = np.sqrt(cov + measurement.noise_variance_s2)
+        chol = np.sqrt(cov + r)
+    elif n_steps == 2:  # 2 × 2: in closed form, the operations of LAPACK's unblocked potrf
+        l00 = np.sqrt(cov[..., 0, 0] + r)
+        l10 = cov[..., 1, 0] * (1.0 / l00)
+        chol = np.zeros(cov.shape)
+        chol[..., 0, 0] = l00
+        chol[..., 1, 0] = l10
+        chol[..., 1, 1] = np.sqrt((cov[..., 1, 1] + r) - l10 * l10)
     else:
-        chol = np.linalg.cholesky(cov + measurement.noise_variance_s2 * np.eye(n_steps))
+        chol = np.linalg.cholesky(cov + r * np.eye(n_steps))
     tape = (y, z, h_y, h_z, dev, chol) if slope else None
     return z_hat, chol, tape
 
@@ -271,6 +318,8 @@ def _future_back(tape, bar_zhat, bar_chol, c, s, w2, grad):
     n_steps = chol.shape[-1]
     if n_steps == 1:  # L = sqrt(C): C̄ = L̄ / (2 L), counted twice below as C̄ + C̄ᵀ
         bar_cov = bar_chol / chol
+    elif n_steps == 2:  # Murray's formula below, written out for L = [[a, 0], [b, c]]
+        bar_cov = _murray_2x2(chol, bar_chol)
     else:
         linv = np.linalg.inv(chol)
         phi = np.tril(np.swapaxes(chol, -1, -2) @ bar_chol)
@@ -278,27 +327,43 @@ def _future_back(tape, bar_zhat, bar_chol, c, s, w2, grad):
         phi[..., idx, idx] *= 0.5
         bar_cov = np.swapaxes(linv, -1, -2) @ phi @ linv  # Murray (2016)
         bar_cov = bar_cov + np.swapaxes(bar_cov, -1, -2)
-    bar_dev = w2.cov[:, None] * np.einsum("...ab,...sb->...sa", bar_cov, dev)
-    total = bar_zhat - bar_dev.sum(-2)
+    bar_dev = w2.cov[:, None] * (dev @ bar_cov)  # (C̄ symmetric)
+    total = bar_zhat - _ONES @ bar_dev
     bar_itd = bar_dev + w2.mean[:, None] * total[..., None, :]
     bar_y = bar_itd * h_y
     bar_z = bar_itd * h_z
-    gy = np.zeros(bar_y.shape[:-1])
-    gz = np.zeros(bar_y.shape[:-1])
+    gy, gz = bar_y[..., -1], bar_z[..., -1]
+    ones = np.ones(gy.shape[-1])
     for step in range(n_steps - 1, -1, -1):
-        gy = gy + bar_y[..., step]
-        gz = gz + bar_z[..., step]
+        if step < n_steps - 1:
+            gy = gy + bar_y[..., step]
+            gz = gz + bar_z[..., step]
         cs, sn = c[..., step, None], s[..., step, None]
-        grad[..., step, 2] += np.sum(gy * z[..., step] - gz * y[..., step], axis=-1)
+        grad[..., step, 2] += (gy * z[..., step] - gz * y[..., step]) @ ones
         gy, gz = cs * gy - sn * gz, sn * gy + cs * gz
-        grad[..., step, 0] -= gy.sum(-1)
-        grad[..., step, 1] -= gz.sum(-1)
+        grad[..., step, 0] -= gy @ ones
+        grad[..., step, 1] -= gz @ ones
 
 
-def _initial_state(mean, sqrt_cov, batch, m):
-    cov = sqrt_cov @ sqrt_cov.T
-    values = (mean[0], mean[1], cov[0, 0], cov[1, 0], cov[1, 1])
-    return tuple(np.full(batch + (m,), float(v)) for v in values)
+def _murray_2x2(chol, bar_chol):
+    """``C̄ + C̄ᵀ`` of Murray's ``C̄ = L⁻ᵀ Φ(Lᵀ L̄) L⁻¹`` for 2 × 2 factors, elementwise.
+
+    ``Φ`` keeps the lower triangle and halves the diagonal; with ``L = [[a, 0], [b, c]]``,
+    ``L⁻¹ = [[p, 0], [q, r]]``, ``p = 1/a``, ``r = 1/c``, ``q = -b p r`` (L̄'s upper entry
+    meets ``L_01 = 0`` and drops out). Shapes (..., 2, 2).
+    """
+    a, b, c = chol[..., 0, 0], chol[..., 1, 0], chol[..., 1, 1]
+    p, r = 1.0 / a, 1.0 / c
+    q = -b * p * r
+    phi00 = 0.5 * (a * bar_chol[..., 0, 0] + b * bar_chol[..., 1, 0])
+    phi10 = c * bar_chol[..., 1, 0]
+    phi11 = 0.5 * c * bar_chol[..., 1, 1]
+    low = phi10 * p + phi11 * q  # (Φ L⁻¹)_10
+    out = np.empty(chol.shape)
+    out[..., 0, 0] = 2.0 * (p * phi00 * p + q * low)
+    out[..., 0, 1] = out[..., 1, 0] = q * phi11 * r + r * low
+    out[..., 1, 1] = 2.0 * (r * phi11 * r)
+    return out
 
 
 @functools.lru_cache(maxsize=64)
@@ -313,25 +378,22 @@ def _selection(columns: tuple, n_steps: int) -> np.ndarray:
 # ------------------------------------------------------------------------------------------------
 # the two rewards
 # ------------------------------------------------------------------------------------------------
-def _paper(controls, mean, sqrt_cov, measurement, params, slope):
+def _paper(belief, controls, slope):
     from binsim_loop.planning.rewards import _paper_layout
 
     horizon = controls.shape[-2]
     batch = controls.shape[:-2]
+    params, measurement, w2 = belief.params, belief.measurement, belief.w2
     lay = _paper_layout(horizon, float(params.alpha), float(params.beta), float(params.kappa))
-    w2 = params.weights(2)
-    r = measurement.noise_variance_s2
     c, s = np.cos(controls[..., 2]), np.sin(controls[..., 2])
-    const = float(entropy(sqrt_cov)) + 0.5 * horizon * np.log(2.0 * np.pi * np.e * r)
+    const = belief.entropy + 0.5 * horizon * belief.log_2pie_r
     if horizon >= 2:
-        z_hat, chol, fut_tape = _future(
-            controls, c, s, mean, sqrt_cov, measurement, params, horizon - 1, slope
-        )
+        z_hat, chol, fut_tape = _future(controls, c, s, belief, horizon - 1, slope)
         offsets = np.swapaxes(chol[..., :, lay.column], -1, -2)  # (..., M, N-1)
         z_points = z_hat[..., None, :] + lay.coefficient * offsets
     ctrl = [tuple(a[..., i, None] for a in (c, s, controls[..., 0], controls[..., 1]))
             for i in range(horizon)]  # fmt: skip
-    state = _move(_initial_state(mean, sqrt_cov, batch, 1), *ctrl[0])
+    state = _move(belief.state, *ctrl[0])
     pred, ptape = _predict(state, measurement, w2, slope)
     moved, preds, ptapes, utapes = [state], [pred], [ptape], [None]
     value = 0.5 * (LOG_2PI_E + np.log(pred[1][..., 0]))
@@ -355,26 +417,28 @@ def _paper(controls, mean, sqrt_cov, measurement, params, slope):
         return value, None
 
     grad = np.zeros(controls.shape)
-    carry_pred = carry_state = None
+    carry = None  # the adjoints (ẑ̄, S̄, P̄_xz, then the state's) from the update of step + 1
     bar_points = np.zeros(z_points.shape) if horizon >= 2 else None
     for step in range(horizon - 1, -1, -1):
         pred = preds[step]
-        size = pred[1].shape[-1]
-        zero = np.zeros(batch + (size,))
-        bar_pred = [zero, zero.copy(), zero.copy(), zero.copy()]
-        if step == 0:
-            bar_pred[1] = bar_pred[1] - 0.5 / pred[1]
+        if step == 0:  # F_1's one trajectory, which branched into all others
+            bar_s = -0.5 / pred[1]
+            if carry is None:
+                bar_pred, bar_state = (None, bar_s, None, None), None
+            else:
+                sums = (np.stack(carry) @ np.ones(carry[0].shape[-1]))[..., None]
+                bar_pred, bar_state = (sums[0], bar_s + sums[1], sums[2], sums[3]), sums[4:]
         else:
             lo, hi = lay.n_ge[step + 2], lay.n_ge[step + 1]
-            bar_pred[1][..., lo:hi] -= 0.5 * lay.weight[lo:hi] / pred[1][..., lo:hi]
-        bar_state = [np.zeros(moved[step][i].shape[:-1] + (size,)) for i in range(5)]
-        if carry_pred is not None:  # from the update of step + 1 (a prefix, or a branching)
-            k = carry_pred[0].shape[-1]
-            for acc, x in zip(bar_pred + bar_state, carry_pred + carry_state, strict=True):
-                if step == 0:
-                    acc += x.sum(-1, keepdims=True)
-                else:
-                    acc[..., :k] += x
+            bar_s = -0.5 * lay.weight[lo:hi] / pred[1][..., lo:hi]  # the F_i ending here
+            if carry is None:  # (lo = 0: every trajectory ends here)
+                bar_pred, bar_state = (None, bar_s, None, None), None
+            else:  # trajectories 0..lo-1 go on to step + 1, lo..hi-1 end here
+                bars = np.zeros((9,) + batch + (hi,))
+                for acc, x in zip(bars, carry, strict=True):
+                    acc[..., :lo] = x
+                bars[1, ..., lo:] = bar_s
+                bar_pred, bar_state = tuple(bars[:4]), tuple(bars[4:])
         bar_prior = _step_back(
             ptapes[step], moved[step], ctrl[step], bar_pred, bar_state, w2, grad, step
         )
@@ -383,41 +447,54 @@ def _paper(controls, mean, sqrt_cov, measurement, params, slope):
         keep = lay.n_ge[step + 1]
         prev = tuple(x[..., :keep] for x in preds[step - 1]) if step > 1 else preds[0]
         carry_state, carry_pred, bar_z = _update_back(bar_prior, prev, utapes[step])
-        carry_state, carry_pred = list(carry_state), list(carry_pred)
+        carry = carry_pred + carry_state
         bar_points[..., :keep, step - 1] += bar_z
     if horizon >= 2:
-        bar_zhat = bar_points.sum(-2)
+        bar_zhat = np.ones(bar_points.shape[-2]) @ bar_points
         sel = _selection(tuple(int(i) for i in lay.column), horizon - 1)
-        bar_chol = np.einsum("...ml,mc->...lc", bar_points * lay.coefficient, sel)
+        bar_chol = np.swapaxes(bar_points * lay.coefficient, -1, -2) @ sel
         _future_back(fut_tape, bar_zhat, bar_chol, c, s, w2, grad)
     return value, grad
 
 
-def _filter(controls, mean, sqrt_cov, measurement, params, slope):
+@functools.lru_cache(maxsize=64)
+def _filter_points(horizon: int, alpha: float, beta: float, kappa: float) -> tuple:
+    """The filter reward's distinct sigma points Z_j: weights (B,), columns of L (B,), ± scale (B,).
+
+    The N-th measurement moves only the mean, which no term reads: the UT of z_1 … z_{N-1}
+    suffices, and the leading block of C's factor is the factor of its leading block, so the
+    sigma points of dimension N are ``ẑ ± sqrt(N+λ) L[:, c]`` there, and ẑ itself for
+    ``c = N-1`` (and the centre). Those are one UKF trajectory, last, with their weights summed.
+    """
     from binsim_loop.planning.rewards import _filter_layout
 
+    weights, columns, coefs = _filter_layout(horizon, alpha, beta, kappa)
+    centre = (coefs == 0.0) | (columns >= horizon - 1)
+    arrays = (
+        np.append(weights[~centre], weights[centre].sum()),
+        np.append(columns[~centre], 0),
+        np.append(coefs[~centre], 0.0),
+    )
+    for array in arrays:
+        array.flags.writeable = False  # cached: shared by every caller
+    return arrays
+
+
+def _filter(belief, controls, slope):
     horizon = controls.shape[-2]
-    batch = controls.shape[:-2]
-    weights, columns, coefs = _filter_layout(
+    params, measurement, w2 = belief.params, belief.measurement, belief.w2
+    weights, cols, coefs = _filter_points(
         horizon, float(params.alpha), float(params.beta), float(params.kappa)
     )
-    w2 = params.weights(2)
     c, s = np.cos(controls[..., 2]), np.sin(controls[..., 2])
-    # the N-th measurement moves only the mean, which no term reads: the UT of z_1 … z_{N-1}
-    # suffices, and the leading block of C's factor is the factor of its leading block, so
-    # the sigma points Z_j of dimension N are ẑ ± sqrt(N+λ) L[:, c] there, with 0 for c = N-1
-    n_used = horizon - 1
+    n_used = horizon - 1  # measurements whose sigma points differ from ẑ (`_filter_points`)
     if n_used:
-        z_hat, chol, fut_tape = _future(
-            controls, c, s, mean, sqrt_cov, measurement, params, n_used, slope
-        )
-        used = (columns < n_used).astype(float)
-        cols = np.minimum(columns, n_used - 1)
-        offsets = np.swapaxes(chol[..., :, cols], -1, -2) * used[:, None]  # (..., B, N-1)
+        z_hat, chol, fut_tape = _future(controls, c, s, belief, n_used, slope)
+        offsets = np.swapaxes(chol[..., :, cols], -1, -2)  # (..., B, N-1)
         z_points = z_hat[..., None, :] + coefs[:, None] * offsets
     ctrl = [tuple(a[..., i, None] for a in (c, s, controls[..., 0], controls[..., 1]))
             for i in range(horizon)]  # fmt: skip
-    state = _initial_state(mean, sqrt_cov, batch, 1)  # branches into one per Z_j at step 0
+    state = belief.state  # branches into one per Z_j at step 0
     moved, preds, ptapes, utapes = [], [], [], []
     for step in range(horizon):
         state = _move(state, *ctrl[step])
@@ -431,14 +508,13 @@ def _filter(controls, mean, sqrt_cov, measurement, params, slope):
     _, _, p00, p10, p11 = state
     det = p00 * p11 - p10 * p10
     # eq. (4), n = 2 (for N = 1, P_N is one for all Z_j: the update does not read z)
-    value = np.sum((LOG_2PI_E + 0.5 * np.log(det)) * weights, axis=-1)
+    value = (LOG_2PI_E + 0.5 * np.log(det)) @ weights
     if not slope:
         return value, None
 
     grad = np.zeros(controls.shape)
     half = 0.5 * weights / det
-    zero = np.zeros_like(det)
-    bar_state = (zero, zero, half * p11, -2.0 * half * p10, half * p00)
+    bar_state = (None, None, half * p11, -2.0 * half * p10, half * p00)  # eq. (4) reads P alone
     bar_points = np.zeros(z_points.shape) if n_used else None
     for step in range(horizon - 1, -1, -1):
         bar_state, bar_pred, bar_z = _update_back(bar_state, preds[step], utapes[step])
@@ -448,14 +524,57 @@ def _filter(controls, mean, sqrt_cov, measurement, params, slope):
             ptapes[step], moved[step], ctrl[step], bar_pred, bar_state, w2, grad, step
         )
     if n_used:
-        bar_zhat = bar_points.sum(-2)
+        bar_zhat = np.ones(bar_points.shape[-2]) @ bar_points
         sel = _selection(tuple(int(i) for i in cols), n_used)
-        bar_chol = np.einsum("...ml,mc->...lc", bar_points * (coefs * used)[:, None], sel)
+        bar_chol = np.swapaxes(bar_points * coefs[:, None], -1, -2) @ sel
         _future_back(fut_tape, bar_zhat, bar_chol, c, s, w2, grad)
     return value, grad
 
 
 _KERNELS = {"paper": _paper, "filter": _filter}
+
+
+class Belief:
+    """A Gaussian belief and the models, with what every evaluation of a reward reads done once.
+
+    The planner evaluates the same belief's reward at many control sequences; the prior's
+    sigma points, its entropy (eq. (4)) and its state ``(m_y, m_z, P_00, P_10, P_11)`` do not
+    depend on them.
+
+    Parameters
+    ----------
+    mean : ndarray, shape (2,), m
+    sqrt_cov : ndarray, shape (2, 2), m
+        Lower Cholesky factor of the belief covariance.
+    measurement : MeasurementModel
+    params : UnscentedParams
+    """
+
+    def __init__(
+        self,
+        mean: np.ndarray,
+        sqrt_cov: np.ndarray,
+        measurement: MeasurementModel,
+        params: UnscentedParams,
+    ) -> None:
+        mean, sqrt_cov = np.asarray(mean, float), np.asarray(sqrt_cov, float)
+        self.measurement, self.params = measurement, params
+        self.w2 = params.weights(2)
+        self.sigma = sigma_points(mean, sqrt_cov, params)  # (5, 2), m
+        self.entropy = float(entropy(sqrt_cov))
+        self.log_2pie_r = np.log(2.0 * np.pi * np.e * measurement.noise_variance_s2)
+        cov = sqrt_cov @ sqrt_cov.T
+        self.state = tuple(float(x) for x in (mean[0], mean[1], cov[0, 0], cov[1, 0], cov[1, 1]))
+
+    def value(self, controls: np.ndarray, reward: str) -> np.ndarray:
+        """`kernel_value` of this belief: nats, shape (...) for controls (..., N, 3)."""
+        return _KERNELS[reward](self, np.asarray(controls, dtype=float), False)[0]
+
+    def value_and_gradient(
+        self, controls: np.ndarray, reward: str
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """`kernel_value_and_gradient` of this belief: (..., ) nats and (..., N, 3) nats/m, /rad."""
+        return _KERNELS[reward](self, np.asarray(controls, dtype=float), True)
 
 
 def kernel_value(
@@ -483,11 +602,7 @@ def kernel_value(
     -------
     ndarray, shape (...), nats
     """
-    controls = np.asarray(controls, dtype=float)
-    value, _ = _KERNELS[reward](
-        controls, np.asarray(mean, float), np.asarray(sqrt_cov, float), measurement, params, False
-    )
-    return value
+    return Belief(mean, sqrt_cov, measurement, params).value(controls, reward)
 
 
 def kernel_value_and_gradient(
@@ -506,10 +621,7 @@ def kernel_value_and_gradient(
     gradient : ndarray, shape (..., N, 3)
         nats per m (translations) and per rad (rotations).
     """
-    controls = np.asarray(controls, dtype=float)
-    return _KERNELS[reward](
-        controls, np.asarray(mean, float), np.asarray(sqrt_cov, float), measurement, params, True
-    )
+    return Belief(mean, sqrt_cov, measurement, params).value_and_gradient(controls, reward)
 
 
 def supports(reward: Any) -> str | None:

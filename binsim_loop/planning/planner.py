@@ -20,8 +20,8 @@ of those satisfying the (non-monotone) Armijo condition is taken, and only when 
 shorter steps tried, in one float pass (`_minimise`).
 **Starts**: the previous plan (``initial_controls``) if given, and the lowest of a screen of
 the zero sequence, towards the belief, ± full rotation and seeded random sequences (one
-batched float pass), run in lockstep as one batch; after ``keep_after`` iterations only the
-best goes on.
+batched float pass, which for N ≤ 3 also gives the starts' gradients), run in lockstep as one
+batch; after ``keep_after`` iterations only the best goes on.
 **Stopping rules** (`OptimiserSettings`): the best value improved by less than ``ftol_nats``
 over the last ``n_stall`` iterations, or over the last one while the quasi-Newton model
 promises less than ``ftol_nats`` more; at most ``max_iterations``. For N = 2 a derivative-free
@@ -163,7 +163,9 @@ class OptimiserSettings:
     n_starts : int
         Starts of the local descent besides ``initial_controls`` (always one if given): the
         lowest of a screen of the zero sequence, towards the belief, ± full rotation and
-        ``n_screen`` seeded random admissible sequences, in one batched float pass.
+        ``n_screen`` seeded random admissible sequences, in one batched float pass (with the
+        gradients the descent starts from, for N ≤ `SCREEN_GRADIENT_MAX_N` and
+        ``n_screen`` ≤ `SCREEN_GRADIENT_MAX`).
     n_screen : int or None
         Random sequences screened; None: `SCREEN_N2` for N = 2, else
         ``min(64, max(32, 4096 // N³))`` (the reward is rugged where sigma points cross the
@@ -335,13 +337,15 @@ def _starts(
     objective: Any,
     extra: np.ndarray | None = None,
     project: Any = None,
-) -> tuple[np.ndarray, float]:
+    with_gradient: Any = None,
+) -> tuple[np.ndarray, float, tuple | None]:
     """Starting sequences: the warm start, then the best of a screen (one batched float pass).
 
     The screen holds the zero sequence, towards the belief, ± full rotation at every step and
     ``n_screen`` seeded random admissible sequences (projected by ``project``, if given: the
     walls); the ``n_starts`` lowest of them are started from, after ``extra`` (e.g. the
-    previous plan shifted), which always is.
+    previous plan shifted), which always is. With ``with_gradient`` (value and gradient on
+    controls), the pass, ``extra`` included, also gives the starts' gradients.
 
     Returns
     -------
@@ -349,6 +353,8 @@ def _starts(
         m, m, rad.
     j_zero : float, nats
         The value of the zero sequence (the "do nothing" reference).
+    at_starts : (ndarray (B,), ndarray (B, N, 3)) or None
+        With ``with_gradient``: the value (nats) and gradient (nats per m, m, rad) at the starts.
     """
     pool = np.concatenate(
         [
@@ -361,15 +367,27 @@ def _starts(
     )
     if project is not None:  # walls: the screen's sequences kept on the floor
         pool = project(pool)
-    j_pool = np.asarray(objective(pool))
-    order = np.argsort(j_pool, kind="stable")[: max(1, n_starts)]
+    n_pool = len(pool)
+    if with_gradient is None:
+        j_all, g_all = np.asarray(objective(pool)), None
+    else:
+        if extra is not None:  # in the same pass
+            pool = np.concatenate([pool, extra.reshape(1, horizon, 3)])
+        j_all, g_all = with_gradient(pool)
+    order = np.argsort(j_all[:n_pool], kind="stable")[: max(1, n_starts)]
+    at_starts = None
+    if g_all is not None:
+        order = order if extra is None else np.concatenate([[n_pool], order])
+        at_starts = (j_all[order], g_all[order])
     starts = pool[order]
-    if extra is not None:
+    if extra is not None and g_all is None:
         starts = np.concatenate([extra.reshape(1, horizon, 3), starts])
-    return starts, float(j_pool[0])
+    return starts, float(j_all[0]), at_starts
 
 
-def _bfgs_inverse_update(h_inv: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
+def _bfgs_inverse_update(
+    h_inv: np.ndarray, s: np.ndarray, y: np.ndarray, sy: np.ndarray, ss: np.ndarray
+) -> np.ndarray:
     """BFGS update of inverse-Hessian approximations, batched; pairs with ``sᵀy ≤ 0`` skipped.
 
     Parameters
@@ -377,26 +395,30 @@ def _bfgs_inverse_update(h_inv: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.
     h_inv : ndarray, shape (b, n, n)
     s, y : ndarray, shape (b, n)
         Steps and gradient changes.
+    sy, ss : ndarray, shape (b,)
+        ``sᵀy`` and ``sᵀs`` (the caller has them).
 
     Returns
     -------
     ndarray, shape (b, n, n)
     """
-    sy = np.einsum("bi,bi->b", s, y)
-    yy = np.einsum("bi,bi->b", y, y)
-    ok = sy > 1e-10 * np.sqrt(np.einsum("bi,bi->b", s, s) * yy)
+    ok = sy > 1e-10 * np.sqrt(ss * (y * y).sum(axis=1))
     if not ok.any():
         return h_inv
-    h, s, y, sy = h_inv[ok], s[ok], y[ok], sy[ok]
+    every = ok.all()
+    h, s, y, sy = (h_inv, s, y, sy) if every else (h_inv[ok], s[ok], y[ok], sy[ok])
     rho = 1.0 / sy
-    hy = np.einsum("bij,bj->bi", h, y)
-    yhy = np.einsum("bi,bi->b", y, hy)
+    hy = (h @ y[:, :, None])[:, :, 0]
+    yhy = (y * hy).sum(axis=1)
     # H' = H - ρ (H y sᵀ + s yᵀ H) + (ρ² yᵀHy + ρ) s sᵀ   (H symmetric)
+    hys = hy[:, :, None] * s[:, None, :]
     h = (
         h
-        - rho[:, None, None] * (hy[:, :, None] * s[:, None, :] + s[:, :, None] * hy[:, None, :])
-        + (rho * rho * yhy + rho)[:, None, None] * s[:, :, None] * s[:, None, :]
+        - rho[:, None, None] * (hys + hys.transpose(0, 2, 1))
+        + (rho * rho * yhy + rho)[:, None, None] * (s[:, :, None] * s[:, None, :])
     )
+    if every:
+        return h
     out = h_inv.copy()
     out[ok] = h
     return out
@@ -421,15 +443,19 @@ def _reduced_gradient(v: np.ndarray, g: np.ndarray, tol: float = 1e-9) -> np.nda
     -------
     ndarray, shape (..., N, 3)
     """
-    t, gt = v[..., :2], g[..., :2]
-    radius = np.sqrt(np.sum(t * t, axis=-1, keepdims=True))
-    unit = t / np.maximum(radius, 1e-300)
-    radial = np.sum(gt * unit, axis=-1, keepdims=True)
-    bound = (radius >= 1.0 - tol) & (radial < 0.0)
-    gt = np.where(bound, gt - radial * unit, gt)
-    gp = g[..., 2:]
-    gp = np.where((np.abs(v[..., 2:]) >= 1.0 - tol) & (gp * v[..., 2:] < 0.0), 0.0, gp)
-    return np.concatenate([gt, gp], axis=-1)
+    ty, tz, phi = v[..., 0], v[..., 1], v[..., 2]
+    gy, gz, gp = g[..., 0], g[..., 1], g[..., 2]
+    radius = np.sqrt(ty * ty + tz * tz)
+    safe = np.maximum(radius, 1e-300)
+    uy, uz = ty / safe, tz / safe
+    radial = gy * uy + gz * uz
+    # the radial part off where the point is on the circle and -g points out of the disc
+    cut = radial * ((radius >= 1.0 - tol) & (radial < 0.0))
+    out = np.empty(np.shape(g))
+    out[..., 0] = gy - cut * uy
+    out[..., 1] = gz - cut * uz
+    out[..., 2] = np.where((np.abs(phi) >= 1.0 - tol) & (gp * phi < 0.0), 0.0, gp)
+    return out
 
 
 def _minimise(
@@ -442,6 +468,7 @@ def _minimise(
     trace: list | None = None,
     project: Any = None,
     trial_scales: tuple | None = None,
+    initial: tuple | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Projected quasi-Newton descent in scaled variables, several starts in lockstep.
 
@@ -485,6 +512,9 @@ def _minimise(
     trial_scales : (tuple of float, tuple of float), optional
         Multiples of the quasi-Newton move and of the Barzilai-Borwein move tried at each
         iteration (all in the one batched pass); default `TRIAL_SCALES_N2`, one of each.
+    initial : (ndarray (B,), ndarray (B, N, 3)), optional
+        The value and gradient (per m, m, rad) at the starts ``v * scale`` if known (the
+        starts are admissible: their projection moves them by rounding at most).
 
     Returns
     -------
@@ -507,7 +537,7 @@ def _minimise(
     n = 3 * horizon
     active = np.ones(n_starts, dtype=bool)
     iterations = np.zeros(n_starts, dtype=int)
-    j_val, grad = objective_and_gradient(v * scale)
+    j_val, grad = objective_and_gradient(v * scale) if initial is None else initial
     grad = grad * scale
     best_v, best_j, best_g, best_it = v.copy(), j_val.copy(), grad.copy(), iterations.copy()
     history = np.tile(j_val[:, None], (1, s.n_memory))  # last values (non-monotone rule)
@@ -516,7 +546,14 @@ def _minimise(
     step = 0.5 / np.maximum(np.sqrt(np.sum(grad * grad, axis=(1, 2))), 1e-12)
     h_inv = step[:, None, None] * np.eye(n)
     fresh = np.ones(n_starts, dtype=bool)  # H not yet updated: scale it at the first pair
+    free = _reduced_gradient(v, grad)  # at the current points, kept with them
     shrink = 0.5 ** np.arange(1, s.n_backtracks + 1)
+    # the step length of each trial move in units of the Barzilai-Borwein step (0: quasi-Newton)
+    lengths = np.array([0.0] * len(newton_scales) + list(gradient_scales))
+    newton_factors = np.array(newton_scales)[:, None, None]
+    gradient_factors = np.array(gradient_scales)[:, None, None]
+    eye = np.eye(n)
+    rows = np.arange(n_starts)
     for iteration in range(s.max_iterations):
         if iteration == s.keep_after and np.count_nonzero(active) > 1:
             # the cost of a pass grows with the batch: only the most promising start goes on
@@ -526,25 +563,26 @@ def _minimise(
         idx = np.flatnonzero(active)
         if idx.size == 0:
             break
-        g = grad[idx]
-        g_free = _reduced_gradient(v[idx], g)
-        newton = -np.einsum("bij,bj->bi", h_inv[idx], g_free.reshape(-1, n)).reshape(g.shape)
-        gradient_step = -step[idx, None, None] * g
-        moves = [a * newton for a in newton_scales] + [b * gradient_step for b in gradient_scales]
-        trial = project(v[idx, None] + np.stack(moves, 1))
-        j_trial, g_trial = objective_and_gradient(trial * scale)  # (b, 2), (b, 2, N, 3)
-        g_trial = g_trial * scale
-        reference = history[idx].max(axis=1)
-        decrease = np.sum(g[:, None] * (v[idx, None] - trial), axis=(-2, -1))
+        at = idx if idx.size < n_starts else slice(None)  # every start active: views
+        g = grad[at]
+        g_free = free[at]
+        newton = -np.einsum("bij,bj->bi", h_inv[at], g_free.reshape(-1, n)).reshape(g.shape)
+        gradient_step = -step[at, None, None] * g
+        moves = np.concatenate(
+            [newton[:, None] * newton_factors, gradient_step[:, None] * gradient_factors], axis=1
+        )
+        trial = project(v[at, None] + moves)
+        j_trial, g_trial = objective_and_gradient(trial * scale)  # (b, k), (b, k, N, 3)
+        reference = history[at].max(axis=1)
+        decrease = (g[:, None] * (v[at, None] - trial)).sum(axis=(-2, -1))
         ok = (j_trial <= reference[:, None] - s.armijo * decrease) & (decrease > 0)
         has = ok.any(axis=1)
         pick = np.argmin(np.where(ok, j_trial, np.inf), axis=1)
-        rows = np.arange(idx.size)
-        v_new, j_new, g_new = trial[rows, pick], j_trial[rows, pick], g_trial[rows, pick]
-        # the step length of a gradient move (0 for a quasi-Newton one)
-        lengths = np.array([0.0] * len(newton_scales) + list(gradient_scales))
-        taken = step[idx] * lengths[pick]
-        if not has.all():
+        r = rows[: idx.size]
+        v_new, j_new, g_new = trial[r, pick], j_trial[r, pick], g_trial[r, pick] * scale
+        taken = step[at] * lengths[pick]  # the step length of a gradient move
+        every = has.all()
+        if not every:
             # neither point acceptable: shorter steps on both arcs, values only, one pass
             bad = np.flatnonzero(~has)
             arcs = np.concatenate(
@@ -556,7 +594,7 @@ def _minimise(
             )
             shorter = project(v[idx[bad], None] + arcs)  # (b', 2K, N, 3)
             j_short = np.asarray(objective(shorter * scale))
-            dec = np.sum(g[bad, None] * (v[idx[bad], None] - shorter), axis=(-2, -1))
+            dec = (g[bad, None] * (v[idx[bad], None] - shorter)).sum(axis=(-2, -1))
             ok2 = (j_short <= reference[bad, None] - s.armijo * dec) & (dec > 0)
             found = ok2.any(axis=1)
             pick2 = np.argmin(np.where(ok2, j_short, np.inf), axis=1)
@@ -575,39 +613,49 @@ def _minimise(
             step[failed] *= shrink[-1] * 0.5
             h_inv[failed] *= shrink[-1] * 0.5
             active[failed[step[failed] < 1e-8]] = False
-        moved = idx[has]
-        if moved.size > 0:
-            sel = np.flatnonzero(has)
-            v_new, j_new, g_new = v_new[sel], j_new[sel], g_new[sel]
+            every = has.all()
+        moved_idx = idx[has]
+        if moved_idx.size > 0:
+            moved = at if every else moved_idx  # (every active start moved: views again)
+            if not every:
+                sel = np.flatnonzero(has)
+                v_new, j_new, g_new = v_new[sel], j_new[sel], g_new[sel]
+                taken, g_free = taken[sel], g_free[sel]
             s_vec = v_new - v[moved]
-            v[moved] = v_new
-            iterations[moved] += 1
             y_vec = g_new - grad[moved]
-            y_free = _reduced_gradient(v_new, g_new) - g_free[sel]  # g_free: at the old point
-            sy = np.sum(s_vec * y_vec, axis=(1, 2))
-            ss = np.sum(s_vec * s_vec, axis=(1, 2))
+            free_new = _reduced_gradient(v_new, g_new)
+            y_free = free_new - g_free  # g_free: at the old point
+            sy = (s_vec * y_vec).sum(axis=(1, 2))
+            ss = (s_vec * s_vec).sum(axis=(1, 2))
             # Barzilai-Borwein step for the next iteration (spectral projected gradient)
-            fallback = 4.0 * np.where(taken[sel] > 0, taken[sel], step[moved])
+            fallback = 4.0 * np.where(taken > 0, taken, step[moved])
             bb = np.where(sy > 0, ss / np.where(sy > 0, sy, 1.0), fallback)
-            step[moved] = np.clip(bb, 1e-6, 1e3)
+            step[moved] = np.minimum(np.maximum(bb, 1e-6), 1e3)
             # inverse-Hessian approximation: scaled by sᵀy/yᵀy before its first update
-            sy_free = np.sum(s_vec * y_free, axis=(1, 2))
-            yy_free = np.sum(y_free * y_free, axis=(1, 2))
+            sy_free = (s_vec * y_free).sum(axis=(1, 2))
             first = fresh[moved] & (sy_free > 0)
             if first.any():
-                h_inv[moved[first]] = (sy_free[first] / yy_free[first])[:, None, None] * np.eye(n)
-                fresh[moved[first]] = False
+                yy_free = (y_free * y_free).sum(axis=(1, 2))
+                ids = moved_idx[first]
+                h_inv[ids] = (sy_free[first] / yy_free[first])[:, None, None] * eye
+                fresh[ids] = False
             h_inv[moved] = _bfgs_inverse_update(
-                h_inv[moved], s_vec.reshape(-1, n), y_free.reshape(-1, n)
+                h_inv[moved], s_vec.reshape(-1, n), y_free.reshape(-1, n), sy_free, ss
             )
             history[moved] = np.concatenate([history[moved, 1:], j_new[:, None]], axis=1)
-            better = j_new < best_j[moved]
-            bm = moved[better]
-            best_v[bm], best_j[bm], best_g[bm] = v_new[better], j_new[better], g_new[better]
-            best_it[bm] = iterations[bm]
+            v[moved] = v_new
+            iterations[moved] += 1
             j_val[moved] = j_new
             grad[moved] = g_new
-            active[moved[ss < 1e-16]] = False  # a negligible move: converged
+            free[moved] = free_new
+            better = j_new < best_j[moved]
+            if better.any():
+                bm = moved_idx[better]
+                best_v[bm], best_j[bm], best_g[bm] = v_new[better], j_new[better], g_new[better]
+                best_it[bm] = iterations[bm]
+            negligible = ss < 1e-16
+            if negligible.any():
+                active[moved_idx[negligible]] = False  # a negligible move: converged
         if trace is not None:
             trace.append(best_j.copy())
         # stopping rules: the best value over all starts improved by less than ftol_nats over
@@ -618,7 +666,7 @@ def _minimise(
             break
         lead = int(np.argmin(np.where(active, j_val, np.inf)))
         if active[lead] and overall[-2] - overall[-1] < s.ftol_nats:
-            gf = _reduced_gradient(v[lead], grad[lead]).reshape(n)
+            gf = free[lead].reshape(n)
             if 0.5 * gf @ h_inv[lead] @ gf < s.ftol_nats:
                 break
 
@@ -640,6 +688,12 @@ FTOL_LONG = 1e-3
 #: regression priors of ``tests/test_planner_optimise.py`` want the plain pair).
 TRIAL_SCALES_N2 = ((1.0,), (1.0,))
 TRIAL_SCALES = ((0.5, 1.0, 2.0), (0.3, 1.0, 3.0))
+
+#: The screen's pass also gives the starts' gradients (sparing the descent its first pass) up
+#: to this horizon and this many random sequences: there a pass costs per operation, hardly
+#: per sequence (measured in ``benchmarks/planner.py``; not for N = 2's `SCREEN_N2`).
+SCREEN_GRADIENT_MAX_N = 3
+SCREEN_GRADIENT_MAX = 64
 
 #: Random sequences screened for N = 2 (the lateral beliefs of the regression test need it:
 #: with 512, one of them misses a 20 000-sample search by 0.044 nats).
@@ -682,6 +736,12 @@ def _reward_name(reward: str | Reward) -> str:
     return reward if isinstance(reward, str) else getattr(reward, "__name__", repr(reward))
 
 
+def _accumulate(total: np.ndarray | None, weight: float, term: np.ndarray) -> np.ndarray:
+    """``total + weight · term`` (``total`` None: the first term; a weight of one: no product)."""
+    term = term if weight == 1.0 else weight * term
+    return term if total is None else total + term
+
+
 class _Objective:
     """The weight-averaged reward of a set of Gaussians plus the goal's cost, counted.
 
@@ -697,36 +757,36 @@ class _Objective:
         self.measurement, self.params = measurement, params
         self.reward = reward_function(reward)
         self.kernel = kernel.supports(reward) if fast else None
+        if self.kernel is not None:  # each Gaussian's controls-free part, computed once
+            self.beliefs = [kernel.Belief(m, s, measurement, params) for _, m, s in self.parts]
         self.goal = goal if goal is not None and goal.weight > 0 else None
         self.n_values = 0
         self.n_gradients = 0
 
     def __call__(self, controls: np.ndarray) -> np.ndarray:
         self.n_values += math.prod(np.shape(controls)[:-2])
-        total = 0.0
-        for w, m, s in self.parts:
+        total = None
+        for i, (w, m, s) in enumerate(self.parts):
             if self.kernel is not None:
-                j = kernel.kernel_value(controls, m, s, self.measurement, self.params, self.kernel)
+                j = self.beliefs[i].value(controls, self.kernel)
             else:
                 j = np.asarray(self.reward(controls, m, s, self.measurement, self.params))
-            total = total + w * j
+            total = _accumulate(total, w, j)
         if self.goal is not None:
             total = total + goal_cost(np.asarray(controls, dtype=float), self.goal)
         return np.asarray(total)
 
     def with_gradient(self, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         self.n_gradients += math.prod(np.shape(controls)[:-2])
-        j_total, g_total = 0.0, 0.0
-        for w, m, s in self.parts:
+        j_total = g_total = None
+        for i, (w, m, s) in enumerate(self.parts):
             if self.kernel is not None:
-                j, g = kernel.kernel_value_and_gradient(
-                    controls, m, s, self.measurement, self.params, self.kernel
-                )
+                j, g = self.beliefs[i].value_and_gradient(controls, self.kernel)
             else:
                 j, g = value_and_gradient(
                     controls, m, s, self.measurement, self.params, self.reward
                 )
-            j_total, g_total = j_total + w * j, g_total + w * g
+            j_total, g_total = _accumulate(j_total, w, j), _accumulate(g_total, w, g)
         if self.goal is not None:  # the same forward-mode duals as the reward's
             controls = np.asarray(controls, dtype=float)
             cost = goal_cost(dual.seed(controls, batch_ndim=controls.ndim - 2), self.goal)
@@ -893,8 +953,19 @@ def _plan(
         extra = limits.project(np.asarray(initial_controls, float).reshape(horizon, 3))
     aim = np.einsum("c,ci->i", weights, means)
     walls = limits.project if limits.bounded else None
-    starts, j_zero = _starts(
-        aim, horizon, r_max, phi_max, s.n_starts, n_screen, rng, objective, extra, walls
+    fused = horizon <= SCREEN_GRADIENT_MAX_N and n_screen <= SCREEN_GRADIENT_MAX
+    starts, j_zero, at_starts = _starts(
+        aim,
+        horizon,
+        r_max,
+        phi_max,
+        s.n_starts,
+        n_screen,
+        rng,
+        objective,
+        extra,
+        walls,
+        with_gradient=objective.with_gradient if fused else None,
     )
 
     v, j_val, grad, iterations = _minimise(
@@ -906,6 +977,7 @@ def _plan(
         n_stall,
         project=limits.project_scaled,
         trial_scales=TRIAL_SCALES_N2 if horizon == 2 else TRIAL_SCALES,
+        initial=at_starts,
     )
     best = int(np.argmin(j_val))
     controls = limits.project(v[best] * scale)
