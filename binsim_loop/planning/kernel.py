@@ -548,6 +548,17 @@ class Belief:
         Lower Cholesky factor of the belief covariance.
     measurement : MeasurementModel
     params : UnscentedParams
+
+    Attributes
+    ----------
+    sigma : ndarray, shape (5, 2), m
+        The prior's sigma points (`binsim_loop.estimation.ukf.sigma_points`), eq. (8)'s UT.
+    entropy : float, nats
+        Eq. (4) of the prior.
+    log_2pie_r : float
+        ``log(2πe R)`` (R in s²), of eq. (9)'s constant.
+    state : tuple of 5 floats
+        ``(m_y, m_z, P_00, P_10, P_11)`` of the prior, m and m².
     """
 
     def __init__(
@@ -560,7 +571,7 @@ class Belief:
         mean, sqrt_cov = np.asarray(mean, float), np.asarray(sqrt_cov, float)
         self.measurement, self.params = measurement, params
         self.w2 = params.weights(2)
-        self.sigma = sigma_points(mean, sqrt_cov, params)  # (5, 2), m
+        self.sigma = sigma_points(mean, sqrt_cov, params)
         self.entropy = float(entropy(sqrt_cov))
         self.log_2pie_r = np.log(2.0 * np.pi * np.e * measurement.noise_variance_s2)
         cov = sqrt_cov @ sqrt_cov.T

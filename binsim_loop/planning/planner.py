@@ -354,21 +354,22 @@ def _starts(
     if project is not None:  # walls: the screen's sequences kept on the floor
         pool = project(pool)
     n_pool = len(pool)
-    if with_gradient is None:
-        j_all, g_all = np.asarray(objective(pool)), None
-    else:
-        if extra is not None:  # in the same pass
-            pool = np.concatenate([pool, extra.reshape(1, horizon, 3)])
-        j_all, g_all = with_gradient(pool)
-    order = np.argsort(j_all[:n_pool], kind="stable")[: max(1, n_starts)]
+    if extra is not None:
+        extra = extra.reshape(1, horizon, 3)
     at_starts = None
-    if g_all is not None:
-        order = order if extra is None else np.concatenate([[n_pool], order])
-        at_starts = (j_all[order], g_all[order])
+    if with_gradient is None:
+        j_pool = np.asarray(objective(pool))
+    else:  # the warm start in the same pass
+        j_all, g_all = with_gradient(pool if extra is None else np.concatenate([pool, extra]))
+        j_pool = j_all[:n_pool]
+    order = np.argsort(j_pool, kind="stable")[: max(1, n_starts)]
     starts = pool[order]
-    if extra is not None and g_all is None:
-        starts = np.concatenate([extra.reshape(1, horizon, 3), starts])
-    return starts, float(j_all[0]), at_starts
+    if extra is not None:
+        starts = np.concatenate([extra, starts])
+    if with_gradient is not None:
+        rows = order if extra is None else np.concatenate([[n_pool], order])
+        at_starts = (j_all[rows], g_all[rows])
+    return starts, float(j_pool[0]), at_starts
 
 
 def _bfgs_inverse_update(
