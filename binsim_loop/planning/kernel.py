@@ -164,10 +164,18 @@ def _predict(state, measurement, w2, slope):
     floor = _VAR_FLOOR * p11
     d = np.sqrt(np.maximum(q, floor))
     sa, sb, sd = w2.scale * a, w2.scale * b, w2.scale * d
-    # the 5 points m, m ± σ L[:, 0], m ± σ L[:, 1] (`_DEV_A`, `_DEV_D`), stacked last (the
-    # state's 5 arrays share one shape)
-    y = np.stack([my, my + sa, my, my - sa, my], axis=-1)
-    z = np.stack([mz, mz + sb, mz + sd, mz - sb, mz - sd], axis=-1)
+    # the 5 points m, m ± σ L[:, 0], m ± σ L[:, 1] (`_DEV_A`, `_DEV_D`) along a last axis,
+    # written in place (the state's 5 arrays share one shape)
+    y = np.empty(my.shape + (5,))
+    y[..., 0::2] = my[..., None]
+    y[..., 1] = my + sa
+    y[..., 3] = my - sa
+    z = np.empty(y.shape)
+    z[..., 0] = mz
+    z[..., 1] = mz + sb
+    z[..., 2] = mz + sd
+    z[..., 3] = mz - sb
+    z[..., 4] = mz - sd
     itd, h_y, h_z = _itd_of_points(measurement, y, z, slope)
     z_mean = itd @ w2.mean
     dz = itd - z_mean[..., None]
@@ -282,16 +290,15 @@ def _future(controls, c, s, belief, n_steps, slope):
     """Eq. (8): ``ẑ`` (..., D) and the Cholesky factor L (..., D, D) of C, and the tape."""
     w2, measurement = belief.w2, belief.measurement
     py, pz = belief.sigma[:, 0], belief.sigma[:, 1]
-    ys, zs = [], []
+    y = np.empty(controls.shape[:-2] + (5, n_steps))  # the points after each motion, m
+    z = np.empty(y.shape)
     for step in range(n_steps):
         dy = py - controls[..., step, 0, None]
         dz = pz - controls[..., step, 1, None]
         cs, sn = c[..., step, None], s[..., step, None]
         py, pz = cs * dy + sn * dz, cs * dz - sn * dy
-        ys.append(py)
-        zs.append(pz)
-    y = np.stack(ys, axis=-1)  # (..., 5, D)
-    z = np.stack(zs, axis=-1)
+        y[..., step] = py
+        z[..., step] = pz
     itd, h_y, h_z = _itd_of_points(measurement, y, z, slope)
     z_hat = w2.mean @ itd
     dev = itd - z_hat[..., None, :]
