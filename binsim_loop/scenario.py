@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import os
 import tomllib
@@ -38,6 +39,7 @@ __all__ = [
 HRIR_FILE = "mit_kemar_normal_pinna.sofa"
 
 
+@functools.lru_cache(maxsize=None)
 def _shipped(folder: str, package: str, name: str) -> Path:
     """A file shipped with binsim-loop: in the checkout's ``folder``, else in the package."""
     checkout = Path(__file__).resolve().parents[1] / folder / name

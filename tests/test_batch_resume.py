@@ -114,3 +114,23 @@ def test_dask_cluster_runs_the_same_batch(tmp_path):
     remote = [load_saved(p) for p in sorted((out / "runs").glob("*.json"))]
     for a, b in zip(remote, local, strict=True):
         np.testing.assert_array_equal(a.entropy, b.entropy)
+
+
+def test_expected_identities_equal_each_jobs_own():
+    """The batch derives the identities of jobs that differ only in their seed from one loaded
+    scenario; each must equal the identity of that job's own scenario, loaded alone."""
+    from binsim_loop.simulation.batch import _expected_identities
+    from binsim_loop.simulation.scene import run_identity
+
+    batch = [
+        *jobs(3, first=5),
+        BatchJob(FIG3, OVERRIDES, 7, "other"),
+        BatchJob(FIG3, ("planner.horizon=1", "run.steps=3"), 7, "n1"),
+        BatchJob(FIG3, ("planner.horizon=1", "run.steps=3"), 2**40, "n1"),
+    ]
+    expected = _expected_identities(batch)
+    for job in batch:
+        scenario = job.load()
+        alone = run_identity(scenario, job.describe(scenario))
+        assert expected[job.filename] == alone
+        assert expected[job.filename].first_difference(alone) is None

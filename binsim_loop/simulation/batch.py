@@ -191,14 +191,31 @@ class BatchOutcome:
 
 
 def _expected_identities(jobs: list[BatchJob]) -> dict[str, object]:
-    """Every job's identity, computed once per distinct configuration."""
+    """Every job's identity, computed once per distinct configuration.
+
+    Jobs that differ only in their seed share one loaded scenario and one reading of its files:
+    the seed enters an identity only as the scenario's ``seed`` and the job's (a batch of 6000
+    runs loaded 6000 scenarios here, 9 s before the first run).
+    """
+    from binsim_loop.simulation.records import RunIdentity
     from binsim_loop.simulation.scene import run_identity
 
     digests: dict[Path, str] = {}  # files shared by the jobs are read once
+    first: dict[tuple, RunIdentity] = {}
     out = {}
     for job in jobs:
-        scenario = job.load()
-        out[job.filename] = run_identity(scenario, job.describe(scenario), digests)
+        base = first.get((job.scenario, job.overrides))
+        if base is None:
+            scenario = job.load()
+            out[job.filename] = run_identity(scenario, job.describe(scenario), digests)
+            first[job.scenario, job.overrides] = out[job.filename]
+            continue
+        out[job.filename] = RunIdentity(
+            {**base.scenario, "seed": job.seed},
+            base.files,
+            {**base.job, "label": job.label, "seed": job.seed},
+            base.version,
+        )
     return out
 
 

@@ -121,8 +121,9 @@ class RunIdentity:
     version: str = ""
 
     def to_json(self) -> dict:
-        """Plain JSON types."""
-        return dataclasses.asdict(self)
+        """Plain JSON types (the fields themselves, not copies: read, do not modify)."""
+        return {"scenario": self.scenario, "files": self.files, "job": self.job,
+                "version": self.version}  # fmt: skip
 
     @classmethod
     def from_json(cls, data: dict) -> RunIdentity:
