@@ -22,7 +22,7 @@ import numpy as np
 
 from binsim_loop.dual import array_namespace
 
-__all__ = ["GOAL_SMOOTHING_M", "Goal", "goal_cost", "head_position_after"]
+__all__ = ["GOAL_SMOOTHING_M", "Goal", "goal_cost", "head_position_after", "head_positions"]
 
 #: ε of the smoothed distance, m.
 GOAL_SMOOTHING_M = 0.01
@@ -44,6 +44,21 @@ class Goal:
     weight: float
 
 
+def _walk(controls: Any):
+    """The head's position ``(y, z)`` after each control in turn (eq. (3)), as a generator."""
+    xp = array_namespace(controls)
+    y = z = heading = None
+    for i in range(controls.shape[-2]):
+        c, s = (1.0, 0.0) if heading is None else (xp.cos(heading), xp.sin(heading))
+        ty, tz = controls[..., i, 0], controls[..., i, 1]
+        dy, dz = c * ty - s * tz, s * ty + c * tz
+        y = dy if y is None else y + dy
+        z = dz if z is None else z + dz
+        phi = controls[..., i, 2]
+        heading = phi if heading is None else heading + phi
+        yield xp, y, z
+
+
 def head_position_after(controls: Any) -> Any:
     """The head's position after a control sequence, in the frame of its first pose.
 
@@ -59,18 +74,27 @@ def head_position_after(controls: Any) -> Any:
     -------
     ndarray or Dual, shape (..., 2), m
     """
-    xp = array_namespace(controls)
-    n = controls.shape[-2]
-    y = z = heading = None
-    for i in range(n):
-        c, s = (1.0, 0.0) if heading is None else (xp.cos(heading), xp.sin(heading))
-        ty, tz = controls[..., i, 0], controls[..., i, 1]
-        dy, dz = c * ty - s * tz, s * ty + c * tz
-        y = dy if y is None else y + dy
-        z = dz if z is None else z + dz
-        phi = controls[..., i, 2]
-        heading = phi if heading is None else heading + phi
+    xp, y, z = list(_walk(controls))[-1]
     return xp.stack([y, z], axis=-1)
+
+
+def head_positions(controls: np.ndarray) -> np.ndarray:
+    """The head's position after each control: `head_position_after` of every prefix.
+
+    Parameters
+    ----------
+    controls : ndarray, shape (..., N, 3)
+        m, m, rad.
+
+    Returns
+    -------
+    ndarray, shape (..., N, 2), m
+        Row i: the position after controls 0 … i.
+    """
+    out = np.empty(controls.shape[:-1] + (2,))
+    for i, (_, y, z) in enumerate(_walk(controls)):
+        out[..., i, 0], out[..., i, 1] = y, z
+    return out
 
 
 def goal_cost(controls: Any, goal: Goal, smoothing_m: float = GOAL_SMOOTHING_M) -> Any:

@@ -104,6 +104,9 @@ def avoid_disc(
     k, rho = keep_out
     c, r = step
     y, nearest, k, c = np.broadcast_arrays(*(np.asarray(a, float) for a in (y, nearest, k, c)))
+    clear = np.linalg.norm(nearest - k, axis=-1, keepdims=True) >= rho
+    if np.all(clear):
+        return nearest
     d = y - k
     norm = np.linalg.norm(d, axis=-1, keepdims=True)
     away = np.where(norm > 1e-12, d / np.maximum(norm, 1e-300), _unit_away(c, k))
@@ -123,7 +126,6 @@ def avoid_disc(
     if hi is not None:
         farthest = project_box_disc(farthest, hi, c, r)
     out = np.where(np.isfinite(distance.min(axis=-1))[..., None], best, farthest)
-    clear = np.linalg.norm(nearest - k, axis=-1, keepdims=True) >= rho
     return np.where(clear, nearest, out)
 
 
@@ -134,13 +136,13 @@ def _unit_away(point: np.ndarray, center: np.ndarray) -> np.ndarray:
     return np.where(norm > 1e-12, d / np.maximum(norm, 1e-300), np.array([0.0, 1.0]))
 
 
-def stays_clear(controls: np.ndarray, keep_out: KeepOut, tol: float = 1e-9) -> np.ndarray:
+def stays_clear(positions: np.ndarray, keep_out: KeepOut, tol: float = 1e-9) -> np.ndarray:
     """Whether each sequence keeps the head's centre out of the disc at every step.
 
     Parameters
     ----------
-    controls : ndarray, shape (..., N, 3)
-        m, m, rad.
+    positions : ndarray, shape (..., N, 2), m
+        The head's position after each step (`binsim_loop.planning.goal.head_positions`).
     keep_out : KeepOut
     tol : float, m
 
@@ -148,10 +150,5 @@ def stays_clear(controls: np.ndarray, keep_out: KeepOut, tol: float = 1e-9) -> n
     -------
     ndarray of bool, shape (...)
     """
-    from binsim_loop.planning.goal import head_position_after
-
-    clear = np.ones(controls.shape[:-2], dtype=bool)
-    for i in range(1, controls.shape[-2] + 1):
-        position = head_position_after(controls[..., :i, :])
-        clear &= np.linalg.norm(position - keep_out.center, axis=-1) >= keep_out.radius - tol
-    return clear
+    distance = np.linalg.norm(positions - keep_out.center, axis=-1)
+    return np.all(distance >= keep_out.radius - tol, axis=-1)

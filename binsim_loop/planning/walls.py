@@ -170,21 +170,24 @@ def stays_admissible(
     controls: np.ndarray, floor: FloorInFrame | None, keep_out: KeepOut | None = None
 ) -> np.ndarray:
     """Whether each sequence keeps the head on the floor (and clear of ``keep_out``), shape (...)."""
+    from binsim_loop.planning.goal import head_positions
+
+    positions = head_positions(controls)
     admitted = np.ones(controls.shape[:-2], dtype=bool)
     if floor is not None:
-        admitted &= stays_on_floor(controls, floor)
+        admitted &= stays_on_floor(positions, floor)
     if keep_out is not None:
-        admitted &= stays_clear(controls, keep_out)
+        admitted &= stays_clear(positions, keep_out)
     return admitted
 
 
-def stays_on_floor(controls: np.ndarray, floor: FloorInFrame, tol: float = 1e-12) -> np.ndarray:
+def stays_on_floor(positions: np.ndarray, floor: FloorInFrame, tol: float = 1e-12) -> np.ndarray:
     """Whether each sequence keeps the head's centre on the floor at every step.
 
     Parameters
     ----------
-    controls : ndarray, shape (..., N, 3)
-        m, m, rad.
+    positions : ndarray, shape (..., N, 2), m
+        The head's position after each step (`binsim_loop.planning.goal.head_positions`).
     floor : FloorInFrame
     tol : float, m
 
@@ -192,13 +195,8 @@ def stays_on_floor(controls: np.ndarray, floor: FloorInFrame, tol: float = 1e-12
     -------
     ndarray of bool, shape (...)
     """
-    from binsim_loop.planning.goal import head_position_after
-
-    inside = np.ones(controls.shape[:-2], dtype=bool)
-    for i in range(1, controls.shape[-2] + 1):
-        local = (head_position_after(controls[..., :i, :]) - floor.corner) @ floor.axes.T
-        inside &= np.all((local >= -tol) & (local <= floor.extent + tol), axis=-1)
-    return inside
+    local = (positions - floor.corner) @ floor.axes.T
+    return np.all((local >= -tol) & (local <= floor.extent + tol), axis=(-2, -1))
 
 
 def _project_step_by_step(
