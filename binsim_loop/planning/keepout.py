@@ -107,9 +107,9 @@ def avoid_disc(
     clear = np.linalg.norm(nearest - k, axis=-1, keepdims=True) >= rho
     if np.all(clear):
         return nearest
-    d = y - k
-    norm = np.linalg.norm(d, axis=-1, keepdims=True)
-    away = np.where(norm > 1e-12, d / np.maximum(norm, 1e-300), _unit_away(c, k))
+    # the radial direction of y from K's centre (of the step's centre where y is at it)
+    at_center = np.linalg.norm(y - k, axis=-1, keepdims=True) <= 1e-12
+    away = np.where(at_center, _unit_away(c, k), _unit_away(y, k))
     candidates = [(k + rho * away)[..., None, :], _circle_crossings(k, rho, c, r)]
     if hi is not None:
         hi = np.broadcast_to(hi, y.shape)
