@@ -328,6 +328,8 @@ def run_batch(
         # the executor cancels what has not started (cancelling futures here as well races
         # with a process pool's own bookkeeping)
         _stop_now(executor)
+        # counted on disk: Ctrl-C may land between a run's file and ``done += 1``
+        done = sum((runs / job.filename).is_file() for job in jobs)
         raise Interrupted(
             f"interrupted: {done} of {total} runs are saved in {runs}; "
             "run the same command to resume"
