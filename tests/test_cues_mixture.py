@@ -106,3 +106,11 @@ def test_front_back_peaks(kemar_model):
     assert np.rad2deg(mirror) == pytest.approx(148.0, abs=0.05)
     _, front_only = sampled_mixture([30.0], [2.0], [1.0])
     assert np.isnan(cues.front_back_peaks(GRID, front_only)[1])
+
+
+def test_nearest_component_is_found_across_the_wrap():
+    """170° is 15° from -175° the short way round; -90° is 85° away."""
+    modes = cues.AzimuthMixture(np.deg2rad([-90.0, 170.0]), np.full(2, 0.01), np.array([0.6, 0.4]))
+    index, offset = modes.nearest(np.deg2rad(-175.0))
+    assert index == 1
+    assert np.isclose(np.rad2deg(offset), -15.0)

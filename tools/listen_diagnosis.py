@@ -16,7 +16,6 @@ import argparse
 import numpy as np
 
 from binsim_loop.cues.mixture import mixture_summary
-from binsim_loop.geometry import wrap_angle
 from binsim_loop.scenario import load_scenario
 from binsim_loop.simulation.scene import run_scenario
 
@@ -44,17 +43,13 @@ def main(argv=None) -> int:
             print(line)
             continue
         modes = mixture_summary(grid, p)
-        off = wrap_angle(modes.means - record.true_azimuth[k])
-        near = int(np.argmin(np.abs(off)))
+        near, off = modes.nearest(record.true_azimuth[k])
         spread = np.sqrt(modes.variances)
         shown = ", ".join(
             f"{np.rad2deg(m):6.1f} ± {np.rad2deg(s):4.1f} ({w:.2f})"
             for m, s, w in list(zip(modes.means, spread, modes.weights, strict=True))[: args.modes]
         )
-        print(
-            f"{line} {np.rad2deg(off[near]):+6.1f} ({np.abs(off[near]) / spread[near]:4.1f} sd) | "
-            f"{shown}"
-        )
+        print(f"{line} {np.rad2deg(off):+6.1f} ({np.abs(off) / spread[near]:4.1f} sd) | {shown}")
     return 0
 
 

@@ -72,6 +72,23 @@ class AzimuthMixture:
     def __len__(self) -> int:
         return len(self.means)
 
+    def nearest(self, theta: float) -> tuple[int, float]:
+        """The component whose mean is nearest an azimuth, on the circle.
+
+        Parameters
+        ----------
+        theta : float, rad
+
+        Returns
+        -------
+        index : int
+        offset : float, rad
+            Its mean minus ``theta``, wrapped to (-π, π].
+        """
+        offsets = wrap_angle(self.means - theta)
+        index = int(np.argmin(np.abs(offsets)))
+        return index, float(offsets[index])
+
     def density(self, theta, n_wraps: int = 2) -> np.ndarray:
         """Probability density of the wrapped mixture.
 
