@@ -185,7 +185,9 @@ def pose_track_json(track: PoseTrack) -> dict:
     }
 
 
-def render_truth(scenario, fs: float, gain: float, n_samples: int, noise_rms: float, track):
+def render_truth(
+    scenario, fs: float, gain: float, n_samples: int, noise_rms: float, track, activity=None
+):
     """``render.json``: what was rendered, for the ``cues`` command's truth overlay.
 
     Parameters
@@ -199,6 +201,8 @@ def render_truth(scenario, fs: float, gain: float, n_samples: int, noise_rms: fl
         Sensor noise RMS before scaling (0: none).
     track : PoseTrack
         The head's keyframes.
+    activity : binsim_loop.audio.activity.Activity, optional
+        When the source played (on its own clock); default always.
 
     Returns
     -------
@@ -213,6 +217,7 @@ def render_truth(scenario, fs: float, gain: float, n_samples: int, noise_rms: fl
         "duration_s": n_samples / fs,
         "noise_rms": noise_rms,
         "poses": pose_track_json(track),
+        "source_activity": "always" if activity is None else activity.to_json(),
         "scenario": scenario.to_dict(),
     }
 

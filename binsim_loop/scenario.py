@@ -69,6 +69,8 @@ MAX_DURATION_S = 7200.0
 MAX_HEADING_DEG = 1e5
 #: Most rows of head.waypoints.
 MAX_WAYPOINTS = 100_000
+#: Most on-intervals of source.activity.
+MAX_ACTIVITY_INTERVALS = 10_000
 #: Most control steps of a run (each keeps its belief, likelihood and plan: about 0.35 MB).
 MAX_STEPS = 2000
 #: Most image sources of a room (pyroomacoustics' order-12 office, 2625 images, took 70 s).
@@ -356,6 +358,31 @@ def _max_order(value, key):
     return value
 
 
+def _activity(value, key):
+    """``"always"``, ``"signal"`` or a list of ``[t_on_s, t_off_s]``, increasing and disjoint."""
+    if value in ("always", "signal"):
+        return value
+    if not isinstance(value, list | tuple):
+        _fail(key, 'must be "always", "signal" or a list of [t_on_s, t_off_s]', value)
+    if len(value) > MAX_ACTIVITY_INTERVALS:
+        _fail(key, f"must hold at most {MAX_ACTIVITY_INTERVALS} intervals", len(value))
+    rows = []
+    for row in value:
+        if (
+            not isinstance(row, list | tuple)
+            or len(row) != 2
+            or any(isinstance(v, bool) or not isinstance(v, int | float) for v in row)
+        ):
+            _fail(key, "must be a list of [t_on_s, t_off_s] rows", row)
+        on, off = (float(v) for v in row)
+        if not (np.isfinite(on) and np.isfinite(off) and 0 <= on < off <= MAX_DURATION_S):
+            _fail(key, f"each interval must have 0 <= t_on_s < t_off_s <= {MAX_DURATION_S:g}", row)
+        if rows and on < rows[-1][1]:
+            _fail(key, "intervals must be in increasing order and must not overlap", row)
+        rows.append((on, off))
+    return tuple(rows)
+
+
 _boolean.allowed = "true or false"
 _text.allowed = "a string"
 _optional_text.allowed = "a string or omitted"
@@ -366,6 +393,10 @@ _waypoints.allowed = (
     "heading within +-1e+05; <= 100000 rows"
 )
 _range.allowed = "0 < min < max <= 1000"
+_activity.allowed = (
+    "`always`, `signal`, or [[t_on_s, t_off_s], ...] increasing, disjoint, in [0, 7200] s; "
+    "<= 10000 intervals"
+)
 _max_order.allowed = "integer >= 0, <= 6 (<= 400 image sources)"
 
 
@@ -419,6 +450,13 @@ class SourceConfig:
         'mono WAV when signal = "file", relative to the scenario', None, _optional_path
     )
     loop: bool = _key("repeat a file shorter than the run", True, _boolean)
+    activity: Any = _key(
+        'when the source plays: "always"; [[t_on_s, t_off_s], ...] on the source\'s clock '
+        '(silent outside, 5 ms ramps); or "signal": its own envelope (a WAV with pauses)',
+        "always",
+        _activity,
+        "s",
+    )
 
 
 @dataclass(frozen=True)
@@ -603,6 +641,19 @@ class CuesConfig:
         "hears)",
         None,
         _optional_path,
+    )
+    min_heard_share: float = _key(
+        "share of a listening window's frames that must hear the source (tested against the "
+        "sensor noise at a 1 % false-alarm rate) for the window to update the belief",
+        0.5,
+        _number(0, 1),
+    )
+    tail_gate_db: float = _key(
+        "a frame hears the source only within this of the step's loudest frame so far: keeps "
+        "out a room's tail once the source has stopped (it falls 60 dB per reverberation time)",
+        20.0,
+        _number(0, 200, lo_open=True),
+        "dB",
     )
     min_sigma_deg: float | None = _key(
         "narrowest azimuth mode of the pseudo-likelihood, how far the listener trusts its model; "

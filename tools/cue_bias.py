@@ -28,6 +28,7 @@ import numpy as np
 
 from binsim_loop.audio.render import PoseTrack, add_sensor_noise
 from binsim_loop.audio.room import on_floor
+from binsim_loop.cues.presence import NOISELESS_FLOOR_DB
 from binsim_loop.geometry import azimuth, world_to_head
 from binsim_loop.scenario import Scenario, load_scenario
 from binsim_loop.simulation.scene import (
@@ -79,9 +80,11 @@ def cue_bias(scenario: Scenario, poses: np.ndarray, windows: int) -> list[dict]:
             rng = np.random.default_rng([scenario.seed, w])
             render = scene_renderer(scenario, hrirs, source_signal(scenario, lead + n, rng), rng)
             ears = render(PoseTrack.static(pose), lead, lead + n)
+            snr = NOISELESS_FLOOR_DB if scenario.audio.snr_db is None else scenario.audio.snr_db
+            noise_rms = noise_rms_for_snr(ears, snr)
             if scenario.audio.snr_db is not None:
-                ears = add_sensor_noise(ears, noise_rms_for_snr(ears, scenario.audio.snr_db), rng)
-            modes, _ = listen(ears)
+                ears = add_sensor_noise(ears, noise_rms, rng)
+            modes = listen(ears, ears.shape[1], noise_rms).modes
             index, offset = modes.nearest(truth)
             offsets.append(offset)
             spreads.append(float(np.sqrt(modes.variances[index])))

@@ -8,8 +8,12 @@ Writes into DIR:
   frame's GCC-PHAT ITD, µs, positive when the right ear leads), ``best_azimuth_deg`` and
   ``mirror_azimuth_deg`` (θ in degrees, positive to the right: the global maximum of the
   pseudo-likelihood of the ``--window-s`` window centred on the frame, and the highest local
-  maximum on the other side of the interaural axis, empty when there is none);
-- ``itd.png``: the frame ITDs over time, coloured by confidence;
+  maximum on the other side of the interaural axis, empty when there is none) and ``heard``
+  (1 when the frame hears a source: its band energy above the sensor noise's 1 % false-alarm
+  point and within 20 dB of the loudest frame of the second before, the test the closed loop
+  makes, `binsim_loop.cues.presence`; else 0);
+- ``itd.png``: the frame ITDs over time (hollow grey where the frame heard no source), with
+  their confidence;
 - ``likelihood.png``: the pseudo-likelihood as an image, time × azimuth.
 
 When a ``render.json`` (written by ``binsim-loop render`` and ``binsim-loop run``) sits beside
@@ -17,7 +21,10 @@ the WAV, the true azimuth and its front/back mirror are overlaid, and the calibr
 true azimuth is drawn. Of it only ``source_position`` (world ``[y, z]``, m) and ``poses`` (the
 head's keyframes: ``{"t_s", "y", "z", "heading_deg"}`` lists, or rows ``[t_s, y, z,
 heading_deg]``) are read; keyframes at a repeated time keep the last pose (a jump), and other
-keys are ignored. Each file is written under a temporary name and renamed into place.
+keys are ignored. The sensor noise the frames are tested against is ``--noise-rms`` (in the
+WAV's units), else ``noise_rms × gain`` of the ``render.json`` (60 dB below the recording when
+it had no sensor noise), else estimated from the quietest 5 % of the frames (with a note). Each
+file is written under a temporary name and renamed into place.
 """
 
 from __future__ import annotations
@@ -79,8 +86,50 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         default=1000.0,
         help="source band width, Hz (default %(default)s)",
     )
+    parser.add_argument(
+        "--noise-rms",
+        type=float,
+        default=None,
+        help="the sensor noise's RMS per ear, in the WAV's units (full scale 1), that frames "
+        "are tested against (default: from render.json, else from the quietest frames)",
+    )
     parser.set_defaults(func=run)
     return parser
+
+
+#: A frame hears the source within this of the loudest frame of the last `GATE_MEMORY_S`, dB.
+GATE_DB = 20.0
+#: ... the memory of that gate, s (a closed-loop step).
+GATE_MEMORY_S = 1.0
+
+
+def _noise_rms(args, render_json: Path, ears: np.ndarray, spectra, model) -> float:
+    """The sensor noise's RMS in the WAV's units: the option, render.json, or the quietest."""
+    from binsim_loop.cues.presence import NOISELESS_FLOOR_DB, noise_rms_from_quietest
+    from binsim_loop.notices import note
+
+    if args.noise_rms is not None:
+        if not (np.isfinite(args.noise_rms) and args.noise_rms >= 0):
+            raise UserError(f"--noise-rms {args.noise_rms:g}: must be a number >= 0")
+        return float(args.noise_rms)
+    if render_json.is_file():
+        try:
+            info = json.loads(render_json.read_text(encoding="utf-8"))
+            noise, gain = float(info["noise_rms"]), float(info["gain"])
+            if not (np.isfinite(noise) and np.isfinite(gain) and noise >= 0 and gain > 0):
+                raise ValueError("noise_rms or gain out of range")
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            raise UserError(
+                f"{render_json}: not a usable render.json ({type(error).__name__}: {error})"
+            ) from None
+        if noise > 0:
+            return noise * gain
+        return float(np.sqrt(np.mean(ears**2))) * 10 ** (-NOISELESS_FLOOR_DB / 20)
+    note(
+        "no render.json beside the WAV: the sensor noise is estimated from its quietest 5 % "
+        "of frames (give --noise-rms to set it)"
+    )
+    return noise_rms_from_quietest(spectra, model.window, model.n_fft, model.bins)
 
 
 def read_binaural_wav(path: str | Path) -> tuple[np.ndarray, float]:
@@ -216,15 +265,15 @@ def _replace_atomically(path: Path, write) -> None:
         write(tmp)
 
 
-def _csv_text(times_s, itd_s, best, mirror) -> str:
+def _csv_text(times_s, itd_s, best, mirror, heard) -> str:
     """The ``cues.csv`` document."""
     out = io.StringIO()
-    out.write("t_s,itd_us,best_azimuth_deg,mirror_azimuth_deg\n")
-    for t, itd, b, m in zip(
-        times_s, itd_s * 1e6, np.rad2deg(best), np.rad2deg(mirror), strict=True
+    out.write("t_s,itd_us,best_azimuth_deg,mirror_azimuth_deg,heard\n")
+    for t, itd, b, m, h in zip(
+        times_s, itd_s * 1e6, np.rad2deg(best), np.rad2deg(mirror), heard, strict=True
     ):
         mirror_text = "" if np.isnan(m) else f"{m:.2f}"
-        out.write(f"{t:.4f},{itd:.2f},{b:.2f},{mirror_text}\n")
+        out.write(f"{t:.4f},{itd:.2f},{b:.2f},{mirror_text},{int(h)}\n")
     return out.getvalue()
 
 
@@ -232,6 +281,7 @@ def run(args: argparse.Namespace) -> int:
     """Extract the cues and write the CSV and the plots."""
     from binsim_loop import cues
     from binsim_loop.audio.sofa_io import load_hrir_set
+    from binsim_loop.cues.presence import heard_frames_track
     from binsim_loop.outputs import output_dir
     from binsim_loop.plotting.cues import plot_itd, plot_likelihood
     from binsim_loop.scenario import default_hrir_path
@@ -264,11 +314,19 @@ def run(args: argparse.Namespace) -> int:
     likelihood = track(ears, model, args.window_s)
     best, mirror = cues.front_back_peaks(model.grid, likelihood)
     truth = None if truth_source is None else true_azimuth(*truth_source, times)
+    spectra = cues.frame_spectra(ears, model)
+    noise_rms = _noise_rms(args, render_json, ears, spectra, model)
+    memory = int(round(GATE_MEMORY_S / model.frame_s))
+    heard = heard_frames_track(
+        spectra, noise_rms, model.presence_threshold, 10 ** (-GATE_DB / 10), memory
+    )
 
     out = output_dir(args.out)
-    text = _csv_text(times, itd_s, best, mirror)
+    text = _csv_text(times, itd_s, best, mirror, heard)
     _replace_atomically(out / "cues.csv", lambda tmp: tmp.write_text(text, encoding="utf-8"))
-    ax = plot_itd(times, itd_s, confidence, None if truth is None else model.itd(truth))
+    ax = plot_itd(
+        times, itd_s, confidence, None if truth is None else model.itd(truth), heard=heard
+    )
     ax.set_title(f"{wav.name}: GCC-PHAT ITD per {args.frame_s * 1e3:g} ms frame")
     _replace_atomically(out / "itd.png", lambda tmp: ax.figure.savefig(tmp, format="png", dpi=120))
     ax = plot_likelihood(times, model.grid, likelihood, truth)
@@ -277,7 +335,8 @@ def run(args: argparse.Namespace) -> int:
         out / "likelihood.png", lambda tmp: ax.figure.savefig(tmp, format="png", dpi=120)
     )
     print(
-        f"wrote {out / 'cues.csv'} ({len(times)} frames), itd.png and likelihood.png"
+        f"wrote {out / 'cues.csv'} ({len(times)} frames, {int(np.sum(heard))} hearing a "
+        "source), itd.png and likelihood.png"
         + (" (true azimuth from render.json)" if truth is not None else "")
     )
     return 0

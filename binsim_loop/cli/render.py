@@ -62,7 +62,13 @@ def run(args: argparse.Namespace) -> int:
         if stats.clipped:
             note(f"{wav}: {stats.clipped} samples clipped at full scale (peak {stats.peak:.2f})")
         truth = render_truth(
-            scenario, stream.fs, gain, stats.n_frames, stream.noise_rms, stream.track
+            scenario,
+            stream.fs,
+            gain,
+            stats.n_frames,
+            stream.noise_rms,
+            stream.track,
+            stream.activity,
         )
         write_json_atomic(out / "render.json", truth)
         if args.video:
@@ -77,9 +83,12 @@ def run(args: argparse.Namespace) -> int:
                 gain,
                 scenario.source.position,
                 walls=room_walls(scenario_shoebox(scenario)),
+                activity=stream.activity,
                 title=f"{scenario.name}: the scripted head motion, heard",
                 progress=ProgressBar("run.mp4"),
             )
+    if stream.activity.never:
+        note("source.activity = []: the source never plays; binaural.wav holds the sensor noise")
     seconds = stats.n_frames / stream.fs
     print(f"wrote {out / 'binaural.wav'} ({seconds:.1f} s, gain {gain:.3g}) and render.json")
     if args.video:

@@ -90,8 +90,20 @@ def _paragraph(summary: dict, scenario, steps: int, out) -> str:
         f"mode with the {strategy} strategy. The belief's entropy went from "
         f"{summary['initial_entropy_nats']:.2f} to {summary['final_entropy_nats']:.2f} nats{whole}; the "
         f"final estimate is {summary['final_error_m'] * 100:.1f} cm from the source, {side}. "
+        f"{_heard(summary)}"
         f"Planning took {summary['planner_ms_median'] or 0:.0f} ms per step (median); the run "
         f"{summary['wall_s']:.1f} s. Outputs in {out}."
+    )
+
+
+def _heard(summary: dict) -> str:
+    """How many windows updated the belief, when some heard too little."""
+    if not summary["updates_skipped"]:
+        return ""
+    windows = summary["updates"] + summary["updates_skipped"]
+    return (
+        f"The source was heard in {summary['updates']} of {windows} listening windows (the "
+        "others left the belief only predicted). "
     )
 
 
@@ -149,9 +161,10 @@ def run(args: argparse.Namespace) -> int:
                 result.ears.shape[1],
                 record.extra.get("noise_rms", 0.0),
                 result.track,
+                result.activity,
             )
             write_json_atomic(out / "render.json", truth)
-        write_csv_atomic(out / "steps.csv", record.step_columns, record.step_rows())
+        write_csv_atomic(out / "steps.csv", record.step_columns, record.csv_rows())
         ax = plot_trajectory(record)
         ax.set_title(f"{scenario.name}: the run seen from above")
         save_figure(ax, out / "trajectory.png")
@@ -177,9 +190,15 @@ def run(args: argparse.Namespace) -> int:
                 record,
                 walls=room_walls(scenario_shoebox(scenario)),
                 title=_video_title(scenario),
+                activity=result.activity,
                 progress=ProgressBar("run.mp4", enabled=not args.quiet),
             )
         write_json_atomic(out / "summary.json", summary)  # last: its presence marks a whole run
+    if summary["heard_nothing"]:
+        note(
+            "nothing was heard: no listening window held the source, so the belief is the "
+            "prior, only predicted through the head's motion (see steps.csv: heard_share)"
+        )
     if not args.quiet:
         print(_paragraph(summary, scenario, scenario.run.steps, out))
         if args.video:

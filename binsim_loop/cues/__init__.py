@@ -3,6 +3,7 @@
 - `itd`: GCC-PHAT ITD of frames, restricted to the source band;
 - `likelihood`: the azimuth pseudo-likelihoods (``gcc`` and Portello et al.'s ``hrtf``);
 - `mixture`: their Gaussian-mixture summary on the circle, the `AzimuthMixture`;
+- `presence`: which frames hear the source at all, tested against the sensor noise;
 - `calibration`: the `CueModel` of an HRIR set and a band (calibrated ITD(θ), sharpness);
 - `itd_model`: the measurement functions h̄(θ) of eq. (2) (Woodworth, sine series).
 """
@@ -24,9 +25,11 @@ from binsim_loop.cues.itd import (
 )
 from binsim_loop.cues.likelihood import (
     gcc_likelihood,
+    gcc_likelihood_of_spectra,
     gcc_likelihood_track,
     gcc_scores,
     hrtf_likelihood,
+    hrtf_likelihood_of_spectra,
     hrtf_likelihood_track,
     hrtf_scores,
     hrtf_statistics,
@@ -47,10 +50,12 @@ __all__ = [
     "frame_times",
     "front_back_peaks",
     "gcc_likelihood",
+    "gcc_likelihood_of_spectra",
     "gcc_likelihood_track",
     "gcc_scores",
     "hrtf_on_bins",
     "hrtf_likelihood",
+    "hrtf_likelihood_of_spectra",
     "hrtf_likelihood_track",
     "hrtf_scores",
     "hrtf_statistics",

@@ -58,6 +58,7 @@ from binsim_loop.cues.itd_model import (
 )
 from binsim_loop.cues.likelihood import ITD_ONLY_WEIGHT, gcc_scores, hrtf_scores
 from binsim_loop.cues.mixture import azimuth_grid
+from binsim_loop.cues.presence import FALSE_ALARM_RATE, noise_energy_quantile
 from binsim_loop.errors import HrirFileError
 from binsim_loop.geometry import wrap_angle
 
@@ -147,6 +148,11 @@ class CueModel:
         one grid step if that is wider.
     itd_only_weight : float
         ε of `hrtf_likelihood`: weight of the ITD-only likelihood mixed into the HRTF one.
+    false_alarm_rate : float
+        α of the presence test (`binsim_loop.cues.presence`).
+    presence_threshold : float
+        A frame hears the source when its band energy exceeds this times σ², σ the sensor
+        noise's RMS per ear: the ``1 - α`` quantile of the energy of noise alone.
     """
 
     fs: float
@@ -177,6 +183,8 @@ class CueModel:
     hrtf_sharpness: float = 1.0
     min_sigma_rad: float = np.deg2rad(MIN_SIGMA_EXACT_DEG)
     itd_only_weight: float = ITD_ONLY_WEIGHT
+    false_alarm_rate: float = FALSE_ALARM_RATE
+    presence_threshold: float = 0.0
 
     @property
     def frame_s(self) -> float:
@@ -271,6 +279,7 @@ def calibrate(
     seed: int = 0,
     itd_only_weight: float = ITD_ONLY_WEIGHT,
     min_sigma_deg: float = MIN_SIGMA_EXACT_DEG,
+    false_alarm_rate: float = FALSE_ALARM_RATE,
 ) -> CueModel:
     """Build the cue model of an HRIR set and a source band: calibrated ITD(θ), h̄ fits, sharpness.
 
@@ -302,6 +311,9 @@ def calibrate(
     min_sigma_deg : float, deg
         Narrowest mode of a likelihood: `MIN_SIGMA_EXACT_DEG` when the ears are those of
         ``hrir_set``, `MIN_SIGMA_MODEL_DEG` for a listener whose model is of another head.
+    false_alarm_rate : float
+        α of the presence test: its threshold is the ``1 - α`` quantile of the band energy of
+        a frame of noise alone (`binsim_loop.cues.presence.noise_energy_quantile`).
 
     Returns
     -------
@@ -329,11 +341,13 @@ def calibrate(
     coarse_kernel = np.exp(2j * np.pi * np.outer(freqs, coarse_lags)) / n_bins
 
     grid = azimuth_grid(grid_step_deg)
+    window = ssig.get_window("hann", frame_len)
+    threshold = noise_energy_quantile(window, n_fft, bins, false_alarm_rate)
     base = CueModel(
         fs=fs,
         frame_len=frame_len,
         n_fft=n_fft,
-        window=ssig.get_window("hann", frame_len),
+        window=window,
         bins=bins,
         freqs_hz=freqs,
         center_hz=float(center_hz),
@@ -356,6 +370,8 @@ def calibrate(
         sound_speed=float(sound_speed),
         min_sigma_rad=float(np.deg2rad(max(min_sigma_deg, grid_step_deg))),
         itd_only_weight=float(itd_only_weight),
+        false_alarm_rate=float(false_alarm_rate),
+        presence_threshold=threshold,
     )
     # the same estimator on the expected cross-spectrum of each measured pair
     measured = hrtf_on_bins(hrir_set, hrir_set.azimuths, n_fft, bins)

@@ -31,9 +31,11 @@ if TYPE_CHECKING:
 
 __all__ = [
     "gcc_likelihood",
+    "gcc_likelihood_of_spectra",
     "gcc_likelihood_track",
     "gcc_scores",
     "hrtf_likelihood",
+    "hrtf_likelihood_of_spectra",
     "hrtf_likelihood_track",
     "hrtf_scores",
     "hrtf_statistics",
@@ -194,7 +196,23 @@ def gcc_likelihood(ears: np.ndarray, model: CueModel) -> np.ndarray:
         ``p(y | θ_i) ∝ exp(κ Σ_frames r(ITD(θ_i)))`` on ``model.grid`` (tempered by
         `temper_to_resolution`), normalised to sum 1.
     """
-    spectra = frame_spectra(ears, model)
+    return gcc_likelihood_of_spectra(frame_spectra(ears, model), model)
+
+
+def gcc_likelihood_of_spectra(spectra: np.ndarray, model: CueModel) -> np.ndarray:
+    """`gcc_likelihood` of the frames whose band spectra are given (any subset of a window).
+
+    Parameters
+    ----------
+    spectra : ndarray, shape (n_frames, 2, n_bins), complex
+        From `frame_spectra`, at least one frame.
+    model : CueModel
+
+    Returns
+    -------
+    ndarray, shape (n_grid,)
+        Normalised to sum 1.
+    """
     _require_frames(spectra)
     return _likelihood(gcc_scores(spectra, model), model.gcc_sharpness, model)
 
@@ -221,7 +239,23 @@ def hrtf_likelihood(ears: np.ndarray, model: CueModel) -> np.ndarray:
     ndarray, shape (n_grid,)
         On ``model.grid``, normalised to sum 1.
     """
-    spectra = frame_spectra(ears, model)
+    return hrtf_likelihood_of_spectra(frame_spectra(ears, model), model)
+
+
+def hrtf_likelihood_of_spectra(spectra: np.ndarray, model: CueModel) -> np.ndarray:
+    """`hrtf_likelihood` of the frames whose band spectra are given (any subset of a window).
+
+    Parameters
+    ----------
+    spectra : ndarray, shape (n_frames, 2, n_bins), complex
+        From `frame_spectra`, at least one frame.
+    model : CueModel
+
+    Returns
+    -------
+    ndarray, shape (n_grid,)
+        Normalised to sum 1.
+    """
     _require_frames(spectra)
     share = _likelihood(hrtf_scores(spectra, model), model.hrtf_sharpness, model)
     gcc = _likelihood(gcc_scores(spectra, model), model.gcc_sharpness, model)

@@ -25,6 +25,7 @@ import numpy as np
 from binsim_loop.cues import AzimuthMixture
 from binsim_loop.cues.itd_model import position_azimuth
 from binsim_loop.estimation import ukf
+from binsim_loop.geometry import wrap_angle
 
 __all__ = [
     "Mixture",
@@ -35,6 +36,7 @@ __all__ = [
     "moment_match",
     "predict",
     "reduce",
+    "unheard_mixture",
     "update",
 ]
 
@@ -150,6 +152,38 @@ def initial_mixture(
         np.linalg.cholesky(covs.reshape(-1, 2, 2)),
     )
     return reduce(mixture, settings)
+
+
+#: Azimuths of the belief before anything was heard (`unheard_mixture`).
+UNHEARD_AZIMUTHS = 8
+
+
+def unheard_mixture(range_m: tuple[float, float], settings: MixtureSettings) -> Mixture:
+    """The belief of a ``listen`` prior before its first window hears the source.
+
+    Uniform in azimuth and over the ranges, within the cap on components: `UNHEARD_AZIMUTHS`
+    equally weighted directions (each a mode half their spacing wide), times as many ranges
+    of ``range_m`` as ``settings.max_components`` allows (`initial_mixture`). The loop builds
+    the listen prior from the first window that hears the source (the posterior of a
+    uniform-azimuth prior), so this belief only stands in until then.
+
+    Parameters
+    ----------
+    range_m : (float, float), m
+    settings : MixtureSettings
+
+    Returns
+    -------
+    Mixture
+    """
+    n = min(UNHEARD_AZIMUTHS, settings.max_components)
+    spacing = 2 * np.pi / n
+    modes = AzimuthMixture(
+        means=wrap_angle(-np.pi + spacing * (np.arange(n) + 0.5)),
+        variances=np.full(n, (spacing / 2) ** 2),
+        weights=np.full(n, 1.0 / n),
+    )
+    return initial_mixture(modes, range_m, max(settings.max_components // n, 1), settings)
 
 
 def predict(mixture: Mixture, u: np.ndarray, sqrt_q: np.ndarray | None, params) -> Mixture:

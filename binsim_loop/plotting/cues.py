@@ -27,6 +27,7 @@ def plot_itd(
     ax=None,
     error_ax=None,
     confidence_ax=None,
+    heard: np.ndarray | None = None,
 ):
     """ITD of every frame over time; below it, its error and its confidence.
 
@@ -50,6 +51,9 @@ def plot_itd(
         ``true_itd_s`` is given) and the confidence (when ``confidence`` is given).
     error_ax, confidence_ax : matplotlib Axes, optional
         Where to draw the error and the confidence when ``ax`` is given (not drawn if None).
+    heard : ndarray of bool, shape (n_frames,), optional
+        Which frames heard a source (`binsim_loop.cues.presence`): the others are drawn hollow
+        and grey.
 
     Returns
     -------
@@ -72,7 +76,19 @@ def plot_itd(
         panels = dict(zip(rows, axes, strict=True))
         ax = panels["itd"]
         error_ax, confidence_ax = panels.get("error"), panels.get("confidence")
-    ax.plot(times_s, itd_s * 1e6, ".", ms=3, color="C0", label="frame ITD")
+    heard = np.ones(len(times_s), dtype=bool) if heard is None else np.asarray(heard, bool)
+    ax.plot(times_s[heard], itd_s[heard] * 1e6, ".", ms=3, color="C0", label="frame ITD")
+    if not heard.all():
+        ax.plot(
+            times_s[~heard],
+            itd_s[~heard] * 1e6,
+            "o",
+            ms=3,
+            mfc="none",
+            mec="0.6",
+            mew=0.6,
+            label="frame that heard no source (noise alone)",
+        )
     if true_itd_s is not None:
         ax.plot(times_s, true_itd_s * 1e6, "r-", lw=1, label="calibrated ITD of the true azimuth")
     ax.set_ylabel("ITD (µs),\n> 0: right ear leads")
@@ -82,12 +98,18 @@ def plot_itd(
     if true_itd_s is not None and error_ax is not None:
         error_us = (itd_s - true_itd_s) * 1e6
         error_ax.axhline(0, color="r", lw=1)
-        error_ax.plot(times_s, error_us, ".", ms=2.5, color="C0")
-        rms = float(np.sqrt(np.mean(error_us**2)))
+        error_ax.plot(times_s[heard], error_us[heard], ".", ms=2.5, color="C0")
+        error_ax.plot(times_s[~heard], error_us[~heard], "o", ms=2.5, mfc="none", mec="0.6")
+        rms = float(np.sqrt(np.mean(error_us[heard] ** 2))) if heard.any() else float("nan")
         error_ax.set_ylabel("error (µs)")
         error_ax.grid(True, alpha=0.3)
         error_ax.text(
-            0.01, 0.95, f"RMS {rms:.1f} µs", transform=error_ax.transAxes, va="top", fontsize=8
+            0.01,
+            0.95,
+            f"RMS {rms:.1f} µs" + ("" if heard.all() else " (frames that heard a source)"),
+            transform=error_ax.transAxes,
+            va="top",
+            fontsize=8,
         )
         last = error_ax
     if confidence is not None and confidence_ax is not None:

@@ -41,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from binsim_loop.cues.itd_model import DEFAULT_SOUND_SPEED as SOUND_SPEED
 from binsim_loop.errors import UserError
 from binsim_loop.geometry import azimuth, world_to_head
 from binsim_loop.plotting.run import CHI2_99, world_axes_ellipse
@@ -153,6 +154,11 @@ def _ellipse_params(mean, cov, prob_scale=CHI2_99):
     return e.center, e.width, e.height, e.angle
 
 
+def _heard_nothing(record) -> np.ndarray:
+    """Steps whose listening window was analysed and did not update the belief, shape (K+1,)."""
+    return np.isfinite(record.heard_share) & ~record.updated
+
+
 class RunFrames:
     """The video's pictures: a figure on the Agg canvas, drawn for any time of the run.
 
@@ -173,6 +179,8 @@ class RunFrames:
         Corners ``(y, z)`` of the room's walls in the world frame, drawn as a closed line.
     title : str
     settings : VideoSettings
+    activity : binsim_loop.audio.activity.Activity, optional
+        When the source plays (its star is hollow while the head does not hear it).
     """
 
     def __init__(
@@ -185,6 +193,7 @@ class RunFrames:
         walls=None,
         title: str = "",
         settings: VideoSettings | None = None,
+        activity=None,
     ):
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
@@ -194,6 +203,7 @@ class RunFrames:
         self.duration_s = float(duration_s)
         self.source = np.asarray(source_world, dtype=float)
         self.record = record
+        self.activity = None if activity is None or activity.always else activity
         dpi = 100
         w, h = self.settings.width, self.settings.height
         self.figure = Figure(figsize=(w / dpi, h / dpi), dpi=dpi)
@@ -266,7 +276,11 @@ class RunFrames:
                 lw=2.5,
                 label="walls",
             )
-        ax.plot(self.source[1], self.source[0], "k*", ms=14, label="source", zorder=4)
+        self.source_star = ax.plot(
+            self.source[1], self.source[0], "k*", ms=14, label="source", zorder=4
+        )[0]
+        if self.activity is not None:  # filled while its sound reaches the head, else hollow
+            self._animated.append(self.source_star)
         # the head: to scale, but never smaller than 1.6 % of the view
         self.head_radius = max(HEAD_RADIUS_M, 0.016 * 2 * half)
         self.path_line = ax.plot([], [], "-", color="0.35", lw=1.2, label="head's path")[0]
@@ -300,6 +314,9 @@ class RunFrames:
             Line2D([], [], color="0.35", lw=1.2),
         ]
         labels = ["source", "head (nose: front)", "left ear", "right ear", "path so far"]
+        if self.activity is not None:
+            handles[0] = Line2D([], [], marker="*", color="k", mfc="none", ms=10, lw=0)
+            labels[0] = "source (hollow: silent)"
         if walls is not None:
             handles.append(Line2D([], [], color="0.2", lw=2.5))
             labels.append("walls")
@@ -346,6 +363,11 @@ class RunFrames:
             [], [], "o-", color="C0", ms=3, lw=1.6, label="planner's Gaussian"
         )[0]
         self._per_step.append(self.entropy_line)
+        self.unheard_marks = ax.plot(
+            [], [], "o", mfc="white", mec="C3", mew=1.4, ms=6, lw=0,
+            label="heard nothing: belief only predicted",
+        )[0]  # fmt: skip
+        self._per_step.append(self.unheard_marks)
         self.mixture_line = None
         if np.any(rec.components > 1):
             self.mixture_line = ax.plot(
@@ -503,6 +525,8 @@ class RunFrames:
         for artist in self._step_artists:
             artist.set_animated(True)
         self.entropy_line.set_data(rec.t_s[: k + 1], rec.entropy[: k + 1])
+        unheard = np.flatnonzero(_heard_nothing(rec)[: k + 1])
+        self.unheard_marks.set_data(rec.t_s[unheard], rec.entropy[unheard])
         if self.mixture_line is not None:
             self.mixture_line.set_data(rec.t_s[: k + 1], rec.mixture_entropy[: k + 1])
         self._draw_likelihood(k)
@@ -510,7 +534,13 @@ class RunFrames:
     def _draw_likelihood(self, k: int) -> None:
         rec = self.record
         row = None if rec.likelihood is None else rec.likelihood[k]
-        if row is None or not np.all(np.isfinite(row)) or rec.likelihood_grid is None:
+        if _heard_nothing(rec)[k]:
+            self.likelihood_line.set_data([], [])
+            self.likelihood_title.set_text(
+                f"the listen that ended at t = {rec.t_s[k]:.2f} s heard nothing "
+                f"({100 * rec.heard_share[k]:.0f} % of its frames): no update"
+            )
+        elif row is None or not np.all(np.isfinite(row)) or rec.likelihood_grid is None:
             self.likelihood_line.set_data([], [])
             self.likelihood_title.set_text(f"step {k}: no measurement yet")
         else:
@@ -530,6 +560,11 @@ class RunFrames:
             w = np.asarray(m["weights"], dtype=float)
             self.component_marks.set_offsets(np.column_stack([theta_c, np.full(len(w), 1.06)]))
             self.component_marks.set_sizes(15 + 85 * w / max(w.max(), 1e-12))
+
+    def _source_heard(self, t_s: float, head_yz: np.ndarray) -> bool:
+        """Whether the source's sound reaches the head at ``t_s`` (about its delay r/c)."""
+        r = float(np.hypot(*(self.source - head_yz)))
+        return bool(self.activity.plays(t_s - r / SOUND_SPEED)[0])
 
     # -- per frame: the head --------------------------------------------------------------------
     def _draw_head(self, t_s: float) -> None:
@@ -556,6 +591,11 @@ class RunFrames:
         else:
             what = "moving" if moving else "still"
         self.clock.set_text(f"t = {t_s:5.2f} s  {what}")
+        if self.activity is not None:
+            heard = self._source_heard(t_s, centre)
+            self.source_star.set_markerfacecolor("k" if heard else "none")
+            if not heard:
+                self.clock.set_text(f"t = {t_s:5.2f} s  {what}, source silent")
         for cursor in self.cursors:
             cursor.set_xdata([t_s, t_s])
         if self.record is None:
@@ -671,6 +711,7 @@ def write_video(
     title: str = "",
     settings: VideoSettings | None = None,
     progress: Callable[[int, int], None] | None = None,
+    activity=None,
 ) -> VideoInfo:
     """Draw and encode the video of a run or a render, atomically (`outputs.replacing`).
 
@@ -696,6 +737,9 @@ def write_video(
     settings : VideoSettings, optional
     progress : callable, optional
         ``progress(frames_done, frames)``.
+    activity : binsim_loop.audio.activity.Activity, optional
+        When the source plays: the source's star is hollow while its sound does not reach the
+        head (default: it always plays).
 
     Returns
     -------
@@ -718,7 +762,9 @@ def write_video(
     fps = settings.fps
     n_frames = max(int(round(audio.shape[1] / rate * fps)), 1)
     levels = None if record is not None else ear_levels(scaled, rate, 0.1)
-    frames = RunFrames(track, duration_s, source_world, record, levels, walls, title, settings)
+    frames = RunFrames(
+        track, duration_s, source_world, record, levels, walls, title, settings, activity
+    )
     with replacing(path) as tmp:
         with av.open(str(tmp), "w", format="mp4", options={"movflags": "+faststart"}) as out:
             video = out.add_stream("libx264", rate=fps)

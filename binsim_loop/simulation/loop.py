@@ -26,10 +26,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from binsim_loop.audio.activity import Activity
 from binsim_loop.audio.render import PoseTrack
 from binsim_loop.audio.signals import WhiteNoise, noise_key, noise_rms_for_snr
-from binsim_loop.cues import AzimuthMixture
 from binsim_loop.cues.itd_model import ItdModel
+from binsim_loop.cues.presence import NOISELESS_FLOOR_DB, Listening
 from binsim_loop.estimation import gmukf, ukf
 from binsim_loop.estimation.gmukf import Mixture, MixtureSettings
 from binsim_loop.geometry import (
@@ -189,12 +190,15 @@ class RunResult:
     fs : float, Hz, optional
     track : PoseTrack, optional
         The head's keyframes (the motion that was rendered).
+    activity : Activity, optional
+        When the source played (audio mode; None: always).
     """
 
     record: RunRecord
     ears: np.ndarray | None = None
     fs: float | None = None
     track: PoseTrack | None = None
+    activity: Activity | None = None
 
 
 def choose_controls(
@@ -458,12 +462,13 @@ def run_model_loop(
     progress(0, settings.steps)
     for k in range(settings.steps + 1):
         cov = sqrt_cov @ sqrt_cov.T
+        measured = {"updated": k > 0, "playing": 1.0 if k > 0 else float("nan")}
         if k == settings.steps:
-            log.add(k * settings.dt, pose, mean, cov)
+            log.add(k * settings.dt, pose, mean, cov, **measured)
             break
         planned, expected, ms = decide(mean, cov, pose=pose)
         u = kept_on_floor(settings.floor, pose, planned)
-        log.add(k * settings.dt, pose, mean, cov, u, expected, ms, cut=u is not planned)
+        log.add(k * settings.dt, pose, mean, cov, u, expected, ms, cut=u is not planned, **measured)
         pose = pose_after_control(pose, u)
         mean, sqrt_cov = ukf.predict(mean, sqrt_cov, u, settings.sqrt_q, settings.params)
         x_true = world_to_head(settings.source_world, pose)
@@ -478,15 +483,20 @@ def run_audio_loop(
     itd_model: ItdModel,
     render: Callable[[PoseTrack, int, int], np.ndarray],
     fs: float,
-    listen: Callable[[np.ndarray], AzimuthMixture],
+    listen: Callable[[np.ndarray, float], Listening],
     prior: Mixture | None,
     range_m: tuple[float, float],
     n_ranges: int,
     snr_db: float | None,
     seed: int,
     progress: Callable[[int, int], None] = _progress_noop,
+    reference_render: Callable[[PoseTrack, int, int], np.ndarray] | None = None,
+    source_on: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
 ) -> RunResult:
     """Audio mode: renderer → cues → GMsrUKF → planner, every step.
+
+    A listening window updates the belief only with the frames that heard the source
+    (`binsim_loop.cues.presence`); a window with too few of them leaves the belief predicted.
 
     Parameters
     ----------
@@ -499,17 +509,26 @@ def run_audio_loop(
         chunks, see `binsim_loop.audio.render`).
     fs : float, Hz
     listen : callable
-        Ear signals of one listening window, shape (2, m), → ``(AzimuthMixture, likelihood)``
-        (the pseudo-likelihood on the cue grid, recorded step by step).
+        ``listen(ears, n_window, noise_rms)``: the ear signals of one step, shape (2, m), whose
+        last ``n_window`` samples are the listening window (the rest, the head moving, is its
+        history), and the sensor noise's RMS per ear the listener tests them against →
+        `Listening`.
     prior : Mixture or None
         The initial belief in F_0; None: listen first (``prior.kind = "listen"``) and build
-        the mixture from that pseudo-likelihood (`gmukf.initial_mixture`).
+        the mixture from the first window that hears the source (`gmukf.initial_mixture`);
+        until then the belief is uniform in azimuth (`gmukf.unheard_mixture`).
     range_m : (float, float), m
     n_ranges : int
     snr_db : float or None
-        Sensor noise relative to the clean ears' power of the first step.
+        Sensor noise relative to the clean ears' power of the first step, the source playing.
     seed : int
     progress : callable, optional
+    reference_render : callable, optional
+        As ``render``, with the source playing throughout: the ears the SNR refers to (default
+        ``render``, for a source that always plays).
+    source_on : callable, optional
+        ``source_on(times_s, pose) -> bool``: whether the source's direct sound reaches a head
+        still at ``pose`` at those times (the truth the record keeps); default always.
 
     Returns
     -------
@@ -522,54 +541,61 @@ def run_audio_loop(
     pose = np.asarray(settings.initial_pose, dtype=float)
     times, poses = [0.0], [pose]
     chunks: list[np.ndarray] = []
-    noise_rms = None
+    levels: dict[str, float] = {}
     noise = WhiteNoise(noise_key(noise_rng), channels=2)  # random access, as in a render
 
     def hear(t0: float, t1: float) -> np.ndarray:
-        nonlocal noise_rms
         track = PoseTrack(np.array(times), np.array(poses))
         start, stop = int(round(t0 * fs)), int(round(t1 * fs))
         clean = render(track, start, stop)
-        if snr_db is None:
-            chunks.append(clean)
-            return clean
-        if noise_rms is None:
-            noise_rms = noise_rms_for_snr(clean, snr_db)
-        heard = clean + noise_rms * noise.samples(start, stop)
+        if not levels:  # the first step fixes the noise from the source playing
+            reference = clean if reference_render is None else reference_render(track, start, stop)
+            levels["noise"] = 0.0 if snr_db is None else noise_rms_for_snr(reference, snr_db)
+            quiet = noise_rms_for_snr(reference, NOISELESS_FLOOR_DB)
+            levels["floor"] = quiet if snr_db is None else levels["noise"]
+        heard = clean if snr_db is None else clean + levels["noise"] * noise.samples(start, stop)
         chunks.append(heard)
         return heard
 
+    def truth(window_start: float, listening: Listening, at: np.ndarray) -> float:
+        if source_on is None:
+            return 1.0
+        return float(np.mean(source_on(window_start + listening.frame_times_s, at)))
+
     t = 0.0
+    heard_once = True
+    window = {"likelihood": None, "heard_share": np.nan, "updated": False, "playing": np.nan}
     if prior is None:
-        heard = hear(0.0, listen_s)
-        modes, likelihood = listen(heard)
-        mixture = gmukf.initial_mixture(modes, range_m, n_ranges, settings.mixture)
+        first = hear(0.0, listen_s)
+        listening = listen(first, first.shape[1], levels["floor"])
+        heard_once = listening.updates
+        if heard_once:
+            mixture = gmukf.initial_mixture(listening.modes, range_m, n_ranges, settings.mixture)
+        else:
+            mixture = gmukf.unheard_mixture(range_m, settings.mixture)
+        window = {
+            "likelihood": listening.likelihood,
+            "heard_share": listening.heard_share,
+            "updated": listening.updates,
+            "playing": truth(0.0, listening, pose),
+        }
         t = listen_s
         times.append(t)
         poses.append(pose)
     else:
-        mixture, likelihood = prior, None
+        mixture = prior
     decide = _Decider(settings, itd_model, plan_rng)
     log = StepLog(settings.source_world)
     progress(0, settings.steps)
     for k in range(settings.steps + 1):
         mean, cov = gmukf.handoff(mixture, settings.handoff)
         if k == settings.steps:
-            log.add(t, pose, mean, cov, mixture=mixture, likelihood=likelihood)
+            log.add(t, pose, mean, cov, mixture=mixture, **window)
             break
         planned, expected, ms = decide(mean, cov, mixture, pose)
         u = kept_on_floor(settings.floor, pose, planned)
         log.add(
-            t,
-            pose,
-            mean,
-            cov,
-            u,
-            expected,
-            ms,
-            cut=u is not planned,
-            mixture=mixture,
-            likelihood=likelihood,
+            t, pose, mean, cov, u, expected, ms, cut=u is not planned, mixture=mixture, **window
         )
         new_pose = pose_after_control(pose, u)
         move_end = t + max(dt - listen_s, 0.0)
@@ -579,12 +605,22 @@ def run_audio_loop(
         times.append(t + dt)
         poses.append(new_pose)
         heard = hear(t, t + dt)
-        window = heard[:, -int(round(listen_s * fs)) :]
+        n_window = int(round(listen_s * fs))
         mixture = gmukf.predict(mixture, u, settings.sqrt_q, settings.params)
-        modes, likelihood = listen(window)
-        mixture = gmukf.update(mixture, modes, settings.mixture)
+        listening = listen(heard, n_window, levels["floor"])
+        if listening.updates and not heard_once:  # the first window that hears: a listen prior
+            mixture = gmukf.initial_mixture(listening.modes, range_m, n_ranges, settings.mixture)
+            heard_once = True
+        elif listening.updates:
+            mixture = gmukf.update(mixture, listening.modes, settings.mixture)
+        window = {
+            "likelihood": listening.likelihood if listening.updates else window["likelihood"],
+            "heard_share": listening.heard_share,
+            "updated": listening.updates,
+            "playing": truth(t + dt - n_window / fs, listening, new_pose),
+        }
         pose, t = new_pose, t + dt
         progress(k + 1, settings.steps)
-    record = log.build(time.perf_counter() - t_start, {"noise_rms": noise_rms or 0.0})
+    record = log.build(time.perf_counter() - t_start, {"noise_rms": levels.get("noise", 0.0)})
     track = PoseTrack(np.array(times), np.array(poses))
     return RunResult(record, ears=np.concatenate(chunks, axis=1), fs=fs, track=track)

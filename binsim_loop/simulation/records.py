@@ -45,8 +45,10 @@ __all__ = [
 ]
 
 #: Columns of ``steps.csv``: the documented ones first, then the number of mixture components,
-#: the entropy of the Gaussian moment-matched to the whole mixture, and whether the step's
-#: translation was shortened to keep the head off a wall.
+#: the entropy of the Gaussian moment-matched to the whole mixture, whether the step's
+#: translation was shortened to keep the head off a wall, and of the listening window that led
+#: to the row's belief: the share of its frames that heard the source, whether it updated the
+#: belief, and the share during which the source's direct sound truly reached the head.
 STEP_COLUMNS = [
     "k",
     "t_s",
@@ -65,10 +67,13 @@ STEP_COLUMNS = [
     "components",
     "mixture_entropy_nats",
     "step_cut",
+    "heard_share",
+    "updated",
+    "playing_share",
 ]
 
 #: Version of the saved schema (``runs/*.json``); a saved run of another version is recomputed.
-SCHEMA = 2
+SCHEMA = 3
 
 
 class RecordError(ValueError):
@@ -181,7 +186,16 @@ _ARRAYS = {
     "planner_ms": ((), float),
     "components": ((), int),
     "mixture_entropy": ((), float),
+    "heard_share": ((), float),
+    "updated": ((), bool),
+    "playing_share": ((), float),
 }
+
+
+#: The columns of ``steps.csv`` left blank where no listening window was analysed.
+_LISTENING_COLUMNS = ("heard_share", "playing_share")
+#: What a record built without its listening columns holds there: no window analysed.
+_LISTENING_DEFAULTS = {"heard_share": np.nan, "updated": False, "playing_share": np.nan}
 
 
 @dataclass(frozen=True, eq=False)
@@ -217,6 +231,17 @@ class RunRecord:
         Gaussian components of the belief.
     mixture_entropy : ndarray, shape (K+1,), nats
         Of the Gaussian moment-matched to the whole belief.
+    heard_share : ndarray, shape (K+1,), optional
+        Share of the frames of the listening window that led to the belief at k (the window at
+        the end of step k - 1; row 0: a ``listen`` prior's first window) that heard the source
+        (`binsim_loop.cues.presence`); NaN where no window was analysed (row 0 of a Gaussian
+        prior, model mode).
+    updated : ndarray of bool, shape (K+1,), optional
+        Whether that window (or model mode's measurement) updated the belief.
+    playing_share : ndarray, shape (K+1,), optional
+        Share of that window during which the source's direct sound reached the head (the
+        truth, from ``source.activity``); NaN where no window was analysed. The three default
+        to "no window analysed" when left out.
     source_world : ndarray, shape (2,), m
         The true source.
     wall_s : float, s
@@ -252,6 +277,9 @@ class RunRecord:
     components: np.ndarray
     mixture_entropy: np.ndarray
     source_world: np.ndarray
+    heard_share: np.ndarray | None = None
+    updated: np.ndarray | None = None
+    playing_share: np.ndarray | None = None
     wall_s: float = 0.0
     identity: RunIdentity | None = None
     extra: dict = field(default_factory=dict)
@@ -262,6 +290,10 @@ class RunRecord:
     goal_tolerance_m: float = 0.1
 
     def __post_init__(self):
+        n = len(np.atleast_1d(self.t_s))
+        for name, fill in _LISTENING_DEFAULTS.items():  # a record built without them
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.full(n, fill))
         n = None
         for name, (shape, dtype) in _ARRAYS.items():
             array = np.array(getattr(self, name), dtype=dtype)
@@ -329,6 +361,16 @@ class RunRecord:
         return None if self.identity is None else self.identity.scenario.get("seed")
 
     @property
+    def updates(self) -> int:
+        """How many listening windows (or model measurements) updated the belief."""
+        return int(np.count_nonzero(self.updated))
+
+    @property
+    def windows(self) -> int:
+        """How many listening windows were analysed (or model measurements drawn)."""
+        return int(np.count_nonzero(self.updated | np.isfinite(self.heard_share)))
+
+    @property
     def steps_cut(self) -> int:
         """How many steps were shortened to keep the head off a wall."""
         return int(np.count_nonzero(self.step_cut))
@@ -359,7 +401,7 @@ class RunRecord:
         return STEP_COLUMNS + (["goal_distance_m"] if self.goal_world is not None else [])
 
     def step_rows(self) -> list[list]:
-        """The rows of ``steps.csv`` (`step_columns`), degrees at the edge."""
+        """The rows of ``steps.csv`` (`step_columns`), degrees at the edge (NaN: not defined)."""
         goal = self.goal_distance_m
         rows = []
         for k in range(len(self.t_s)):
@@ -382,9 +424,26 @@ class RunRecord:
                     int(self.components[k]),
                     float(self.mixture_entropy[k]),
                     int(self.step_cut[k]),
+                    float(self.heard_share[k]),
+                    int(self.updated[k]),
+                    float(self.playing_share[k]),
                 ]
                 + ([] if goal is None else [float(goal[k])])
             )
+        return rows
+
+    def csv_rows(self) -> list[list]:
+        """`step_rows` as ``steps.csv`` writes them.
+
+        The listening columns are blank where no window was analysed; NaN stays only where a
+        step has no next step.
+        """
+        blank = [self.step_columns.index(c) for c in _LISTENING_COLUMNS]
+        rows = self.step_rows()
+        for row in rows:
+            for i in blank:
+                if row[i] != row[i]:  # NaN
+                    row[i] = ""
         return rows
 
     def summary(self) -> dict:
@@ -399,6 +458,9 @@ class RunRecord:
             "final_estimate_world": self.estimate_world[-1].tolist(),
             "planner_ms_median": self.planner_ms_median,
             "steps_cut": self.steps_cut,
+            "updates": self.updates,
+            "updates_skipped": self.windows - self.updates,
+            "heard_nothing": self.updates == 0,
             "wall_s": self.wall_s,
             **self._goal_summary(),
         }
@@ -518,6 +580,9 @@ class StepLog:
         cut: bool = False,
         mixture=None,
         likelihood: np.ndarray | None = None,
+        heard_share: float = float("nan"),
+        updated: bool = False,
+        playing: float = float("nan"),
     ) -> None:
         """Log the state at a step (the belief in the head frame of ``pose``) and its decision.
 
@@ -539,6 +604,13 @@ class StepLog:
             The whole belief (audio mode): its components, count and moment-matched entropy.
         likelihood : ndarray, shape (n_grid,), optional
             The pseudo-likelihood the belief was last updated with (audio mode).
+        heard_share : float
+            Share of the frames of the window that led to this belief that heard the source
+            (NaN: no window).
+        updated : bool
+            Whether that window (or model measurement) updated the belief.
+        playing : float
+            Share of that window during which the source's direct sound reached the head.
         """
         from binsim_loop.estimation import gmukf
 
@@ -562,6 +634,9 @@ class StepLog:
             "planner_ms": float(ms),
             "components": components,
             "mixture_entropy": float(ukf.gaussian_entropy(mixture_cov)),
+            "heard_share": float(heard_share),
+            "updated": bool(updated),
+            "playing_share": float(playing),
         }
         for name, value in values.items():
             self.rows[name].append(value)

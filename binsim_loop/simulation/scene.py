@@ -7,12 +7,14 @@ for the pure modules (`render`, `cues`, the filters and the planner).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from binsim_loop.audio.activity import Activity, GatedSignal, envelope_activity
 from binsim_loop.audio.hrir import HrirSet
 from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource, add_sensor_noise
 from binsim_loop.audio.room import Shoebox, on_floor, render_room, room_floor, room_model
@@ -20,15 +22,23 @@ from binsim_loop.audio.signals import BandpassNoise, bandpass_noise, noise_key, 
 from binsim_loop.audio.sofa_io import load_hrir_rings, load_hrir_set
 from binsim_loop.audio.wav import open_wav_signal
 from binsim_loop.cues import (
-    AzimuthMixture,
     calibrate,
     calibrate_sharpness,
-    gcc_likelihood,
-    hrtf_likelihood,
+    frame_spectra,
+    frame_times,
+    gcc_likelihood_of_spectra,
+    hrtf_likelihood_of_spectra,
     mixture_summary,
 )
 from binsim_loop.cues.calibration import MIN_SIGMA_EXACT_DEG, MIN_SIGMA_MODEL_DEG
 from binsim_loop.cues.itd_model import ItdModel
+from binsim_loop.cues.presence import (
+    NOISELESS_FLOOR_DB,
+    Listening,
+    frame_energy,
+    heard_frames,
+    min_heard_frames,
+)
 from binsim_loop.errors import ScenarioError
 from binsim_loop.estimation.gmukf import MixtureSettings, mixture_from_gaussian
 from binsim_loop.estimation.ukf import UnscentedParams
@@ -63,7 +73,10 @@ __all__ = [
     "scenario_files",
     "scenario_rings",
     "scene_renderer",
+    "scene_renderers",
     "scripted_track",
+    "source_activity",
+    "source_on_at_head",
     "source_signal",
 ]
 
@@ -145,6 +158,39 @@ def source_signal(scenario: Scenario, n_samples: int, rng: np.random.Generator):
         return open_wav_signal(src.file, scenario.audio.fs, n_samples, loop=src.loop)
     fs = scenario.audio.fs
     return BandpassNoise(fs, src.center_hz, src.bandwidth_hz, noise_key(rng), n_samples)
+
+
+def source_activity(scenario: Scenario, signal, n_samples: int) -> Activity:
+    """When the scenario's source plays (``source.activity``), on the source's clock.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    signal : ndarray or streamed signal
+        The source signal (`source_signal`): ``"signal"`` reads the intervals off its envelope.
+    n_samples : int
+        The span that matters, samples.
+
+    Returns
+    -------
+    Activity
+        Always, for ``"always"`` and for band-passed noise under ``"signal"`` (it has no
+        pauses).
+    """
+    activity = scenario.source.activity
+    if activity == "always" or (activity == "signal" and scenario.source.signal != "file"):
+        return Activity()
+    if activity == "signal":
+        period = signal.n_frames if signal.loop else None
+        return envelope_activity(signal, scenario.audio.fs, n_samples, period=period)
+    return Activity(activity)
+
+
+def heard_source(scenario: Scenario, signal, activity: Activity):
+    """The source as it plays: ``signal`` gated by explicit on-intervals, else as it is."""
+    if isinstance(scenario.source.activity, tuple):
+        return GatedSignal(signal, activity, scenario.audio.fs)
+    return signal
 
 
 def initial_pose(scenario: Scenario) -> np.ndarray:
@@ -297,7 +343,7 @@ def scene_renderer(
     scenario : Scenario
     hrir_set : HrirSet
         At the scenario's rate.
-    signal : ndarray, shape (n,)
+    signal : ndarray, shape (n,), or a streamed signal
         The source signal.
     rng : numpy.random.Generator
         Draws a room's diffuse tail (once, here).
@@ -309,17 +355,72 @@ def scene_renderer(
     callable
         Clean ear signals, shape (2, stop - start); exact in chunks.
     """
+    return scene_renderers(scenario, hrir_set, [signal], rng, memo)[0]
+
+
+def scene_renderers(
+    scenario: Scenario,
+    hrir_set: HrirSet,
+    signals: list,
+    rng: np.random.Generator,
+    memo: Memo | None = None,
+) -> list[Callable[[PoseTrack, int, int], np.ndarray]]:
+    """`scene_renderer` of several source signals in one scene (one room, one tail drawn).
+
+    Returns
+    -------
+    list of callable
+        One ``render(track, start, stop)`` per signal.
+    """
     renderer = Renderer(
         hrir_set, block=scenario.audio.block, sound_speed=scenario.planner.sound_speed
     )
     source = np.array(scenario.source.position, dtype=float)
     if scenario.room is None:
         sources = [VirtualSource(source)]
-        return lambda track, start, stop: renderer.render(signal, sources, track, start, stop)
+        return [
+            functools.partial(_render_free_field, renderer, signal, sources) for signal in signals
+        ]
     rings = scenario_rings(scenario, memo)
     room = scenario_shoebox(scenario)
     model = room_model(room, source, hrir_set, renderer.sound_speed, rng, rings)
-    return lambda track, start, stop: render_room(renderer, signal, model, track, start, stop)
+    return [functools.partial(_render_in_room, renderer, signal, model) for signal in signals]
+
+
+def _render_free_field(renderer, signal, sources, track, start, stop):
+    return renderer.render(signal, sources, track, start, stop)
+
+
+def _render_in_room(renderer, signal, model, track, start, stop):
+    return render_room(renderer, signal, model, track, start, stop)
+
+
+def source_on_at_head(scenario: Scenario, activity: Activity, r0_m: float):
+    """``source_on(times_s, pose)``: whether the direct sound reaches a still head then.
+
+    The source's clock lags the head's by the propagation delay ``(r - r₀)/c`` of the
+    renderer (`binsim_loop.audio.render`), ``r`` the distance from the source to the head.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    activity : Activity
+    r0_m : float, m
+        The HRIR set's measurement distance.
+
+    Returns
+    -------
+    callable
+        ``(times_s (n,), pose (3,)) -> bool (n,)``.
+    """
+    source = np.array(scenario.source.position, dtype=float)
+    speed = scenario.planner.sound_speed
+
+    def source_on(times_s: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        r = float(np.hypot(*(source - np.asarray(pose)[:2])))
+        return activity.plays(np.asarray(times_s) - (r - r0_m) / speed)
+
+    return source_on
 
 
 @dataclass(frozen=True)
@@ -535,8 +636,9 @@ def room_listening(inputs: CueCalibrationInputs, hrir_set: HrirSet, rings):
     return simulate
 
 
-#: SNR of the sharpness calibration when the scenario has no sensor noise, dB.
-SHARPNESS_SNR_NO_NOISE_DB = 60.0
+#: SNR of the sharpness calibration when the scenario has no sensor noise, dB (the noise floor
+#: the presence detector then assumes).
+SHARPNESS_SNR_NO_NOISE_DB = NOISELESS_FLOOR_DB
 
 
 def itd_model_for(scenario: Scenario, cues=None) -> ItdModel:
@@ -601,20 +703,44 @@ def true_source_from_prior(scenario: Scenario) -> np.ndarray:
     return head_to_world(x0, initial_pose(scenario))
 
 
-def listener(scenario: Scenario, cues) -> Callable[[np.ndarray], tuple]:
-    """Ear signals of one window → its azimuth pseudo-likelihood and that one's mixture.
+def listener(scenario: Scenario, cues) -> Callable[[np.ndarray, int, float], Listening]:
+    """Ear signals of one step → what its listening window heard.
+
+    The window is the last ``n_window`` samples; what came before it in the step (the head
+    moving) is its history. Each frame of the window is tested for the source
+    (`binsim_loop.cues.presence.heard_frames`: its band energy above the sensor noise's
+    false-alarm point, and within ``cues.tail_gate_db`` of the loudest frame of the step so
+    far, which keeps out a room's tail ringing on after the source stopped). The
+    pseudo-likelihood and its mixture are those of the frames that heard it, when there are
+    enough of them (`binsim_loop.cues.presence.min_heard_frames`).
 
     Returns
     -------
     callable
-        ``listen(ears) -> (AzimuthMixture, likelihood)``, the likelihood on ``cues.grid``
-        (shape (n_grid,), summing to 1).
+        ``listen(ears, n_window, noise_rms) -> Listening``: ``ears`` shape (2, m) with
+        ``m >= n_window``, ``noise_rms`` the sensor noise's RMS per ear (the detector's σ).
+        The likelihood is on ``cues.grid`` (shape (n_grid,), summing to 1).
     """
-    likelihood = hrtf_likelihood if scenario.cues.extractor == "hrtf" else gcc_likelihood
+    min_share = scenario.cues.min_heard_share
+    gate = 10 ** (-scenario.cues.tail_gate_db / 10)
+    if scenario.cues.extractor == "hrtf":
+        likelihood = hrtf_likelihood_of_spectra
+    else:
+        likelihood = gcc_likelihood_of_spectra
 
-    def listen(ears: np.ndarray) -> tuple[AzimuthMixture, np.ndarray]:
-        p = likelihood(ears, cues)
-        return mixture_summary(cues.grid, p), p
+    def listen(ears: np.ndarray, n_window: int, noise_rms: float) -> Listening:
+        split = ears.shape[1] - min(n_window, ears.shape[1])
+        window, before = ears[:, split:], ears[:, :split]
+        spectra = frame_spectra(window, cues)
+        n_before = split // cues.frame_len  # whole frames, ending where the window starts
+        history = frame_energy(frame_spectra(before[:, split - n_before * cues.frame_len :], cues))
+        heard = heard_frames(spectra, noise_rms, cues.presence_threshold, history, gate)
+        times = frame_times(cues, len(spectra))
+        fewest = min_heard_frames(len(heard), cues.false_alarm_rate, min_share)
+        if np.count_nonzero(heard) < fewest:
+            return Listening(heard, times)
+        p = likelihood(spectra if heard.all() else spectra[heard], cues)
+        return Listening(heard, times, mixture_summary(cues.grid, p), p)
 
     return listen
 
@@ -675,8 +801,14 @@ def _run(scenario: Scenario, progress, memo: Memo | None) -> RunResult:
     fs = scenario.audio.fs
     t_total = scenario.run.steps * scenario.run.dt + scenario.run.listen_s
     signal_rng = np.random.default_rng(np.random.SeedSequence(scenario.seed).spawn(3)[2])
-    signal = source_signal(scenario, int(np.ceil(t_total * fs)) + fs, signal_rng)
-    render = scene_renderer(scenario, hrir_set, signal, signal_rng, memo)
+    n_samples = int(np.ceil(t_total * fs)) + fs
+    signal = source_signal(scenario, n_samples, signal_rng)
+    activity = source_activity(scenario, signal, n_samples)
+    heard = heard_source(scenario, signal, activity)
+    if heard is signal:
+        render = reference = scene_renderer(scenario, hrir_set, signal, signal_rng, memo)
+    else:  # the SNR refers to the source playing
+        render, reference = scene_renderers(scenario, hrir_set, [heard, signal], signal_rng, memo)
     prior = None if scenario.prior.kind == "listen" else mixture_from_gaussian(mean, cov)
     result = run_audio_loop(
         settings,
@@ -689,8 +821,11 @@ def _run(scenario: Scenario, progress, memo: Memo | None) -> RunResult:
         scenario.prior.n_ranges,
         scenario.audio.snr_db,
         scenario.seed,
+        reference_render=reference,
+        source_on=source_on_at_head(scenario, activity, hrir_set.distance_m),
         **kwargs,
     )
+    result.activity = activity
     cue_facts = {
         "woodworth_radius_m": cues.woodworth_radius_m,
         "sine_coefficients_s": list(map(float, cues.sine_coefficients)),

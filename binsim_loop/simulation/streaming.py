@@ -11,8 +11,8 @@ samples, so a render's first seconds do not depend on its length.
 Three things are fixed before the first block, so that nothing waits for the end:
 
 - **the sensor noise** (``audio.snr_db``): its RMS is set by the clean ears' power over the
-  first `SNR_REFERENCE_S` seconds (or the whole render if shorter), as the closed loop sets it
-  by its first step;
+  first `SNR_REFERENCE_S` seconds (or the whole render if shorter), the source playing (its
+  ``source.activity`` aside), as the closed loop sets it by its first step;
 - **the source's length**: it plays on `SOURCE_RUN_ON_S` past the render's end, so a render is
   the first part of any longer one, bit for bit;
 - **the WAV's scale** (`wav_gain`): from a bound on the ears' RMS, the source's (unit) RMS ×
@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from binsim_loop.audio.activity import Activity
 from binsim_loop.audio.hrir import HrirSet, peak_gain
 from binsim_loop.audio.render import MIN_DISTANCE_M, PoseTrack
 from binsim_loop.audio.signals import WhiteNoise, noise_key, noise_rms_for_snr
@@ -141,6 +142,8 @@ class RenderStream:
         The clean ears' first ``m`` samples, already rendered (the SNR's reference): the
         blocks take them from here rather than render them twice (the same samples, since the
         renderer is exact in chunks).
+    activity : Activity
+        When the source plays (``source.activity``, on the source's clock).
     """
 
     render: Callable[[PoseTrack, int, int], np.ndarray]
@@ -153,6 +156,7 @@ class RenderStream:
     distance_m: float
     arrival_s: float
     head: np.ndarray = field(default_factory=lambda: np.zeros((2, 0)))
+    activity: Activity = field(default_factory=Activity)
 
     def _arrival(self) -> str:
         return (
@@ -200,7 +204,12 @@ class RenderStream:
             if self.noise is not None:
                 ears = ears + self.noise_rms * self.noise.samples(start, stop)
             yield ears
-        if not heard:
+        if not heard and not self.activity.never:  # a source told never to play is silent
+            if not self.activity.always:
+                raise UserError(
+                    "source.activity: the rendered ears are silent: the source plays at no "
+                    f"time its sound reaches the head within the render ({self._arrival()})"
+                )
             raise UserError(f"the rendered ears are silent: {self._arrival()}")
 
     def collect(self, block: int = STREAM_BLOCK) -> np.ndarray:
@@ -235,11 +244,13 @@ def render_stream(scenario: Scenario) -> RenderStream:
     """
     from binsim_loop.simulation.scene import (
         check_render,
+        heard_source,
         initial_pose,
         load_scenario_hrirs,
         render_duration_s,
-        scene_renderer,
+        scene_renderers,
         scripted_track,
+        source_activity,
         source_signal,
     )
 
@@ -248,15 +259,21 @@ def render_stream(scenario: Scenario) -> RenderStream:
     fs = float(scenario.audio.fs)
     hrir_set = load_scenario_hrirs(scenario)
     n = int(round(render_duration_s(scenario) * fs))
-    signal = source_signal(scenario, n + int(round(SOURCE_RUN_ON_S * fs)), rng)
+    n_source = n + int(round(SOURCE_RUN_ON_S * fs))
+    signal = source_signal(scenario, n_source, rng)
+    activity = source_activity(scenario, signal, n_source)
+    heard = heard_source(scenario, signal, activity)
     track = scripted_track(scenario)
     source = np.array(scenario.source.position, dtype=float)
-    render = scene_renderer(scenario, hrir_set, signal, rng)
+    if heard is signal:
+        render = playing = scene_renderers(scenario, hrir_set, [signal], rng)[0]
+    else:  # the SNR refers to the source playing
+        render, playing = scene_renderers(scenario, hrir_set, [heard, signal], rng)
     distance = float(np.hypot(*(source - initial_pose(scenario)[:2])))
     arrival = max(distance - hrir_set.distance_m, 0.0) / scenario.planner.sound_speed
     noise_rms, noise, reference = 0.0, None, np.zeros((2, 0))
     if scenario.audio.snr_db is not None:
-        reference = render(track, 0, min(n, int(round(SNR_REFERENCE_S * fs))))
+        reference = playing(track, 0, min(n, int(round(SNR_REFERENCE_S * fs))))
         if not np.any(reference):
             setup = RenderStream(render, track, fs, n, 0.0, None, 1.0, distance, arrival)
             raise UserError(
@@ -266,4 +283,7 @@ def render_stream(scenario: Scenario) -> RenderStream:
         noise_rms = noise_rms_for_snr(reference, scenario.audio.snr_db)
         noise = WhiteNoise(noise_key(rng), channels=2)
     gain = wav_gain(scenario, hrir_set, nearest_distance(track, source), noise_rms, signal)
-    return RenderStream(render, track, fs, n, noise_rms, noise, gain, distance, arrival, reference)
+    head = reference if heard is signal else np.zeros((2, 0))  # the heard ears' first samples
+    return RenderStream(
+        render, track, fs, n, noise_rms, noise, gain, distance, arrival, head, activity
+    )
