@@ -79,8 +79,9 @@ def test_writes_csv_and_plots(turning_recording, kemar_sofa, tmp_path, extractor
     assert status == 0
     assert "render.json" in capsys.readouterr().out
     rows = read_rows(out / "cues.csv")
-    assert list(rows[0]) == ["t_s", "itd_us", "best_azimuth_deg", "mirror_azimuth_deg"]
+    assert list(rows[0])[:4] == ["t_s", "itd_us", "best_azimuth_deg", "mirror_azimuth_deg"]
     assert len(rows) == 150  # 3 s of 20 ms frames: one row per frame
+    assert all(r["heard"] == "1" for r in rows[1:])  # the source plays throughout
     t = np.array([float(r["t_s"]) for r in rows])
     np.testing.assert_allclose(t[:2], [0.01, 0.03])
     # still head (frames whose whole 0.25 s window lies in the first second): θ = -45°; the
@@ -95,6 +96,35 @@ def test_writes_csv_and_plots(turning_recording, kemar_sofa, tmp_path, extractor
     for name in ("itd.png", "likelihood.png"):
         assert (out / name).stat().st_size > 10_000
     assert not list(out.glob(".*tmp"))
+
+
+def test_frames_of_a_pause_are_marked_unheard(kemar, tmp_path, capsys):
+    """On 1 s, off 1 s, on 1 s at 30 dB: the off second's frames are noise alone."""
+    fs = kemar.fs
+    rng = np.random.default_rng(5)
+    signal = bandpass_noise(int(3 * fs), fs, rng)
+    signal[int(fs) : int(2 * fs)] = 0.0
+    ears = Renderer(kemar).render(
+        signal, [VirtualSource(np.array([1.0, 1.0]))], PoseTrack.static(np.zeros(3))
+    )
+    on = np.concatenate([ears[:, : int(fs)], ears[:, int(2 * fs) :]], axis=1)
+    noise_rms = float(np.sqrt(np.mean(on**2))) * 10 ** (-30 / 20)
+    heard_ears = ears + noise_rms * rng.standard_normal(ears.shape)
+    soundfile.write(str(tmp_path / "binaural.wav"), heard_ears.T, int(fs), subtype="FLOAT")
+    out = tmp_path / "out"
+    args = ["cues", str(tmp_path / "binaural.wav"), "--out", str(out)]
+    assert main([*args, "--noise-rms", repr(noise_rms)]) == 0
+    rows = read_rows(out / "cues.csv")
+    t = np.array([float(r["t_s"]) for r in rows])
+    heard = np.array([r["heard"] == "1" for r in rows])
+    silent = (t > 1.03) & (t < 1.97)  # clear of the HRIRs' 12 ms ring-out
+    assert np.mean(heard[silent]) <= 0.03  # a 1 % false-alarm rate, 47 frames
+    assert np.all(heard[(t < 0.98) | (t > 2.03)])
+    # without the noise level: estimated from the quietest frames (a third of them are noise)
+    assert main([*args]) == 0
+    assert "quietest" in capsys.readouterr().err
+    estimated = np.array([r["heard"] == "1" for r in read_rows(out / "cues.csv")])
+    assert np.mean(estimated[silent]) <= 0.05 and np.mean(estimated[~silent]) > 0.95
 
 
 def test_itd_follows_the_turn(turning_recording, kemar_sofa, kemar, tmp_path):

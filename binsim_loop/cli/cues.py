@@ -112,24 +112,36 @@ def _noise_rms(args, render_json: Path, ears: np.ndarray, spectra, model) -> flo
         if not (np.isfinite(args.noise_rms) and args.noise_rms >= 0):
             raise UserError(f"--noise-rms {args.noise_rms:g}: must be a number >= 0")
         return float(args.noise_rms)
-    if render_json.is_file():
-        try:
-            info = json.loads(render_json.read_text(encoding="utf-8"))
-            noise, gain = float(info["noise_rms"]), float(info["gain"])
-            if not (np.isfinite(noise) and np.isfinite(gain) and noise >= 0 and gain > 0):
-                raise ValueError("noise_rms or gain out of range")
-        except (OSError, ValueError, KeyError, TypeError) as error:
-            raise UserError(
-                f"{render_json}: not a usable render.json ({type(error).__name__}: {error})"
-            ) from None
+    known = _render_noise(render_json) if render_json.is_file() else None
+    if known is not None:
+        noise, gain = known
         if noise > 0:
             return noise * gain
         return float(np.sqrt(np.mean(ears**2))) * 10 ** (-NOISELESS_FLOOR_DB / 20)
+    estimate = noise_rms_from_quietest(spectra, model.window, model.n_fft, model.bins)
+    if estimate is None:
+        note(
+            "the sensor noise is taken 60 dB below the WAV: it has no quiet frames to measure it "
+            "on and no noise_rms in a render.json beside it (give --noise-rms to set it)"
+        )
+        return float(np.sqrt(np.mean(ears**2))) * 10 ** (-NOISELESS_FLOOR_DB / 20)
     note(
-        "no render.json beside the WAV: the sensor noise is estimated from its quietest 5 % "
-        "of frames (give --noise-rms to set it)"
+        "the sensor noise is estimated from the WAV's quietest 5 % of frames (no noise_rms "
+        "in a render.json beside it; give --noise-rms to set it)"
     )
-    return noise_rms_from_quietest(spectra, model.window, model.n_fft, model.bins)
+    return estimate
+
+
+def _render_noise(path: Path) -> tuple[float, float] | None:
+    """``(noise_rms, gain)`` of a render.json, or None when it does not hold them both."""
+    try:
+        info = json.loads(path.read_text(encoding="utf-8"))
+        noise, gain = float(info["noise_rms"]), float(info["gain"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if not (np.isfinite(noise) and np.isfinite(gain) and noise >= 0 and gain > 0):
+        return None
+    return noise, gain
 
 
 def read_binaural_wav(path: str | Path) -> tuple[np.ndarray, float]:

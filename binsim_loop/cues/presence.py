@@ -233,12 +233,14 @@ def heard_frames_track(
 
 def noise_rms_from_quietest(
     spectra: np.ndarray, window: np.ndarray, n_fft: int, bins: np.ndarray, share: float = 0.05
-) -> float:
-    """The sensor noise's RMS estimated from the quietest frames of a recording.
+) -> float | None:
+    """The sensor noise's RMS estimated from the quietest frames of a recording, if it has any.
 
-    Taking the ``share`` quantile of the frames' band energy for that of noise alone (whose
-    ``share`` quantile per unit variance is `noise_energy_quantile` at ``1 - share``): right
-    when at least that share of the recording holds no source, an over-estimate otherwise.
+    The ``share`` quantile of the frames' band energy is taken for that of noise alone (whose
+    ``share`` quantile per unit variance is `noise_energy_quantile` at ``1 - share``), when it
+    lies at least `QUIET_CONTRAST_DB` below the median frame: a recording with pauses. A
+    recording without such quiet frames (a source playing throughout) gives None: its noise
+    cannot be told from its source.
 
     Parameters
     ----------
@@ -250,11 +252,19 @@ def noise_rms_from_quietest(
 
     Returns
     -------
-    float
+    float or None
         In the recording's units.
     """
-    low = float(np.quantile(frame_energy(spectra), share))
+    energy = frame_energy(spectra)
+    low, median = np.quantile(energy, [share, 0.5])
+    if not low < median * 10 ** (-QUIET_CONTRAST_DB / 10):
+        return None
     return float(np.sqrt(low / noise_energy_quantile(window, n_fft, bins, 1.0 - share)))
+
+
+#: The quietest frames of a recording count as noise alone when they lie this far below its
+#: median frame, dB (noise alone spreads over 2 dB or so between those two quantiles).
+QUIET_CONTRAST_DB = 10.0
 
 
 def min_heard_frames(
