@@ -5,7 +5,7 @@ import numpy as np
 from binsim_loop import dual
 from binsim_loop.estimation import ukf
 from binsim_loop.geometry import motion, rotation
-from binsim_loop.planning.rewards import _motion_maps, time_update
+from binsim_loop.planning.rewards import motion_maps, time_update
 
 # Exact maps evaluated two ways in double precision on O(1) numbers: rounding only.
 ATOL = 1e-13
@@ -52,7 +52,7 @@ def test_planner_time_update_is_motion_of_mean_and_covariance():
     transpose (Rᵀ P R)."""
     rng = np.random.default_rng(5)
     controls = np.column_stack([rng.uniform(-0.1, 0.1, (6, 2)), rng.uniform(-0.3, 0.3, 6)])
-    maps, shifts = _motion_maps(controls, np)
+    maps, shifts = motion_maps(controls, np)
     for step, u in enumerate(controls):
         a = rng.normal(size=(2, 2))
         cov, mean = a @ a.T + 0.1 * np.eye(2), rng.normal(size=2)

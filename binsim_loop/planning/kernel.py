@@ -44,8 +44,10 @@ from binsim_loop import dual
 from binsim_loop.cues.itd_model import sine_series_itd, woodworth_itd
 from binsim_loop.estimation.ukf import UnscentedParams, entropy, sigma_points
 from binsim_loop.planning.measurement import MeasurementModel
+from binsim_loop.planning.rewards import REWARDS
+from binsim_loop.planning.sigma_layout import filter_layout, paper_layout
 
-__all__ = ["KERNEL_REWARDS", "Belief", "kernel_value", "kernel_value_and_gradient"]
+__all__ = ["KERNEL_REWARDS", "Belief", "kernel_value", "kernel_value_and_gradient", "supports"]
 
 LOG_2PI_E = float(np.log(2.0 * np.pi * np.e))
 _VAR_FLOOR = float(np.finfo(float).eps)  # as in `binsim_loop.planning.rewards`
@@ -386,12 +388,10 @@ def _selection(columns: tuple, n_steps: int) -> np.ndarray:
 # the two rewards
 # ------------------------------------------------------------------------------------------------
 def _paper(belief, controls, slope):
-    from binsim_loop.planning.rewards import _paper_layout
-
     horizon = controls.shape[-2]
     batch = controls.shape[:-2]
     params, measurement, w2 = belief.params, belief.measurement, belief.w2
-    lay = _paper_layout(horizon, float(params.alpha), float(params.beta), float(params.kappa))
+    lay = paper_layout(horizon, float(params.alpha), float(params.beta), float(params.kappa))
     c, s = np.cos(controls[..., 2]), np.sin(controls[..., 2])
     const = belief.entropy + 0.5 * horizon * belief.log_2pie_r
     if horizon >= 2:
@@ -473,9 +473,7 @@ def _filter_points(horizon: int, alpha: float, beta: float, kappa: float) -> tup
     sigma points of dimension N are ``ẑ ± sqrt(N+λ) L[:, c]`` there, and ẑ itself for
     ``c = N-1`` (and the centre). Those are one UKF trajectory, last, with their weights summed.
     """
-    from binsim_loop.planning.rewards import _filter_layout
-
-    weights, columns, coefs = _filter_layout(horizon, alpha, beta, kappa)
+    weights, columns, coefs = filter_layout(horizon, alpha, beta, kappa)
     centre = (coefs == 0.0) | (columns >= horizon - 1)
     arrays = (
         np.append(weights[~centre], weights[centre].sum()),
@@ -644,8 +642,6 @@ def kernel_value_and_gradient(
 
 def supports(reward: Any) -> str | None:
     """The kernel's name for ``reward`` (a name or one of the rewards' functions), or None."""
-    from binsim_loop.planning.rewards import REWARDS
-
     if isinstance(reward, str):
         return reward if reward in _KERNELS else None
     for name, fn in REWARDS.items():

@@ -49,9 +49,7 @@ Woodworth kink (a sigma point exactly at θ = ±90°) the derivative is that of
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -61,6 +59,7 @@ from binsim_loop.dual import array_namespace
 from binsim_loop.estimation.ukf import DEFAULT_PARAMS, UnscentedParams, entropy, sigma_points
 from binsim_loop.geometry import motion
 from binsim_loop.planning.measurement import MeasurementModel
+from binsim_loop.planning.sigma_layout import filter_layout, paper_layout
 
 __all__ = [
     "REWARDS",
@@ -69,6 +68,7 @@ __all__ = [
     "filter_expected_entropy",
     "paper_expected_entropy",
     "reward_function",
+    "motion_maps",
     "time_update",
     "value_and_gradient",
 ]
@@ -84,13 +84,15 @@ Reward = Callable[[Any, np.ndarray, np.ndarray, MeasurementModel, UnscentedParam
 # ------------------------------------------------------------------------------------------------
 # the UKF on the state vector (m_y, m_z, P_00, P_10, P_11)
 # ------------------------------------------------------------------------------------------------
-def _motion_maps(controls: Any, xp: Any) -> tuple[Any, Any]:
+def motion_maps(controls: Any, xp: Any) -> tuple[Any, Any]:
     """The time update of every step as ``s' = A (s - t)`` on the state vector.
 
     Parameters
     ----------
     controls : ndarray or Dual, shape (..., N, 3)
+        ``(T_y, T_z, φ)`` per step, m, m, rad.
     xp : module
+        The array namespace of ``controls`` (`binsim_loop.dual.array_namespace`).
 
     Returns
     -------
@@ -147,7 +149,7 @@ def time_update(state: Any, maps: Any, shifts: Any) -> Any:
     state : ndarray or Dual, shape (..., M, 5)
         ``(m_y, m_z, P_00, P_10, P_11)`` of M trajectories (m, m²).
     maps : ndarray or Dual, shape (..., 5, 5)
-        One step of `_motion_maps`.
+        One step of `motion_maps`.
     shifts : ndarray or Dual, shape (..., 5)
 
     Returns
@@ -266,47 +268,6 @@ def _initial_state(mean: np.ndarray, sqrt_cov: np.ndarray) -> np.ndarray:
 # ------------------------------------------------------------------------------------------------
 # the paper's reward, eqs. (8)-(9)
 # ------------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class _PaperLayout:
-    """Static description of the UKF trajectories of J_N for a horizon N (cached)."""
-
-    weight: np.ndarray  # (M,) W_j of each trajectory i >= 2 (i descending)
-    column: np.ndarray  # (M,) column of L giving the offset of the sigma point
-    coefficient: np.ndarray  # (M, N-1) ± sqrt(d+λ_d), masked to the first d = i-1 entries
-    n_ge: tuple[int, ...]  # n_ge[l] = number of trajectories with i >= l, l = 0..N+1
-
-
-@functools.lru_cache(maxsize=64)
-def _paper_layout(horizon: int, alpha: float, beta: float, kappa: float) -> _PaperLayout:
-    params = UnscentedParams(alpha, beta, kappa)
-    weights, columns, coefs, horizons = [], [], [], []
-    for i in range(horizon, 1, -1):
-        d = i - 1
-        w = params.weights(d)
-        for j in range(2 * d + 1):
-            if w.mean[j] == 0.0:
-                continue  # eq. (8) term with zero weight: skipped, exactly
-            coef = np.zeros(horizon - 1)
-            col = 0
-            if j > 0:
-                col = (j - 1) % d
-                coef[:d] = (1.0 if j <= d else -1.0) * w.scale
-            weights.append(w.mean[j])
-            columns.append(col)
-            coefs.append(coef)
-            horizons.append(i)
-    horizons_arr = np.array(horizons, dtype=int)
-    n_ge = tuple(int(np.sum(horizons_arr >= lvl)) for lvl in range(horizon + 2))
-    arrays = (
-        np.array(weights, dtype=float),
-        np.array(columns, dtype=int),
-        np.array(coefs, dtype=float).reshape(len(weights), horizon - 1),
-    )
-    for array in arrays:
-        array.flags.writeable = False  # cached: shared by every caller
-    return _PaperLayout(*arrays, n_ge)
-
-
 def paper_expected_entropy(
     controls: Any,
     mean: np.ndarray,
@@ -337,13 +298,13 @@ def paper_expected_entropy(
         controls = np.asarray(controls, dtype=float)
     xp = array_namespace(controls)
     horizon = controls.shape[-2]
-    lay = _paper_layout(horizon, float(params.alpha), float(params.beta), float(params.kappa))
+    lay = paper_layout(horizon, float(params.alpha), float(params.beta), float(params.kappa))
     h, r = measurement.h, measurement.noise_variance_s2
     w2 = params.weights(2)
     mean = np.asarray(mean, dtype=float)
     sqrt_cov = np.asarray(sqrt_cov, dtype=float)
     const = float(entropy(sqrt_cov)) + 0.5 * horizon * np.log(2.0 * np.pi * np.e * r)
-    maps, shifts = _motion_maps(controls, xp)
+    maps, shifts = motion_maps(controls, xp)
 
     if horizon >= 2:
         # eq. (8): UT of N(x̂_k, P_k) through the motions and h, for z_{k+1..k+N-1}
@@ -386,23 +347,6 @@ def paper_expected_entropy(
 # ------------------------------------------------------------------------------------------------
 # the filter-consistent reward
 # ------------------------------------------------------------------------------------------------
-@functools.lru_cache(maxsize=64)
-def _filter_layout(horizon: int, alpha: float, beta: float, kappa: float):
-    """Weights (B,), columns (B,) and coefficients (B,) of the non-zero sigma points of dim N."""
-    w = UnscentedParams(alpha, beta, kappa).weights(horizon)
-    weights, columns, coefs = [], [], []
-    for j in range(2 * horizon + 1):
-        if w.mean[j] == 0.0:
-            continue  # zero weight: no term, no gradient
-        weights.append(w.mean[j])
-        columns.append(0 if j == 0 else (j - 1) % horizon)
-        coefs.append(0.0 if j == 0 else (1.0 if j <= horizon else -1.0) * w.scale)
-    arrays = np.array(weights), np.array(columns, dtype=int), np.array(coefs)
-    for array in arrays:
-        array.flags.writeable = False  # cached: shared by every caller
-    return arrays
-
-
 def filter_expected_entropy(
     controls: Any,
     mean: np.ndarray,
@@ -434,14 +378,14 @@ def filter_expected_entropy(
         controls = np.asarray(controls, dtype=float)
     xp = array_namespace(controls)
     horizon = controls.shape[-2]
-    weights, columns, coefs = _filter_layout(
+    weights, columns, coefs = filter_layout(
         horizon, float(params.alpha), float(params.beta), float(params.kappa)
     )
     h, r = measurement.h, measurement.noise_variance_s2
     w2 = params.weights(2)
     mean = np.asarray(mean, dtype=float)
     sqrt_cov = np.asarray(sqrt_cov, dtype=float)
-    maps, shifts = _motion_maps(controls, xp)
+    maps, shifts = motion_maps(controls, xp)
     z_hat, chol = _future_measurements(
         controls, mean, sqrt_cov, h, r, params, maps, shifts, horizon, xp
     )
