@@ -5,9 +5,14 @@ import numpy as np
 import pytest
 
 from binsim_loop.geometry import Rectangle, pose_after_control
-from binsim_loop.planning.keepout import KeepOut, avoid_disc
+from binsim_loop.planning.admissible import (
+    FloorInFrame,
+    KeepOut,
+    avoid_disc,
+    project_box_disc,
+    project_on_floor,
+)
 from binsim_loop.planning.planner import ControlLimits, plan_controls
-from binsim_loop.planning.walls import FloorInFrame, project_box_disc, project_on_floor
 
 GRID_TOL = 2e-3  # the dense search's grid step, m
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from binsim_loop.geometry import Rectangle, pose_after_control
-from binsim_loop.planning.walls import FloorInFrame, project_box_disc, project_on_floor
+from binsim_loop.planning.admissible import FloorInFrame, project_box_disc, project_on_floor
 
 #: The dense search's resolution limits the comparison: 2e-3 m grid → distances within 2e-3.
 GRID_TOL = 2e-3

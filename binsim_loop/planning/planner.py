@@ -48,8 +48,13 @@ from binsim_loop.estimation.gmukf import Mixture
 from binsim_loop.estimation.ukf import DEFAULT_PARAMS, UnscentedParams, entropy
 from binsim_loop.geometry import motion
 from binsim_loop.planning import kernel
+from binsim_loop.planning.admissible import (
+    ControlLimits,
+    admissible,
+    project_controls,
+    random_admissible_controls,
+)
 from binsim_loop.planning.goal import Goal, goal_cost
-from binsim_loop.planning.keepout import KeepOut
 from binsim_loop.planning.measurement import MeasurementModel
 from binsim_loop.planning.rewards import (
     Reward,
@@ -57,7 +62,6 @@ from binsim_loop.planning.rewards import (
     reward_function,
     value_and_gradient,
 )
-from binsim_loop.planning.walls import FloorInFrame, project_on_floor, stays_admissible
 
 __all__ = [
     "ControlLimits",
@@ -75,83 +79,8 @@ __all__ = [
 #: `binsim_loop.planning.rewards.value_and_gradient` under its historical name.
 expected_entropy_and_gradient = value_and_gradient
 
-
-@dataclass(frozen=True)
-class ControlLimits:
-    """The admissible set of eq. (14): ``|T| ≤ r_max``, ``|φ| ≤ phi_max`` per step.
-
-    In a room, also: every step keeps the head on the floor (`binsim_loop.planning.walls`). With
-    a ``keep_out``, every step also keeps the head out of a disc around the believed source
-    (`binsim_loop.planning.keepout`).
-
-    Parameters
-    ----------
-    r_max : float, m
-        Largest translation per step (paper: 0.1 m).
-    phi_max : float, rad
-        Largest rotation per step (paper: 15°).
-    floor : FloorInFrame, optional
-        Where the head's centre may go, in the head frame the plan starts from; None: the
-        plane is unbounded.
-    keep_out : KeepOut, optional
-        The disc around the believed source the head's centre keeps out of, in the same frame;
-        None: none.
-    """
-
-    r_max: float = 0.1
-    phi_max: float = float(np.deg2rad(15.0))
-    floor: FloorInFrame | None = None
-    keep_out: KeepOut | None = None
-
-    def project(self, controls: np.ndarray) -> np.ndarray:
-        """The projection of eq. (14) onto this set (composed along the horizon with walls).
-
-        Parameters
-        ----------
-        controls : ndarray, shape (..., N, 3)
-            m, m, rad.
-
-        Returns
-        -------
-        ndarray, shape (..., N, 3)
-        """
-        if not self.bounded:
-            return project_controls(controls, self.r_max, self.phi_max)
-        return project_on_floor(controls, self.r_max, self.phi_max, self.floor, self.keep_out)
-
-    def project_scaled(self, v: np.ndarray) -> np.ndarray:
-        """`project` in the scaled variables ``v = u / (r_max, r_max, φ_max)`` of the descent.
-
-        Without walls in reach it is eq. (14)'s projection onto the unit disc × [-1, 1],
-        computed in those variables (bit for bit the plane's).
-        """
-        plain = project_controls(v, 1.0, 1.0)
-        if not self.bounded:
-            return plain
-        admitted = stays_admissible(plain * self.scale, self.floor, self.keep_out)
-        if np.all(admitted):
-            return plain
-        bounded = project_on_floor(
-            v * self.scale, self.r_max, self.phi_max, self.floor, self.keep_out
-        )
-        return np.where(admitted[..., None, None], plain, bounded / self.scale)
-
-    @property
-    def bounded(self) -> bool:
-        """Whether walls or a keep-out disc cut into eq. (14)'s set."""
-        return self.floor is not None or self.keep_out is not None
-
-    def __post_init__(self) -> None:
-        for name in ("r_max", "phi_max"):
-            value = float(getattr(self, name))
-            if not np.isfinite(value) or value <= 0:
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
-            object.__setattr__(self, name, value)
-
-    @property
-    def scale(self) -> np.ndarray:
-        """``(r_max, r_max, phi_max)``: the unit of each control's scaled variables."""
-        return np.array([self.r_max, self.r_max, self.phi_max])
+#: The paper's admissible set on an unbounded plane: 0.1 m and 15° per step.
+PLANE = ControlLimits()
 
 
 @dataclass(frozen=True)
@@ -259,57 +188,6 @@ class Plan:
     value_evaluations: int = 0
     gradient_evaluations: int = 0
     goal_cost: float = 0.0
-
-
-def project_controls(controls: np.ndarray, r_max: float, phi_max: float) -> np.ndarray:
-    """Eq. (14): Euclidean projection of each control onto the disc × interval set.
-
-    Parameters
-    ----------
-    controls : ndarray, shape (..., 3)
-        ``(T_y, T_z, φ)``, m, m, rad.
-    r_max : float, m
-    phi_max : float, rad
-
-    Returns
-    -------
-    ndarray, shape (..., 3)
-    """
-    controls = np.asarray(controls, dtype=float)
-    t = controls[..., :2]
-    norm = np.sqrt(np.sum(t * t, axis=-1, keepdims=True))
-    shrink = np.minimum(1.0, r_max / np.maximum(norm, 1e-300))
-    return np.concatenate([t * shrink, np.clip(controls[..., 2:], -phi_max, phi_max)], axis=-1)
-
-
-def admissible(controls: np.ndarray, r_max: float, phi_max: float, tol: float = 1e-9) -> bool:
-    """Whether every control lies in the admissible set (within ``tol``)."""
-    controls = np.asarray(controls, dtype=float)
-    radius = np.hypot(controls[..., 0], controls[..., 1])
-    return bool(np.all(radius <= r_max + tol) and np.all(np.abs(controls[..., 2]) <= phi_max + tol))
-
-
-def random_admissible_controls(
-    rng: np.random.Generator, size: tuple[int, ...], r_max: float, phi_max: float
-) -> np.ndarray:
-    """Controls drawn uniformly from the disc × interval set.
-
-    Parameters
-    ----------
-    rng : numpy.random.Generator
-    size : tuple of int
-        Leading shape, e.g. ``(n_sequences, N)``.
-    r_max : float, m
-    phi_max : float, rad
-
-    Returns
-    -------
-    ndarray, shape size + (3,)
-    """
-    radius = r_max * np.sqrt(rng.uniform(size=size))
-    angle = rng.uniform(-np.pi, np.pi, size=size)
-    phi = rng.uniform(-phi_max, phi_max, size=size)
-    return np.stack([radius * np.cos(angle), radius * np.sin(angle), phi], axis=-1)
 
 
 def _towards_belief(mean: np.ndarray, horizon: int, r_max: float, phi_max: float) -> np.ndarray:
@@ -805,7 +683,7 @@ def plan_controls(
     cov: np.ndarray,
     horizon: int,
     measurement: MeasurementModel | None = None,
-    limits: ControlLimits = ControlLimits(),
+    limits: ControlLimits = PLANE,
     params: UnscentedParams = DEFAULT_PARAMS,
     *,
     reward: str | Reward = "paper",
@@ -873,7 +751,7 @@ def plan_controls_mixture(
     mixture: Mixture,
     horizon: int,
     measurement: MeasurementModel | None = None,
-    limits: ControlLimits = ControlLimits(),
+    limits: ControlLimits = PLANE,
     params: UnscentedParams = DEFAULT_PARAMS,
     *,
     reward: str | Reward = "paper",
