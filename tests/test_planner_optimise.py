@@ -4,18 +4,18 @@ import numpy as np
 import pytest
 
 from binsim_loop.cues.itd_model import ItdModel
-from binsim_loop.estimation.ukf import DEFAULT_PARAMS
-from binsim_loop.planning.measurement import MeasurementModel
-from binsim_loop.planning.planner import (
+from binsim_loop.gaussian import Gaussian
+from binsim_loop.planning import (
     ControlLimits,
+    MeasurementModel,
     OptimiserSettings,
-    _Objective,
-    _starts,
+    Planner,
     admissible,
     expected_entropy,
     plan_controls,
     random_admissible_controls,
 )
+from binsim_loop.planning.optimiser import screen
 
 ADMISSIBLE_TOL = 1e-9
 # requirement: within 0.005 nats of the best of a dense random search
@@ -106,18 +106,24 @@ def test_screen_with_gradients_gives_the_same_starts(horizon, warm):
     # the same starts as the value-only screen, in the same order (a warm start first), with
     # the values and gradients of the objective at them
     mean, cov = PRIORS[1]
-    objective = _Objective([1.0], [mean], [np.linalg.cholesky(cov)], MODEL, DEFAULT_PARAMS, "paper")
+    planner = Planner(horizon=horizon, limits=LIMITS, measurement=MODEL)
+    objective = planner.objective(Gaussian(mean, cov))
+    pool = np.concatenate(
+        [
+            np.zeros((1, horizon, 3)),
+            random_admissible_controls(np.random.default_rng(5), (64, horizon), R_MAX, PHI_MAX),
+        ]
+    )
     extra = None
     if warm:
         extra = random_admissible_controls(np.random.default_rng(2), (horizon,), R_MAX, PHI_MAX)
-    args = (mean, horizon, R_MAX, PHI_MAX, 3, 64)
-    starts, j_zero, none = _starts(*args, np.random.default_rng(5), objective, extra)
-    fused, j_zero_fused, (j, g) = _starts(
-        *args, np.random.default_rng(5), objective, extra, None, objective.with_gradient
-    )
-    assert none is None and np.array_equal(fused, starts) and j_zero_fused == j_zero
+    plain = screen(pool, 3, objective, extra=extra)
+    fused = screen(pool, 3, objective, objective.with_gradient, extra)
+    assert plain.at_starts is None and np.array_equal(fused.starts, plain.starts)
+    assert fused.pool_values[0] == plain.pool_values[0]  # the zero sequence: "do nothing"
     if warm:
-        assert np.array_equal(fused[0], extra)
-    j_ref, g_ref = objective.with_gradient(starts)
+        assert np.array_equal(fused.starts[0], extra)
+    j, g = fused.at_starts
+    j_ref, g_ref = objective.with_gradient(plain.starts)
     assert np.allclose(j, j_ref, rtol=1e-12, atol=0)
     assert np.allclose(g, g_ref, rtol=0, atol=1e-9 * np.abs(g_ref).max())

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from binsim_loop.dual import array_namespace
+from binsim_loop.geometry import world_to_head
 
 __all__ = ["GOAL_SMOOTHING_M", "Goal", "goal_cost", "head_position_after", "head_positions"]
 
@@ -42,6 +43,22 @@ class Goal:
 
     position: np.ndarray
     weight: float
+
+    def seen_from(self, pose: np.ndarray) -> Goal:
+        """The goal, given in the world frame F_0, seen from the head at ``pose``.
+
+        Parameters
+        ----------
+        pose : ndarray, shape (3,)
+            The head's pose in F_0: ``(y, z)`` in m, heading in rad.
+
+        Returns
+        -------
+        Goal
+            The same weight; the position in the head frame of ``pose``
+            (`binsim_loop.geometry.world_to_head`).
+        """
+        return Goal(world_to_head(self.position, pose), self.weight)
 
 
 def _walk(controls: Any):
