@@ -349,10 +349,12 @@ class Planner:
         >>> from binsim_loop import Gaussian, Planner
         >>> belief = Gaussian([1.0, 1.2], [[0.1, 0.02], [0.02, 0.1]])
         >>> plan = Planner(horizon=2, reward="filter").plan(belief, rng=np.random.default_rng(1))
-        >>> bool(plan.expected_entropy < plan.entropy)
-        True
-        >>> float(np.hypot(*plan.controls[0, :2])) <= 0.1  # |T| <= r_max, m
-        True
+        >>> print(f"{plan.entropy:.3f} nats now, {plan.expected_entropy:.3f} expected after 2 steps")
+        0.515 nats now, -1.064 expected after 2 steps
+        >>> np.hypot(plan.controls[:, 0], plan.controls[:, 1]).round(6)  # |T| per step, m
+        array([0.1, 0.1])
+        >>> np.rad2deg(plan.controls[:, 2]).round(6)  # φ per step, deg: to the left, at the limit
+        array([-15., -15.])
         """
         limits, goal = self.limits, self.goal
         if pose is not None:
