@@ -37,6 +37,7 @@ from binsim_loop.planning.rewards import (
     expected_entropy,
     filter_expected_entropy,
     paper_expected_entropy,
+    reward_function,
     value_and_gradient,
 )
 
@@ -61,5 +62,6 @@ __all__ = [
     "plan_controls_mixture",
     "project_controls",
     "random_admissible_controls",
+    "reward_function",
     "value_and_gradient",
 ]

@@ -24,8 +24,8 @@ Each step's admissible set becomes the set above minus the open disc of radius Ï
 belief's mean (`KeepOut`): not convex, but its Euclidean projection is still the nearest of a
 few candidates (`avoid_disc`). The same pass as the walls' applies it, with or without a floor.
 
-This module is the leaf the optimiser, the planner and the simulation share: it imports nothing
-from the planner.
+The optimiser, the planner and the simulation share this module; of the planning layer it
+imports only the head's walk along a sequence (`binsim_loop.planning.goal.head_positions`).
 """
 
 from __future__ import annotations

@@ -423,12 +423,9 @@ class Planner:
         )
         n_polish = settings.polish_samples(horizon)
         if n_polish:
-            polished, j_polished = polish(
-                controls, j_best, objective, limits.project, rng, n_polish, limits.scale
+            controls, j_best, g_best = _polished(
+                objective, limits, rng, n_polish, controls, j_best, g_best
             )
-            if j_polished < j_best:
-                j_new, g_new = objective.with_gradient(polished)
-                controls, j_best, g_best = polished, float(j_new), g_new
         if j_best > float(chosen.pool_values[0]):
             # never worse than doing nothing (the zero sequence, first of the pool, is screened
             # but may not be a start)
@@ -556,6 +553,29 @@ def _descend(
     controls = limits.project(found.points[best] * scale)
     gradient = found.gradients[best] / scale
     return controls, float(found.values[best]), gradient, int(found.iterations[best])
+
+
+def _polished(
+    objective: Objective,
+    limits: ControlLimits,
+    rng: np.random.Generator,
+    n_polish: int,
+    controls: np.ndarray,
+    value: float,
+    gradient: np.ndarray,
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """The descent's answer polished by a random search, with its value and gradient.
+
+    Lateral beliefs put the minimum on creases of the reward (sigma points crossing the
+    Woodworth kink), where the gradient steps zig-zag short of it.
+    """
+    polished, j_polished = polish(
+        controls, value, objective, limits.project, rng, n_polish, limits.scale
+    )
+    if j_polished < value:
+        j_new, g_new = objective.with_gradient(polished)
+        return polished, float(j_new), g_new
+    return controls, value, gradient
 
 
 def _reward_name(reward: str | Reward) -> str:
