@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import functools
 import math
 import os
 import tomllib
@@ -25,10 +24,13 @@ from typing import Any
 import numpy as np
 
 from binsim_loop.errors import ScenarioError, one_line
+from binsim_loop.shipped import HRIR_FILE, shipped_hrir_path, shipped_scenario
 
 __all__ = [
+    "HRIR_FILE",
     "Scenario",
     "default_hrir_path",
+    "shipped_hrir_path",
     "shipped_scenario",
     "load_scenario",
     "parse_override",
@@ -36,28 +38,10 @@ __all__ = [
     "scenario_from_dict",
 ]
 
-HRIR_FILE = "mit_kemar_normal_pinna.sofa"
-
-
-@functools.lru_cache(maxsize=None)
-def _shipped(folder: str, package: str, name: str) -> Path:
-    """A file shipped with binsim-loop: in the checkout's ``folder``, else in the package."""
-    checkout = Path(__file__).resolve().parents[1] / folder / name
-    if checkout.is_file():
-        return checkout
-    from importlib.resources import files
-
-    return Path(str(files(package) / name))
-
 
 def default_hrir_path() -> Path:
-    """The MIT KEMAR SOFA file shipped with the package (or beside it in a checkout)."""
-    return _shipped("hrir", "binsim_loop._hrir_data", HRIR_FILE)
-
-
-def shipped_scenario(name: str) -> Path:
-    """A scenario shipped with binsim-loop, e.g. ``shipped_scenario("paper_fig2.toml")``."""
-    return _shipped("scenarios", "binsim_loop._scenarios", name)
+    """The MIT KEMAR SOFA file shipped with the package (`binsim_loop.shipped`)."""
+    return shipped_hrir_path()
 
 
 # --------------------------------------------------------------------------- bounds

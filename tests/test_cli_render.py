@@ -12,7 +12,7 @@ import soundfile
 from binsim_loop.audio.wav import HEADROOM_DB, PEAK_LEVEL
 from binsim_loop.cli import main
 from binsim_loop.scenario import load_scenario
-from binsim_loop.simulation.scene import render_scenario
+from binsim_loop.simulation.streaming import render_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -153,7 +153,7 @@ def test_the_floor_follows_the_listeners_model(tmp_path):
     import shutil
 
     from binsim_loop.scenario import load_scenario
-    from binsim_loop.simulation.scene import CueCalibrationInputs
+    from binsim_loop.simulation.build import calibration_inputs
 
     root = Path(__file__).resolve().parents[1]
     fig2 = root / "scenarios" / "paper_fig2.toml"
@@ -161,7 +161,7 @@ def test_the_floor_follows_the_listeners_model(tmp_path):
     shutil.copy(root / "hrir" / "mit_kemar_normal_pinna.sofa", copy)
     other = root / "hrir" / "kemar_mismatched_head.sofa"
     floors = [
-        CueCalibrationInputs.of(load_scenario(fig2, sets)).min_sigma_deg
+        calibration_inputs(load_scenario(fig2, sets)).min_sigma_deg
         for sets in (
             [],
             [f"cues.hrir='{copy}'"],  # the same content under another name: still exact

@@ -10,9 +10,15 @@ from binsim_loop.estimation import ukf
 from binsim_loop.estimation.gmukf import Mixture
 from binsim_loop.geometry import Rectangle, motion, pose_after_control, world_to_head
 from binsim_loop.scenario import load_scenario
-from binsim_loop.simulation.loop import run_model_loop
+from binsim_loop.simulation.build import (
+    planner_from_scenario,
+    prior_from_scenario,
+    scene_from_scenario,
+    strategy_from_scenario,
+)
+from binsim_loop.simulation.loop import run_loop
 from binsim_loop.simulation.records import StepLog
-from binsim_loop.simulation.scene import itd_model_for, loop_settings, run_scenario
+from binsim_loop.simulation.scene import itd_model_for, run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG3 = ROOT / "scenarios" / "paper_fig3.toml"
@@ -32,11 +38,12 @@ def test_same_seed_same_numbers():
 
 def test_head_moves_by_the_applied_controls():
     record = run("planner.strategy=random", "seed=3").record
-    s = loop_settings(load_scenario(FIG3))
+    p = load_scenario(FIG3).planner
+    r_max, phi_max = p.r_max, np.deg2rad(p.phi_max_deg)
     pose = record.pose[0]
     for k in range(record.steps):
         u = record.control[k]
-        assert np.hypot(u[0], u[1]) <= s.r_max + 1e-9 and abs(u[2]) <= s.phi_max + 1e-9
+        assert np.hypot(u[0], u[1]) <= r_max + 1e-9 and abs(u[2]) <= phi_max + 1e-9
         pose = pose_after_control(pose, u)
         np.testing.assert_allclose(record.pose[k + 1], pose, atol=1e-12)
 
@@ -73,20 +80,20 @@ def test_model_mode_filter_matches_a_hand_run_srukf():
     """Replay the loop's controls and noise draws through ukf.predict / ukf.update by hand."""
     scenario = load_scenario(FIG3, ["planner.strategy=random", "seed=11"])
     record = run_scenario(scenario).record
-    s = loop_settings(scenario)
     model = itd_model_for(scenario)
+    p, q = scenario.planner, scenario.filter.q_std_m
+    params = ukf.UnscentedParams(p.ut_alpha, p.ut_beta, p.ut_kappa)
+    noise_std = p.itd_noise_us * 1e-6
     _, noise_seq = np.random.SeedSequence(11).spawn(2)
     noise = np.random.default_rng(noise_seq)
     mean = np.array(scenario.prior.mean)
     sqrt_cov = np.linalg.cholesky(np.array(scenario.prior.cov))
-    x = world_to_head(s.source_world, s.initial_pose)
+    x = world_to_head(np.array(scenario.source.position), np.zeros(3))
     for control in record.control[:-1]:
         x = motion(x, control)
-        mean, sqrt_cov = ukf.predict(mean, sqrt_cov, control, s.sqrt_q, s.params)
-        z = model.of_position(x) + s.itd_noise_s * noise.standard_normal()
-        mean, sqrt_cov, _ = ukf.update(
-            mean, sqrt_cov, z, model.of_position, s.itd_noise_s**2, s.params
-        )
+        mean, sqrt_cov = ukf.predict(mean, sqrt_cov, control, q * np.eye(2), params)
+        z = model.of_position(x) + noise_std * noise.standard_normal()
+        mean, sqrt_cov, _ = ukf.update(mean, sqrt_cov, z, model.of_position, noise_std**2, params)
     assert record.final_entropy == pytest.approx(float(ukf.entropy(sqrt_cov)), abs=1e-12)
 
 
@@ -94,22 +101,26 @@ def test_the_head_stays_on_the_floor():
     """A floor 0.25 m around the start: steps towards the source are cut at its edge."""
     scenario = load_scenario(FIG3, ["planner.horizon=3", "run.steps=15", "seed=2"])
     square = Rectangle(np.array([-0.25, -0.25]), np.eye(2), np.array([0.5, 0.5]))
-    free = loop_settings(scenario)
-    prior = (np.array(scenario.prior.mean), np.array(scenario.prior.cov))
-    model = itd_model_for(scenario)
+    free = scene_from_scenario(scenario)
+    prior = prior_from_scenario(scenario)
+    planner = planner_from_scenario(scenario)
 
-    def poses(settings):
-        record = run_model_loop(settings, model, *prior, seed=2).record
+    def poses(scene, knows_floor=False):
+        strategy = strategy_from_scenario(scenario)
+        if knows_floor:
+            limits = replace(planner.limits, floor=scene.floor)
+            strategy = replace(strategy, planner=replace(planner, limits=limits))
+        record = run_loop(scene, strategy, prior, scenario.run.steps, seed=2)
         return record, record.pose
 
     _, wandering = poses(free)
     assert not square.contains(wandering[:, :2]).all()  # without a floor the head leaves it
-    record, kept = poses(replace(free, floor=square, plan_walls=False))
+    record, kept = poses(replace(free, floor=square))
     assert square.contains(kept[:, :2], tol=1e-12).all()
     local = kept[:, :2] - square.corner
     assert np.any(np.isclose(local, 0.0, atol=1e-12) | np.isclose(local, 0.5, atol=1e-12))
     assert record.steps_cut > 0 and not record.step_cut[-1]  # a planner blind to the floor
-    planned, inside = poses(replace(free, floor=square))  # one that knows it: no step cut
+    planned, inside = poses(replace(free, floor=square), knows_floor=True)  # no step cut
     assert square.contains(inside[:, :2], tol=1e-9).all() and planned.steps_cut == 0
     # the recorded controls are the motions that happened (the filter was told those)
     for k in range(record.steps):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from binsim_loop.scenario import load_scenario
-from binsim_loop.simulation.scene import loop_settings, run_scenario
+from binsim_loop.simulation.scene import run_scenario, scene_from_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 OFFICE = ROOT / "scenarios" / "room_office.toml"
@@ -36,19 +36,19 @@ def test_room_false_is_free_field():
 @pytest.mark.slow
 def test_cues_are_calibrated_for_the_room():
     """Reflections make the azimuth errors larger: the room's pseudo-likelihood is broader."""
-    from binsim_loop.simulation.scene import cue_model, load_scenario_hrirs
+    from binsim_loop.simulation.scene import cue_model
 
     anechoic = load_scenario(OFFICE, ["room=false"])
     room = load_scenario(OFFICE)
-    free = cue_model(anechoic, load_scenario_hrirs(anechoic))
-    inside = cue_model(room, load_scenario_hrirs(room))
+    free = cue_model(anechoic)
+    inside = cue_model(room)
     assert inside.gcc_sharpness < 0.2 * free.gcc_sharpness
     assert inside.hrtf_sharpness < 0.2 * free.hrtf_sharpness
 
 
 def test_in_a_room_the_head_is_kept_on_the_floor():
-    floor = loop_settings(load_scenario(OFFICE)).floor
+    floor = scene_from_scenario(load_scenario(OFFICE), listener=False).floor
     assert floor is not None and floor.contains(np.zeros(2))
     # the office is 5 m long with the head at x = 2 m, facing +x: 2.9 m ahead is 0.1 m from the wall
     assert floor.reach(np.zeros(2), np.array([0.0, 4.0])) == pytest.approx(2.9 / 4.0)
-    assert loop_settings(load_scenario(OFFICE, ["room=false"])).floor is None
+    assert scene_from_scenario(load_scenario(OFFICE, ["room=false"]), listener=False).floor is None

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from binsim_loop.scenario import load_scenario
-from binsim_loop.simulation.scene import loop_settings, run_scenario
+from binsim_loop.simulation.scene import run_scenario, scene_from_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 OFFICE = ROOT / "scenarios" / "room_office.toml"
@@ -28,7 +28,7 @@ def run(*extra, seed=1):
 
 
 def test_planned_steps_never_need_cutting_near_a_wall():
-    floor = loop_settings(load_scenario(OFFICE, NEAR_WALL)).floor
+    floor = scene_from_scenario(load_scenario(OFFICE, NEAR_WALL), listener=False).floor
     cut_without, errors = 0, {"walls": [], "cut": []}
     for seed in range(1, 6):
         planned = run(seed=seed)
@@ -77,9 +77,9 @@ def test_a_goal_pulls_the_head_and_zero_weight_changes_nothing(weight):
 def test_cues_calibrate_in_a_room_for_a_head_close_to_a_wall():
     """The room's listening windows come from inside the room even 0.3 m from a wall (they
     used to end in an error about a source position the user never gave)."""
-    from binsim_loop.simulation.scene import cue_model, load_scenario_hrirs
+    from binsim_loop.simulation.scene import cue_model
 
     wall = ROOT / "scenarios" / "room_office_wall.toml"
     scenario = load_scenario(wall, ["room.max_order=1", "room.tail=false"])
-    model = cue_model(scenario, load_scenario_hrirs(scenario))
+    model = cue_model(scenario)
     assert np.isfinite(model.gcc_sharpness) and model.gcc_sharpness > 0

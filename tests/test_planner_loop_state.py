@@ -4,7 +4,8 @@ import numpy as np
 
 from binsim_loop.scenario import load_scenario, shipped_scenario
 from binsim_loop.simulation import loop
-from binsim_loop.simulation.scene import itd_model_for, loop_settings, run_scenario
+from binsim_loop.simulation.scene import run_scenario
+from binsim_loop.simulation.strategies import NStep
 
 
 def test_no_module_level_plan_cache():
@@ -23,19 +24,16 @@ def test_the_same_run_twice_plans_afresh_and_identically():
 
 def test_receding_horizon_warm_start_is_the_shifted_previous_plan(monkeypatch):
     scenario = load_scenario(shipped_scenario("paper_fig3.toml"), ["planner.horizon=3"])
-    settings, model = loop_settings(scenario), itd_model_for(scenario)
     seen = []
-    real = loop.choose_controls
+    real = NStep.plan
 
-    def spy(settings, itd_model, mean, cov, rng, previous=None, mixture=None, pose=None):
-        out = real(settings, itd_model, mean, cov, rng, previous, mixture, pose)
-        seen.append((None if previous is None else previous.copy(), out[0].copy()))
+    def spy(self, belief, pose, warm, rng):
+        out = real(self, belief, pose, warm, rng)
+        seen.append((None if warm is None else warm.copy(), out.controls.copy()))
         return out
 
-    monkeypatch.setattr(loop, "choose_controls", spy)
-    loop.run_model_loop(
-        settings, model, np.array(scenario.prior.mean), np.array(scenario.prior.cov), seed=1
-    )
+    monkeypatch.setattr(NStep, "plan", spy)
+    run_scenario(scenario)
     assert seen[0][0] is None
     for (_, plan), (warm, _) in zip(seen[:-1], seen[1:], strict=True):
         np.testing.assert_array_equal(warm[:-1], plan[1:])

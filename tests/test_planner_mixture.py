@@ -4,13 +4,13 @@ import dataclasses
 
 import numpy as np
 
+from binsim_loop.estimation.beliefs import GaussianMixtureUKF
 from binsim_loop.estimation.gmukf import Mixture, mixture_from_gaussian
 from binsim_loop.planning.measurement import MeasurementModel
 from binsim_loop.planning.planner import plan_controls, plan_controls_mixture
 from binsim_loop.planning.rewards import expected_entropy
 from binsim_loop.scenario import load_scenario, shipped_scenario
-from binsim_loop.simulation import loop
-from binsim_loop.simulation.scene import itd_model_for, loop_settings
+from binsim_loop.simulation.build import strategy_from_scenario
 
 # The same floating-point operations in the same order: equal to rounding.
 ATOL = 1e-12
@@ -54,22 +54,19 @@ def test_mixture_value_is_the_weight_averaged_reward():
         assert plan.expected_entropy <= value + 1e-3
 
 
-def test_the_loop_plans_on_the_mixture_when_asked(monkeypatch):
+def test_nstep_plans_on_the_mixture_when_asked():
+    """NStep hands the planner the whole mixture, or its hand-off Gaussian."""
     scenario = load_scenario(shipped_scenario("paper_fig3.toml"), ["planner.belief=mixture"])
-    settings = loop_settings(scenario)
-    assert settings.belief == "mixture"
-    called = []
-    real = loop.plan_controls_mixture
-
-    def spy(mixture, *args, **kwargs):
-        called.append(len(mixture))
-        return real(mixture, *args, **kwargs)
-
-    monkeypatch.setattr(loop, "plan_controls_mixture", spy)
-    rng = np.random.default_rng(0)
-    model = itd_model_for(scenario)
-    loop.choose_controls(settings, model, MEAN, COV, rng, None, two_ranges())
-    assert called == [2]
-    handoff = dataclasses.replace(settings, belief="handoff")
-    loop.choose_controls(handoff, model, MEAN, COV, rng, None, two_ranges())
-    assert called == [2]
+    strategy = strategy_from_scenario(scenario)
+    assert strategy.plan_on == "mixture"
+    belief = GaussianMixtureUKF(two_ranges())
+    on_mixture = strategy.controls(belief, np.zeros(3), 0)
+    expected = plan_controls_mixture(
+        two_ranges(), strategy.planner.horizon, strategy.planner.measurement, seed=0
+    )
+    np.testing.assert_array_equal(on_mixture.controls, expected.controls)
+    handoff = dataclasses.replace(strategy, plan_on="handoff")
+    on_gaussian = handoff.controls(belief, np.zeros(3), 0)
+    mean, cov = belief.gaussian().mean, belief.gaussian().cov
+    alone = plan_controls(mean, cov, strategy.planner.horizon, strategy.planner.measurement, seed=0)
+    np.testing.assert_array_equal(on_gaussian.controls, alone.controls)

@@ -14,8 +14,12 @@ from binsim_loop.audio.wav import HEADROOM_DB, PEAK_LEVEL
 from binsim_loop.cli import main
 from binsim_loop.errors import UserError
 from binsim_loop.scenario import load_scenario
-from binsim_loop.simulation.scene import render_scenario
-from binsim_loop.simulation.streaming import RenderStream, nearest_distance, render_stream
+from binsim_loop.simulation.streaming import (
+    RenderStream,
+    nearest_distance,
+    render_scenario,
+    render_stream,
+)
 
 MOVING = """
 seed = 5

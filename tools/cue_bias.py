@@ -28,20 +28,11 @@ import numpy as np
 
 from binsim_loop.audio.render import PoseTrack, add_sensor_noise
 from binsim_loop.audio.room import on_floor
+from binsim_loop.audio.signals import noise_rms_for_snr
 from binsim_loop.cues.presence import NOISELESS_FLOOR_DB
 from binsim_loop.geometry import azimuth, world_to_head
 from binsim_loop.scenario import Scenario, load_scenario
-from binsim_loop.simulation.scene import (
-    cue_model,
-    initial_pose,
-    listener,
-    load_cue_hrirs,
-    load_scenario_hrirs,
-    noise_rms_for_snr,
-    scenario_shoebox,
-    scene_renderer,
-    source_signal,
-)
+from binsim_loop.simulation.build import initial_pose, scenario_shoebox, scene_from_scenario
 
 #: Sound before each analysed window, s (the office's reverberation builds up in about 0.3 s).
 LEAD_S = 0.3
@@ -66,8 +57,7 @@ def cue_bias(scenario: Scenario, poses: np.ndarray, windows: int) -> list[dict]:
         ``true_azimuth`` (rad), ``offsets`` (rad, shape (windows,): nearest mode minus truth,
         wrapped) and ``spreads`` (rad, shape (windows,): that mode's standard deviation).
     """
-    hrirs = load_scenario_hrirs(scenario)
-    listen = listener(scenario, cue_model(scenario, load_cue_hrirs(scenario)))
+    scene = scene_from_scenario(scenario)
     fs = scenario.audio.fs
     lead, n = int(round(LEAD_S * fs)), int(round(scenario.run.listen_s * fs))
     source = np.array(scenario.source.position, dtype=float)
@@ -78,13 +68,13 @@ def cue_bias(scenario: Scenario, poses: np.ndarray, windows: int) -> list[dict]:
         offsets, spreads = [], []
         for w in range(windows):
             rng = np.random.default_rng([scenario.seed, w])
-            render = scene_renderer(scenario, hrirs, source_signal(scenario, lead + n, rng), rng)
-            ears = render(PoseTrack.static(pose), lead, lead + n)
+            signal = scene.source.played(fs, lead + n, rng)[0]
+            ears = scene.renderer(rng)(signal, PoseTrack.static(pose), lead, lead + n)
             snr = NOISELESS_FLOOR_DB if scenario.audio.snr_db is None else scenario.audio.snr_db
             noise_rms = noise_rms_for_snr(ears, snr)
             if scenario.audio.snr_db is not None:
                 ears = add_sensor_noise(ears, noise_rms, rng)
-            modes = listen(ears, ears.shape[1], noise_rms).modes
+            modes = scene.listener(ears, ears.shape[1], noise_rms).modes
             index, offset = modes.nearest(truth)
             offsets.append(offset)
             spreads.append(float(np.sqrt(modes.variances[index])))

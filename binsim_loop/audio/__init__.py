@@ -5,5 +5,41 @@
 - `signals`: streamed source signals (band-passed noise, sensor noise), SNR, resampling;
 - `render`: the time-varying binaural renderer of a moving head;
 - `room`: shoebox rooms (image sources through the renderer, a late tail);
-- `wav`: reading and writing WAV files in blocks (the edge where audio files are opened).
+- `wav`: reading and writing WAV files in blocks (the edge where audio files are opened);
+- `activity`, `source`: when a source plays, and the recipes of what it plays.
 """
+
+
+#: Public name → the module that defines it (imported on first use).
+_EXPORTS = {
+    "Activity": "binsim_loop.audio.activity",
+    "FileSignal": "binsim_loop.audio.source",
+    "HrirSet": "binsim_loop.audio.hrir",
+    "NoiseSignal": "binsim_loop.audio.source",
+    "PoseTrack": "binsim_loop.audio.render",
+    "Renderer": "binsim_loop.audio.render",
+    "Shoebox": "binsim_loop.audio.room",
+    "Source": "binsim_loop.audio.source",
+    "VirtualSource": "binsim_loop.audio.render",
+    "bandpass_noise": "binsim_loop.audio.signals",
+    "load_hrir_rings": "binsim_loop.audio.sofa_io",
+    "load_hrir_set": "binsim_loop.audio.sofa_io",
+    "shipped_hrir_path": "binsim_loop.shipped",
+    "write_binaural_wav": "binsim_loop.audio.wav",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        import importlib
+
+        value = getattr(importlib.import_module(_EXPORTS[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return __all__

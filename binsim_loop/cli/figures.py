@@ -92,16 +92,15 @@ def _previous_timings(path, runs: int) -> dict:
 def _predictor(truth: str):
     """``predict(controls, reward)``: the reward of a control sequence from the Fig. 3 prior."""
     from binsim_loop.planning.rewards import expected_entropy
-    from binsim_loop.simulation.scene import itd_model_for, loop_settings, prior_in_head_frame
+    from binsim_loop.simulation.build import planner_from_scenario
 
     scenario = load_scenario(shipped_scenario("paper_fig3.toml"), [f"run.truth={truth}"])
-    settings = loop_settings(scenario)
-    measurement = settings.measurement(itd_model_for(scenario))
-    mean, cov = prior_in_head_frame(scenario)
-    sqrt_cov = np.linalg.cholesky(cov)
+    planner = planner_from_scenario(scenario)
+    mean = np.array(scenario.prior.mean, dtype=float)
+    sqrt_cov = np.linalg.cholesky(np.array(scenario.prior.cov, dtype=float))
 
     def predict(controls: np.ndarray, reward: str) -> float:
-        j = expected_entropy(controls, mean, sqrt_cov, measurement, settings.params, reward)
+        j = expected_entropy(controls, mean, sqrt_cov, planner.measurement, planner.params, reward)
         return float(j)
 
     return predict

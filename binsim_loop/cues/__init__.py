@@ -4,6 +4,8 @@
 - `likelihood`: the azimuth pseudo-likelihoods (``gcc`` and Portello et al.'s ``hrtf``);
 - `mixture`: their Gaussian-mixture summary on the circle, the `AzimuthMixture`;
 - `presence`: which frames hear the source at all, tested against the sensor noise;
+- `listener`: the `Listener`, a step's ears → what its window heard (`Listening`);
+- `scene_calibration`: the calibration for a scene's band, noise and room;
 - `calibration`: the `CueModel` of an HRIR set and a band (calibrated ITD(θ), sharpness);
 - `itd_model`: the measurement functions h̄(θ) of eq. (2) (Woodworth, sine series).
 """
@@ -37,11 +39,15 @@ from binsim_loop.cues.likelihood import (
     temper_to_resolution,
     window_frames,
 )
+from binsim_loop.cues.listener import Listener
 from binsim_loop.cues.mixture import AzimuthMixture, azimuth_grid, front_back_peaks, mixture_summary
+from binsim_loop.cues.presence import Listening, heard_frames, noise_energy_quantile
 
 __all__ = [
     "AzimuthMixture",
     "CueModel",
+    "Listener",
+    "Listening",
     "azimuth_grid",
     "calibrate",
     "calibrate_sharpness",
@@ -53,6 +59,7 @@ __all__ = [
     "gcc_likelihood_of_spectra",
     "gcc_likelihood_track",
     "gcc_scores",
+    "heard_frames",
     "hrtf_on_bins",
     "hrtf_likelihood",
     "hrtf_likelihood_of_spectra",
@@ -62,6 +69,7 @@ __all__ = [
     "itd_from_cross_spectra",
     "likelihood_from_log",
     "mixture_summary",
+    "noise_energy_quantile",
     "phat_cross_spectra",
     "simulate_window",
     "temper_to_resolution",

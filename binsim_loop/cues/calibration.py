@@ -64,6 +64,8 @@ from binsim_loop.geometry import wrap_angle
 
 __all__ = [
     "CueModel",
+    "LayoutError",
+    "analysis_layout",
     "calibrate",
     "calibrate_sharpness",
     "hrtf_on_bins",
@@ -246,22 +248,39 @@ def hrtf_on_bins(hrir_set: HrirSet, theta, n_fft: int, bins: np.ndarray) -> np.n
     return spectra_at(aligned, np.atleast_1d(theta))[..., factor * np.asarray(bins)]
 
 
+class LayoutError(ValueError):
+    """A frame or band that the cue analysis cannot use.
+
+    Attributes
+    ----------
+    part : {"frame", "band"}
+        Which of the two is at fault.
+    """
+
+    def __init__(self, part: str, message: str):
+        super().__init__(message)
+        self.part = part
+
+
 def _analysis_layout(fs: float, frame_s: float, center_hz: float, bandwidth_hz: float, max_lag_s):
-    """Frame length, FFT length, band bins and their frequencies."""
+    """Frame length, FFT length, band bins and their frequencies (`LayoutError` if unusable)."""
     frame_len = int(round(frame_s * fs))
     max_lag = int(np.ceil(max_lag_s * fs))
     if frame_len < 4 * max_lag:
-        raise ValueError(
-            f"frames of {frame_s * 1e3:g} ms are too short for lags up to {max_lag_s * 1e3:g} ms"
+        raise LayoutError(
+            "frame",
+            f"frames of {frame_s * 1e3:g} ms are too short for lags up to {max_lag_s * 1e3:g} ms",
         )
     low, high = center_hz - bandwidth_hz / 2, center_hz + bandwidth_hz / 2
     if not (0 < low < high < fs / 2):
-        raise ValueError(f"band {low:g}-{high:g} Hz does not fit in 0-{fs / 2:g} Hz")
+        raise LayoutError("band", f"band {low:g}-{high:g} Hz does not fit in 0-{fs / 2:g} Hz")
     n_fft = sfft.next_fast_len(frame_len + max_lag)
     freqs = np.fft.rfftfreq(n_fft, 1 / fs)
     bins = np.flatnonzero((freqs >= low) & (freqs <= high))
     if len(bins) < 3:
-        raise ValueError(f"the band {low:g}-{high:g} Hz holds fewer than 3 bins of {n_fft}")
+        raise LayoutError(
+            "band", f"the band {low:g}-{high:g} Hz holds fewer than 3 bins of {n_fft}"
+        )
     return frame_len, n_fft, bins, freqs[bins]
 
 
@@ -412,6 +431,19 @@ def calibrate(
         rng=np.random.default_rng(seed),
     )
     return replace(model, gcc_sharpness=gcc_k, hrtf_sharpness=hrtf_k)
+
+
+def analysis_layout(
+    fs: float, frame_s: float, center_hz: float, bandwidth_hz: float, max_lag_s: float = MAX_LAG_S
+):
+    """Frame length (samples), FFT length, band bins and their frequencies (Hz).
+
+    Raises
+    ------
+    LayoutError
+        Frames too short for the lags, or a band outside 0-fs/2 or of fewer than 3 bins.
+    """
+    return _analysis_layout(fs, frame_s, center_hz, bandwidth_hz, max_lag_s)
 
 
 def _refuse_flat_cues(hrir_set, measured_itd, h, power, center_hz, bandwidth_hz) -> None:

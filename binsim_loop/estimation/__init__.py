@@ -1,1 +1,28 @@
-"""Estimating the source position: the square-root UKF (`ukf`) and its Gaussian mixture (`gmukf`)."""
+"""Estimating the source position: beliefs as objects over the square-root UKF and its mixture.
+
+- `ukf`: the square-root UKF as pure functions (eqs. (1)-(4));
+- `gmukf`: its Gaussian mixture, front/back hypotheses kept apart;
+- `beliefs`: the belief objects the loop runs (`SquareRootUKF`, `GaussianMixtureUKF`,
+  `ListenPrior`), each ``predict``, ``update``, ``gaussian``.
+"""
+
+from binsim_loop.estimation.beliefs import (
+    FilterSettings,
+    GaussianMixtureUKF,
+    ItdMeasurement,
+    ListenPrior,
+    SquareRootUKF,
+)
+from binsim_loop.estimation.gmukf import Mixture, MixtureSettings
+from binsim_loop.estimation.ukf import UnscentedParams
+
+__all__ = [
+    "FilterSettings",
+    "GaussianMixtureUKF",
+    "ItdMeasurement",
+    "ListenPrior",
+    "Mixture",
+    "MixtureSettings",
+    "SquareRootUKF",
+    "UnscentedParams",
+]

@@ -38,7 +38,6 @@ __all__ = [
     "Innovation",
     "MeasurementPrediction",
     "SigmaWeights",
-    "SquareRootUKF",
     "UnscentedParams",
     "entropy",
     "gaussian_entropy",
@@ -496,62 +495,3 @@ def nees(x_true: np.ndarray, mean: np.ndarray, cov: np.ndarray) -> np.ndarray:
     err = np.asarray(x_true, dtype=float) - np.asarray(mean, dtype=float)
     sol = np.linalg.solve(np.asarray(cov, dtype=float), err[..., None])[..., 0]
     return np.sum(err * sol, axis=-1)
-
-
-class SquareRootUKF:
-    """A thin stateful wrapper over `predict` and `update` (one Gaussian belief).
-
-    Parameters
-    ----------
-    mean : array_like, shape (2,), m
-    cov : array_like, shape (2, 2), m²
-    measurement_fn : callable
-        ``h(x)``, e.g. ``ItdModel.woodworth().of_position``.
-    r : float
-        Measurement-noise variance.
-    sqrt_q : ndarray, shape (2, 2), optional
-        Square root of the dynamic-noise covariance.
-    params : UnscentedParams
-    innovation : {"plain", "angle"}
-    """
-
-    def __init__(
-        self,
-        mean: np.ndarray,
-        cov: np.ndarray,
-        measurement_fn: Callable[[Any], Any],
-        r: float,
-        sqrt_q: np.ndarray | None = None,
-        params: UnscentedParams = DEFAULT_PARAMS,
-        innovation: InnovationKind = "plain",
-    ) -> None:
-        self.mean = np.array(mean, dtype=float)
-        self.sqrt_cov = np.linalg.cholesky(np.asarray(cov, dtype=float))
-        self.measurement_fn = measurement_fn
-        self.r = float(r)
-        self.sqrt_q = sqrt_q
-        self.params = params
-        self.innovation = innovation
-
-    @property
-    def cov(self) -> np.ndarray:
-        """Covariance ``S Sᵀ``, shape (2, 2), m²."""
-        return self.sqrt_cov @ self.sqrt_cov.T
-
-    @property
-    def entropy(self) -> float:
-        """Eq. (4), nats."""
-        return float(entropy(self.sqrt_cov))
-
-    def predict(self, u: np.ndarray) -> None:
-        """Apply control ``u = (T_y, T_z, φ)`` (m, m, rad)."""
-        self.mean, self.sqrt_cov = predict(
-            self.mean, self.sqrt_cov, np.asarray(u, float), self.sqrt_q, self.params
-        )
-
-    def update(self, z: float) -> Innovation:
-        """Assimilate the measurement ``z``; returns the innovation statistics."""
-        self.mean, self.sqrt_cov, stats = update(
-            self.mean, self.sqrt_cov, z, self.measurement_fn, self.r, self.params, self.innovation
-        )
-        return stats

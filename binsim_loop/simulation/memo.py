@@ -13,11 +13,15 @@ least recently used first out.
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 from collections import OrderedDict
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Mapping
 from typing import Any
 
-__all__ = ["Memo"]
+import numpy as np
+
+__all__ = ["Memo", "fingerprint"]
 
 
 class Memo:
@@ -46,3 +50,62 @@ class Memo:
 
     def __len__(self) -> int:
         return len(self._items)
+
+
+def fingerprint(value: Any) -> str:
+    """SHA-256 of every input in ``value``: the memo key of a computation on it.
+
+    Walks frozen dataclasses field by field (all of them, so a field added later is in the
+    key without anyone listing it), arrays by dtype, shape and bytes, mappings by sorted key,
+    sequences in order, functions by qualified name, numbers exactly (``repr``).
+
+    Parameters
+    ----------
+    value
+        Dataclasses, arrays, mappings, sequences, functions, numbers, strings, None.
+
+    Returns
+    -------
+    str
+        Hex digest; equal inputs give equal digests.
+
+    Raises
+    ------
+    TypeError
+        A value of a kind it cannot describe (so a key never leaves an input out).
+    """
+    digest = hashlib.sha256()
+    _feed(digest, value)
+    return digest.hexdigest()
+
+
+def _feed(digest, value: Any) -> None:
+    def put(tag: str, text: str | bytes = b"") -> None:
+        data = text.encode() if isinstance(text, str) else text
+        digest.update(f"{tag}:{len(data)}:".encode())
+        digest.update(data)
+
+    if value is None or isinstance(value, bool | int | float | complex | str):
+        put(type(value).__name__, repr(value))
+    elif isinstance(value, np.ndarray | np.generic):
+        array = np.ascontiguousarray(value)
+        put("array", f"{array.dtype.str}{array.shape}")
+        put("bytes", array.tobytes())
+    elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+        put("dataclass", f"{type(value).__module__}.{type(value).__qualname__}")
+        for f in dataclasses.fields(value):
+            put("field", f.name)
+            _feed(digest, getattr(value, f.name))
+    elif isinstance(value, Mapping):
+        put("mapping", str(len(value)))
+        for key in sorted(value, key=repr):
+            _feed(digest, key)
+            _feed(digest, value[key])
+    elif isinstance(value, list | tuple):
+        put(type(value).__name__, str(len(value)))
+        for item in value:
+            _feed(digest, item)
+    elif callable(value) and hasattr(value, "__qualname__"):
+        put("function", f"{value.__module__}.{value.__qualname__}")
+    else:
+        raise TypeError(f"cannot fingerprint a {type(value).__name__}")

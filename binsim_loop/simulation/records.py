@@ -654,8 +654,17 @@ class StepLog:
         )
         self.likelihoods.append(likelihood)
 
-    def build(self, wall_s: float, extra: dict | None = None) -> RunRecord:
-        """The `RunRecord` of the steps logged."""
+    def build(
+        self,
+        wall_s: float,
+        extra: dict | None = None,
+        *,
+        identity: RunIdentity | None = None,
+        likelihood_grid: np.ndarray | None = None,
+        goal_world: np.ndarray | None = None,
+        goal_tolerance_m: float = 0.1,
+    ) -> RunRecord:
+        """The `RunRecord` of the steps logged, with the run's facts (see `RunRecord`)."""
         likelihood = None
         if self.has_mixture:
             n_grid = max((len(p) for p in self.likelihoods if p is not None), default=0)
@@ -666,7 +675,11 @@ class StepLog:
             **{name: np.array(values) for name, values in self.rows.items()},
             source_world=self.source_world,
             wall_s=wall_s,
+            identity=identity,
             extra=dict(extra or {}),
             mixtures=tuple(self.mixtures) if self.has_mixture else None,
             likelihood=likelihood,
+            likelihood_grid=likelihood_grid,
+            goal_world=None if goal_world is None else np.array(goal_world, dtype=float),
+            goal_tolerance_m=float(goal_tolerance_m),
         )

@@ -4,7 +4,7 @@ One path: `render_stream` sets a render up (its source signal streams, see
 `binsim_loop.audio.signals`) and `RenderStream.blocks` renders, adds the sensor noise and
 yields the ears block after block; the command line writes each block to the WAV as it comes
 (`binsim_loop.audio.wav.write_binaural_stream`), `RenderStream.collect` keeps them in memory
-(`binsim_loop.simulation.scene.render_scenario`). Memory is bounded by the block
+(`render_scenario`). Memory is bounded by the block
 (`STREAM_BLOCK`) and the HRIR length, not by the duration; the blocks are on a grid of absolute
 samples, so a render's first seconds do not depend on its length.
 
@@ -24,6 +24,7 @@ Three things are fixed before the first block, so that nothing waits for the end
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
@@ -36,13 +37,22 @@ from binsim_loop.audio.signals import WhiteNoise, noise_key, noise_rms_for_snr
 from binsim_loop.audio.wav import HEADROOM_DB, WavSignal, gain_for_level
 from binsim_loop.errors import UserError
 from binsim_loop.scenario import Scenario
+from binsim_loop.simulation.build import (
+    initial_pose,
+    render_duration_s,
+    scene_from_scenario,
+    scripted_track,
+)
+from binsim_loop.simulation.checks import check_render
 
 __all__ = [
     "SNR_REFERENCE_S",
     "SOURCE_RUN_ON_S",
     "STREAM_BLOCK",
+    "RenderResult",
     "RenderStream",
     "nearest_distance",
+    "render_scenario",
     "render_stream",
     "wav_gain",
 ]
@@ -223,6 +233,46 @@ class RenderStream:
         return np.concatenate(parts, axis=1) if parts else np.zeros((2, 0))
 
 
+def _bound(render, signal, track, start, stop):
+    """``render(signal, track, start, stop)`` with the signal bound (picklable)."""
+    return render(signal, track, start, stop)
+
+
+@dataclass(frozen=True)
+class RenderResult:
+    """What `render_scenario` heard.
+
+    Attributes
+    ----------
+    ears : ndarray, shape (2, n)
+        Left ear first, in the source's units (not scaled for a file).
+    fs : float, Hz
+    track : PoseTrack
+    noise_rms : float
+        0 without sensor noise.
+    """
+
+    ears: np.ndarray
+    fs: float
+    track: PoseTrack
+    noise_rms: float
+
+
+def render_scenario(scenario: Scenario) -> RenderResult:
+    """Render a scenario's scripted head motion (``binsim-loop render``), in memory.
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    RenderResult
+    """
+    stream = render_stream(scenario)  # one path: the streamed render, collected
+    return RenderResult(stream.collect(), stream.fs, stream.track, stream.noise_rms)
+
+
 def render_stream(scenario: Scenario) -> RenderStream:
     """Set up the render of ``scenario``'s scripted head motion.
 
@@ -242,33 +292,19 @@ def render_stream(scenario: Scenario) -> RenderStream:
     UserError
         ``audio.snr_db`` is set but the clean ears are silent over the SNR's reference.
     """
-    from binsim_loop.simulation.scene import (
-        check_render,
-        heard_source,
-        initial_pose,
-        load_scenario_hrirs,
-        render_duration_s,
-        scene_renderers,
-        scripted_track,
-        source_activity,
-        source_signal,
-    )
-
     check_render(scenario)
     rng = np.random.default_rng(scenario.seed)
     fs = float(scenario.audio.fs)
-    hrir_set = load_scenario_hrirs(scenario)
     n = int(round(render_duration_s(scenario) * fs))
     n_source = n + int(round(SOURCE_RUN_ON_S * fs))
-    signal = source_signal(scenario, n_source, rng)
-    activity = source_activity(scenario, signal, n_source)
-    heard = heard_source(scenario, signal, activity)
+    scene = scene_from_scenario(scenario, listener=False)
+    hrir_set = scene.hrir_set
+    heard, signal, activity = scene.source.played(fs, n_source, rng)
     track = scripted_track(scenario)
-    source = np.array(scenario.source.position, dtype=float)
-    if heard is signal:
-        render = playing = scene_renderers(scenario, hrir_set, [signal], rng)[0]
-    else:  # the SNR refers to the source playing
-        render, playing = scene_renderers(scenario, hrir_set, [heard, signal], rng)
+    source = scene.source_world
+    clean = scene.renderer(rng)
+    render = functools.partial(_bound, clean, heard)
+    playing = render if heard is signal else functools.partial(_bound, clean, signal)
     distance = float(np.hypot(*(source - initial_pose(scenario)[:2])))
     arrival = max(distance - hrir_set.distance_m, 0.0) / scenario.planner.sound_speed
     noise_rms, noise, reference = 0.0, None, np.zeros((2, 0))

@@ -1,0 +1,56 @@
+"""The scripts of ``examples/`` run, at a small size, and say what they should."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _run(name: str, *args: str, cwd: Path) -> str:
+    done = subprocess.run(
+        [sys.executable, str(EXAMPLES / name), *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+def test_render_walk_writes_a_wav_louder_on_the_left(tmp_path):
+    import soundfile
+
+    out = _run("render_walk.py", "--seconds", "2", "--out", "w.wav", cwd=tmp_path)
+    data, fs = soundfile.read(tmp_path / "w.wav")
+    assert data.shape == (2 * fs, 2) and fs == 44100
+    louder = float(re.search(r"left ear ([+-][\d.]+) dB", out).group(1))
+    assert louder > 3.0  # the source is on the left of the path
+
+
+def test_filter_itds_closes_in(tmp_path):
+    out = _run("filter_itds.py", cwd=tmp_path)
+    errors = [float(e) for e in re.findall(r"error\s+([\d.]+) cm", out)]
+    assert len(errors) == 30 and errors[-1] < 10.0 and errors[-1] < errors[0] / 4
+
+
+def test_plan_from_gaussian_is_admissible(tmp_path):
+    out = _run("plan_from_gaussian.py", "--horizon", "2", cwd=tmp_path)
+    now, after = (float(v) for v in re.findall(r"([+-]?\d+\.\d+) nats", out)[:2])
+    assert after < now
+    turns = [abs(float(t)) for t in re.findall(r"turn\s+([+-][\d.]+) deg", out)]
+    assert len(turns) == 2 and max(turns) <= 15.0 + 1e-6
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("where", [[], ["--dask"]])
+def test_own_strategy_against_nstep_in_a_batch(tmp_path, where):
+    out = _run("own_strategy.py", "--seeds", "3", "--steps", "6", *where, cwd=tmp_path)
+    medians = [float(v) for v in re.findall(r"median final error\s+([\d.]+) cm", out)]
+    assert len(medians) == 2 and medians[1] < medians[0]  # planning beats sweeping
