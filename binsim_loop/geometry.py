@@ -30,7 +30,9 @@ __all__ = [
     "pose_after_control",
     "rotation",
     "sofa_azimuth_to_theta",
+    "step",
     "theta_to_sofa_azimuth",
+    "walk",
     "world_to_head",
     "wrap_angle",
 ]
@@ -142,6 +144,51 @@ def pose_after_control(pose, u):
     y, z, heading = pose
     t_world = rotation(heading) @ np.asarray(u[:2], dtype=float)
     return np.array([y + t_world[0], z + t_world[1], heading + u[2]])
+
+
+def step(y, z, heading, t_y, t_z, phi):
+    """One control from a pose: move by ``T`` in the head's frame, then turn by ``φ``.
+
+    ``p' = p + R(ψ) T``, ``ψ' = ψ + φ`` (eq. (3) seen from the world), generic over dual
+    numbers (`walk`); `pose_after_control` is the same on one float pose (by a matrix
+    product, whose rounding the recorded runs keep).
+
+    Parameters
+    ----------
+    y, z : float, ndarray or Dual, m
+        The head's position.
+    heading : float, ndarray or Dual, rad
+        ψ, positive = turned right.
+    t_y, t_z, phi : float, ndarray or Dual
+        The control ``(T_y, T_z, φ)``, m, m, rad.
+
+    Returns
+    -------
+    y, z, heading
+        The pose after the control (the heading not wrapped).
+    """
+    xp = array_namespace(heading, t_y, t_z)
+    c, s = xp.cos(heading), xp.sin(heading)
+    return y + (c * t_y - s * t_z), z + (s * t_y + c * t_z), heading + phi
+
+
+def walk(controls):
+    """The head's poses after each control of a sequence, from the origin facing +z.
+
+    Parameters
+    ----------
+    controls : ndarray or Dual, shape (..., N, 3)
+        ``(T_y, T_z, φ)`` rows, m, m, rad.
+
+    Yields
+    ------
+    y, z, heading : ndarray or Dual, shape (...)
+        After controls 0 … i, for i = 0 … N - 1 (`step` by `step`).
+    """
+    y = z = heading = 0.0
+    for i in range(controls.shape[-2]):
+        y, z, heading = step(y, z, heading, *(controls[..., i, j] for j in range(3)))
+        yield y, z, heading
 
 
 def world_to_head(points, pose):

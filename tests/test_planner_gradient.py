@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 from binsim_loop.cues.itd_model import ItdModel, fit_sine_series, woodworth_itd
-from binsim_loop.planning.measurement import MeasurementModel
-from binsim_loop.planning.planner import (
+from binsim_loop.planning import (
     expected_entropy,
-    expected_entropy_and_gradient,
     random_admissible_controls,
+    value_and_gradient,
 )
+from binsim_loop.planning.measurement import MeasurementModel
 
 # Central differences with H = 1e-6 (m or rad, controls of size ~0.1) have truncation error
 # ~H² |J'''| ≲ 1e-9 and rounding error ~1e-15 / H ≈ 1e-9 relative to gradients of order 1;
@@ -40,7 +40,7 @@ def test_gradient_matches_finite_differences(horizon, model):
         sqrt_cov = np.linalg.cholesky(cov)
         u = random_admissible_controls(rng, (horizon,), 0.1, np.deg2rad(15.0))
         measurement = MeasurementModel(model, R)
-        _, grad = expected_entropy_and_gradient(u, mean, sqrt_cov, measurement)
+        _, grad = value_and_gradient(u, mean, sqrt_cov, measurement)
         eye = np.eye(3 * horizon).reshape(3 * horizon, horizon, 3)
         j = expected_entropy(
             np.concatenate([u + H * eye, u - H * eye]), mean, sqrt_cov, measurement
@@ -55,7 +55,7 @@ def test_gradient_is_finite_at_the_woodworth_kink():
     # the prior mean straight to the right with a sigma point exactly on θ = 90°
     mean = np.array([0.0, 0.0]) + np.array([-2.0, 0.0])
     sqrt_cov = np.diag([0.1, 0.2])
-    j, grad = expected_entropy_and_gradient(
+    j, grad = value_and_gradient(
         np.zeros((3, 3)), mean, sqrt_cov, MeasurementModel(ItdModel.woodworth(), R)
     )
     assert np.isfinite(j) and np.all(np.isfinite(grad))

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from binsim_loop.dual import array_namespace
-from binsim_loop.geometry import world_to_head
+from binsim_loop.geometry import walk, world_to_head
 
 __all__ = ["GOAL_SMOOTHING_M", "Goal", "goal_cost", "head_position_after", "head_positions"]
 
@@ -61,21 +61,6 @@ class Goal:
         return Goal(world_to_head(self.position, pose), self.weight)
 
 
-def _walk(controls: Any):
-    """The head's position ``(y, z)`` after each control in turn (eq. (3)), as a generator."""
-    xp = array_namespace(controls)
-    y = z = heading = None
-    for i in range(controls.shape[-2]):
-        c, s = (1.0, 0.0) if heading is None else (xp.cos(heading), xp.sin(heading))
-        ty, tz = controls[..., i, 0], controls[..., i, 1]
-        dy, dz = c * ty - s * tz, s * ty + c * tz
-        y = dy if y is None else y + dy
-        z = dz if z is None else z + dz
-        phi = controls[..., i, 2]
-        heading = phi if heading is None else heading + phi
-        yield xp, y, z
-
-
 def head_position_after(controls: Any) -> Any:
     """The head's position after a control sequence, in the frame of its first pose.
 
@@ -91,7 +76,8 @@ def head_position_after(controls: Any) -> Any:
     -------
     ndarray or Dual, shape (..., 2), m
     """
-    xp, y, z = list(_walk(controls))[-1]
+    xp = array_namespace(controls)
+    y, z, _ = list(walk(controls))[-1]
     return xp.stack([y, z], axis=-1)
 
 
@@ -109,7 +95,7 @@ def head_positions(controls: np.ndarray) -> np.ndarray:
         Row i: the position after controls 0 … i.
     """
     out = np.empty(controls.shape[:-1] + (2,))
-    for i, (_, y, z) in enumerate(_walk(controls)):
+    for i, (y, z, _) in enumerate(walk(controls)):
         out[..., i, 0], out[..., i, 1] = y, z
     return out
 

@@ -54,7 +54,6 @@ from binsim_loop.planning.rewards import (
     Reward,
     expected_entropy,
     reward_function,
-    value_and_gradient,
 )
 
 __all__ = [
@@ -64,15 +63,11 @@ __all__ = [
     "Planner",
     "admissible",
     "expected_entropy",
-    "expected_entropy_and_gradient",
     "plan_controls",
     "plan_controls_mixture",
     "project_controls",
     "random_admissible_controls",
 ]
-
-#: `binsim_loop.planning.rewards.value_and_gradient` under its historical name.
-expected_entropy_and_gradient = value_and_gradient
 
 #: The paper's admissible set on an unbounded plane: 0.1 m and 15° per step.
 PLANE = ControlLimits()
