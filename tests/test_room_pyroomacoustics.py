@@ -130,10 +130,10 @@ def test_tail_level_continues_the_image_sources(kemar, kemar_sofa, rings):
     reference = pyroomacoustics_rirs(kemar_sofa, fs, ROOM, order)
     ours = our_response(kemar, rings, ROOM)
     # the order-9 model is complete until its first missing (order-10) image arrives
-    from binsim_loop.audio.room import _lattice
+    from binsim_loop.audio.room import image_lattice
 
     head = np.array([*ROOM.origin_m, ROOM.ear_height_m])
-    positions, orders = _lattice(
+    positions, orders = image_lattice(
         ROOM.dimensions_m, shoebox(ROOM, SOURCE, fs, C).sources[0].position, 60.0
     )
     complete_s = np.linalg.norm(positions[orders > order] - head, axis=1).min() / C

@@ -51,6 +51,7 @@ from binsim_loop.audio.hrir import (
     spectra_at,
 )
 from binsim_loop.audio.signals import padded_slice
+from binsim_loop.constants import DEFAULT_SOUND_SPEED
 from binsim_loop.geometry import azimuth, world_to_head
 
 __all__ = [
@@ -360,7 +361,7 @@ class Renderer:
 
     hrir_set: HrirSet
     block: int = 256
-    sound_speed: float = 343.0
+    sound_speed: float = DEFAULT_SOUND_SPEED
     aligned: AlignedSpectra = field(init=False, repr=False)
     _tables: dict = field(init=False, repr=False, compare=False, default_factory=dict)
 

@@ -67,6 +67,7 @@ __all__ = [
     "Shoebox",
     "band_fir",
     "on_floor",
+    "image_lattice",
     "image_sources",
     "late_tail",
     "render_room",
@@ -435,11 +436,25 @@ def room_virtual_sources(
 # --------------------------------------------------------------------------- late tail
 
 
-def _lattice(dims, source_room, radius: float) -> tuple[np.ndarray, np.ndarray]:
+def image_lattice(dims, source_room, radius: float) -> tuple[np.ndarray, np.ndarray]:
     """Every image of a point in a shoebox within ``radius`` of the origin's images' grid.
 
-    Returns positions (n, 3) and reflection orders (n,); along an axis of length L, image
-    index m sits at ``m·L + p`` (m even) or ``(m + 1)·L - p`` (m odd), after ``|m|`` reflections.
+    Along an axis of length L, image index m sits at ``m·L + p`` (m even) or
+    ``(m + 1)·L - p`` (m odd), after ``|m|`` reflections.
+
+    Parameters
+    ----------
+    dims : array_like, shape (3,), m
+        The room's length, width and height.
+    source_room : array_like, shape (3,), m
+        The point, in room coordinates.
+    radius : float, m
+
+    Returns
+    -------
+    positions : ndarray, shape (n, 3), m
+    orders : ndarray of int, shape (n,)
+        Reflections of each image.
     """
     coords, counts = [], []
     for length, p in zip(dims, source_room, strict=True):
@@ -533,7 +548,7 @@ def late_tail(
 
     t_last = images.distances_m.max() / c
     t_lat = LATTICE_SPAN * t_last + 0.01
-    positions, orders = _lattice(dims, source_room, c * t_lat + np.linalg.norm(head))
+    positions, orders = image_lattice(dims, source_room, c * t_lat + np.linalg.norm(head))
     r = np.linalg.norm(positions - head, axis=1)
     keep = r <= c * t_lat
     r, orders = r[keep], orders[keep]

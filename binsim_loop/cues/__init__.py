@@ -4,12 +4,12 @@
 - `likelihood`: the azimuth pseudo-likelihoods (``gcc`` and Portello et al.'s ``hrtf``);
 - `mixture`: their Gaussian-mixture summary on the circle, the `AzimuthMixture`;
 - `presence`: which frames hear the source at all, tested against the sensor noise;
+- `model`: the `CueModel` the extractors read, and its frame layout (`analysis_layout`);
 - `calibration`: the `CueModel` of an HRIR set and a band (calibrated ITD(θ), sharpness);
 - `itd_model`: the measurement functions h̄(θ) of eq. (2) (Woodworth, sine series).
 """
 
 from binsim_loop.cues.calibration import (
-    CueModel,
     calibrate,
     calibrate_sharpness,
     hrtf_on_bins,
@@ -38,10 +38,12 @@ from binsim_loop.cues.likelihood import (
     window_frames,
 )
 from binsim_loop.cues.mixture import AzimuthMixture, azimuth_grid, front_back_peaks, mixture_summary
+from binsim_loop.cues.model import CueModel, analysis_layout
 
 __all__ = [
     "AzimuthMixture",
     "CueModel",
+    "analysis_layout",
     "azimuth_grid",
     "calibrate",
     "calibrate_sharpness",

@@ -1,4 +1,6 @@
-"""Calibration of the cue extractors on an HRIR set and a source band: the `CueModel`.
+"""Calibration of the cue extractors on an HRIR set and a source band: `calibrate`.
+
+`calibrate` fills the `CueModel` of `binsim_loop.cues.model`.
 
 The ITD of each measured direction of the HRIR set is measured with the estimator of
 `binsim_loop.cues.itd` on the expected cross-spectrum of the band-limited HRIRs,
@@ -27,12 +29,10 @@ Typical use, once per run and then once per window::
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
-import scipy.fft as sfft
 import scipy.signal as ssig
-from scipy.interpolate import CubicSpline
 
 from binsim_loop.audio.hrir import HrirSet, aligned_spectra, spectra_at
 from binsim_loop.audio.render import (
@@ -43,27 +43,34 @@ from binsim_loop.audio.render import (
     add_sensor_noise,
 )
 from binsim_loop.audio.signals import bandpass_noise, noise_rms_for_snr
+from binsim_loop.constants import DEFAULT_SOUND_SPEED, TINY
 from binsim_loop.cues.itd import (
-    _TINY,
     COARSE_LAG_FRACTION,
     MAX_LAG_S,
     frame_spectra,
     itd_from_cross_spectra,
 )
 from binsim_loop.cues.itd_model import (
-    DEFAULT_SOUND_SPEED,
     fit_sine_series,
     fit_woodworth_radius,
     sine_series_itd,
 )
-from binsim_loop.cues.likelihood import ITD_ONLY_WEIGHT, gcc_scores, hrtf_scores
+from binsim_loop.cues.likelihood import gcc_scores, hrtf_scores
 from binsim_loop.cues.mixture import azimuth_grid
+from binsim_loop.cues.model import (
+    ITD_ONLY_WEIGHT,
+    MIN_SIGMA_EXACT_DEG,
+    CueModel,
+    analysis_layout,
+    itd_spline,
+)
 from binsim_loop.cues.presence import FALSE_ALARM_RATE, noise_energy_quantile
 from binsim_loop.errors import HrirFileError
 from binsim_loop.geometry import wrap_angle
 
 __all__ = [
     "CueModel",
+    "analysis_layout",
     "calibrate",
     "calibrate_sharpness",
     "hrtf_on_bins",
@@ -78,145 +85,19 @@ SHARPNESS_SNR_DB = 20.0
 SHARPNESS_WINDOW_S = 0.25
 #: Simulated windows of the Monte Carlo sharpness calibration.
 SHARPNESS_TRIALS = 64
-#: Narrowest azimuth mode of a pseudo-likelihood when the listener's model is the very head that
-#: hears (the simulation's exact case), deg: one step of the 1° grid.
-MIN_SIGMA_EXACT_DEG = 1.0
-#: ... and when it is a model of another head, deg: how far a listener may trust the model of its
-#: own head. With a 1° floor, a head whose ITDs were 10 % larger than its model's made the filter
-#: lock onto biased bearings within a few steps (README, "HRIRs").
+#: Narrowest azimuth mode of a pseudo-likelihood when the listener's model is of another head
+#: than the one that hears (`MIN_SIGMA_EXACT_DEG` is the exact case), deg: how far a listener
+#: may trust the model of its own head, since a floor as narrow as the grid lets a biased model
+#: lock the filter onto biased bearings (README, "HRIRs").
 MIN_SIGMA_MODEL_DEG = 2.0
+#: The frame layout by the name `binsim_loop.simulation.scene` imports; `analysis_layout` is the
+#: public one.
+_analysis_layout = analysis_layout
+
 #: A set whose ITD varies less than this over all azimuths (in the band) has no ITD cue, s.
 FLAT_ITD_S = 2e-6
 #: ... and whose normalised interaural transfer vector varies less than this, no spectral cue.
 FLAT_SPECTRUM = 1e-3
-
-
-@dataclass(frozen=True)
-class CueModel:
-    """Everything the cue extractors need, computed once from an HRIR set and the source band.
-
-    Build it with `calibrate`. All arrays are read-only in spirit (the dataclass is frozen).
-
-    Attributes
-    ----------
-    fs : float, Hz
-        Sample rate of the ear signals (and of the HRIR set it was calibrated on).
-    frame_len : int, samples
-        Frame length (frames do not overlap).
-    n_fft : int
-        FFT length of a frame (zero-padded).
-    window : ndarray, shape (frame_len,)
-        Analysis window (Hann).
-    bins : ndarray of int, shape (n_bins,)
-        rfft bins of the source band.
-    freqs_hz : ndarray, shape (n_bins,), Hz
-    center_hz, bandwidth_hz : float, Hz
-        The source band.
-    max_lag_s : float, s
-        Largest |ITD| searched.
-    coarse_lags_s : ndarray, shape (n_lags,), s
-        Coarse lag grid of the ITD search.
-    coarse_kernel : ndarray, shape (n_bins, n_lags), complex
-        ``exp(j 2π f_k τ_l) / n_bins``.
-    measured_azimuths : ndarray, shape (n_directions,), rad
-        Measured directions of the HRIR set.
-    measured_itd_s : ndarray, shape (n_directions,), s
-        The estimator's ITD on each measured HRIR pair (the calibration).
-    grid : ndarray, shape (n_grid,), rad
-        Likelihood grid (`azimuth_grid`).
-    grid_itd_s : ndarray, shape (n_grid,), s
-        Calibrated ``ITD(θ)`` on the grid.
-    gcc_kernel : ndarray, shape (n_bins, n_grid), complex
-        ``exp(j 2π f_k ITD(θ_i)) / n_bins``: reads the correlation at the calibrated lags.
-    hrtf_left_share, hrtf_right_share : ndarray, shape (n_grid, n_bins)
-        ``|H_L|² / D`` and ``|H_R|² / D``, ``D = |H_L|² + |H_R|²``.
-    hrtf_cross : ndarray, shape (n_grid, n_bins), complex
-        ``conj(H_L) H_R / D``. With the two shares, the normalised interaural transfer vector.
-    sine_coefficients : ndarray, shape (3,), s
-        ``b_1, b_3, b_5`` of the sine series fitted to ``measured_itd_s``.
-    sine_rms_s : float, s
-        RMS residual of that fit.
-    woodworth_radius_m : float, m
-        Head radius of the Woodworth-Schlosberg model fitted to ``measured_itd_s``.
-    woodworth_rms_s : float, s
-        RMS residual of that fit.
-    sound_speed : float, m/s
-    gcc_sharpness, hrtf_sharpness : float
-        κ of each pseudo-likelihood, per frame (``log p = κ Σ_frames score``).
-    min_sigma_rad : float, rad
-        Narrowest mode a likelihood may have (`temper_to_resolution`): ``min_sigma_deg``, or
-        one grid step if that is wider.
-    itd_only_weight : float
-        ε of `hrtf_likelihood`: weight of the ITD-only likelihood mixed into the HRTF one.
-    false_alarm_rate : float
-        α of the presence test (`binsim_loop.cues.presence`).
-    presence_threshold : float
-        A frame hears the source when its band energy exceeds this times σ², σ the sensor
-        noise's RMS per ear: the ``1 - α`` quantile of the energy of noise alone.
-    """
-
-    fs: float
-    frame_len: int
-    n_fft: int
-    window: np.ndarray = field(repr=False)
-    bins: np.ndarray = field(repr=False)
-    freqs_hz: np.ndarray = field(repr=False)
-    center_hz: float
-    bandwidth_hz: float
-    max_lag_s: float
-    coarse_lags_s: np.ndarray = field(repr=False)
-    coarse_kernel: np.ndarray = field(repr=False)
-    measured_azimuths: np.ndarray = field(repr=False)
-    measured_itd_s: np.ndarray = field(repr=False)
-    grid: np.ndarray = field(repr=False)
-    grid_itd_s: np.ndarray = field(repr=False)
-    gcc_kernel: np.ndarray = field(repr=False)
-    hrtf_left_share: np.ndarray = field(repr=False)
-    hrtf_right_share: np.ndarray = field(repr=False)
-    hrtf_cross: np.ndarray = field(repr=False)
-    sine_coefficients: np.ndarray
-    sine_rms_s: float
-    woodworth_radius_m: float
-    woodworth_rms_s: float
-    sound_speed: float = DEFAULT_SOUND_SPEED
-    gcc_sharpness: float = 1.0
-    hrtf_sharpness: float = 1.0
-    min_sigma_rad: float = np.deg2rad(MIN_SIGMA_EXACT_DEG)
-    itd_only_weight: float = ITD_ONLY_WEIGHT
-    false_alarm_rate: float = FALSE_ALARM_RATE
-    presence_threshold: float = 0.0
-
-    @property
-    def frame_s(self) -> float:
-        """Frame length, s."""
-        return self.frame_len / self.fs
-
-    def itd(self, theta) -> np.ndarray:
-        """The calibrated, continuous ``ITD(θ)`` (periodic cubic spline through the measurements).
-
-        Parameters
-        ----------
-        theta : float or ndarray, shape (n,), rad
-
-        Returns
-        -------
-        ndarray, shape (n,), s
-        """
-        return _itd_spline(self.measured_azimuths, self.measured_itd_s)(
-            np.mod(np.atleast_1d(theta) - self.measured_azimuths[0], 2 * np.pi)
-            + self.measured_azimuths[0]
-        )
-
-    def sine_itd(self, theta) -> np.ndarray:
-        """The fitted sine series ``Σ b_m sin(mθ)`` (s) at ``theta`` (rad)."""
-        return sine_series_itd(np.asarray(theta, dtype=float), self.sine_coefficients)
-
-
-def _itd_spline(azimuths: np.ndarray, itd_s: np.ndarray) -> CubicSpline:
-    """Periodic cubic spline through the measured ITDs, on ``[azimuths[0], azimuths[0] + 2π]``."""
-    x = np.concatenate([azimuths, [azimuths[0] + 2 * np.pi]])
-    y = np.concatenate([itd_s, [itd_s[0]]])
-    return CubicSpline(x, y, bc_type="periodic")
 
 
 def hrtf_on_bins(hrir_set: HrirSet, theta, n_fft: int, bins: np.ndarray) -> np.ndarray:
@@ -244,25 +125,6 @@ def hrtf_on_bins(hrir_set: HrirSet, theta, n_fft: int, bins: np.ndarray) -> np.n
     factor = -(-hrir_set.n_taps // n_fft)
     aligned = aligned_spectra(hrir_set, factor * n_fft)
     return spectra_at(aligned, np.atleast_1d(theta))[..., factor * np.asarray(bins)]
-
-
-def _analysis_layout(fs: float, frame_s: float, center_hz: float, bandwidth_hz: float, max_lag_s):
-    """Frame length, FFT length, band bins and their frequencies."""
-    frame_len = int(round(frame_s * fs))
-    max_lag = int(np.ceil(max_lag_s * fs))
-    if frame_len < 4 * max_lag:
-        raise ValueError(
-            f"frames of {frame_s * 1e3:g} ms are too short for lags up to {max_lag_s * 1e3:g} ms"
-        )
-    low, high = center_hz - bandwidth_hz / 2, center_hz + bandwidth_hz / 2
-    if not (0 < low < high < fs / 2):
-        raise ValueError(f"band {low:g}-{high:g} Hz does not fit in 0-{fs / 2:g} Hz")
-    n_fft = sfft.next_fast_len(frame_len + max_lag)
-    freqs = np.fft.rfftfreq(n_fft, 1 / fs)
-    bins = np.flatnonzero((freqs >= low) & (freqs <= high))
-    if len(bins) < 3:
-        raise ValueError(f"the band {low:g}-{high:g} Hz holds fewer than 3 bins of {n_fft}")
-    return frame_len, n_fft, bins, freqs[bins]
 
 
 def calibrate(
@@ -331,9 +193,7 @@ def calibrate(
     if not 0.0 <= itd_only_weight <= 1.0:
         raise ValueError(f"itd_only_weight = {itd_only_weight:g} is not in [0, 1]")
     fs = float(hrir_set.fs)
-    frame_len, n_fft, bins, freqs = _analysis_layout(
-        fs, frame_s, center_hz, bandwidth_hz, max_lag_s
-    )
+    frame_len, n_fft, bins, freqs = analysis_layout(fs, frame_s, center_hz, bandwidth_hz, max_lag_s)
     n_bins = len(bins)
     step = COARSE_LAG_FRACTION / freqs[-1]
     n_half = int(np.ceil(max_lag_s / step))
@@ -376,8 +236,8 @@ def calibrate(
     # the same estimator on the expected cross-spectrum of each measured pair
     measured = hrtf_on_bins(hrir_set, hrir_set.azimuths, n_fft, bins)
     cross = measured[:, 0] * np.conj(measured[:, 1])
-    measured_itd, _ = itd_from_cross_spectra(cross / np.maximum(np.abs(cross), _TINY), base)
-    grid_itd = _itd_spline(hrir_set.azimuths, measured_itd)(
+    measured_itd, _ = itd_from_cross_spectra(cross / np.maximum(np.abs(cross), TINY), base)
+    grid_itd = itd_spline(hrir_set.azimuths, measured_itd)(
         np.mod(grid - hrir_set.azimuths[0], 2 * np.pi) + hrir_set.azimuths[0]
     )
     sine = fit_sine_series(hrir_set.azimuths, measured_itd)
@@ -386,7 +246,7 @@ def calibrate(
     radius, woodworth_rms = fit_woodworth_radius(hrir_set.azimuths, measured_itd, sound_speed)
 
     h = hrtf_on_bins(hrir_set, grid, n_fft, bins)
-    power = np.maximum(np.abs(h[:, 0]) ** 2 + np.abs(h[:, 1]) ** 2, _TINY)
+    power = np.maximum(np.abs(h[:, 0]) ** 2 + np.abs(h[:, 1]) ** 2, TINY)
     _refuse_flat_cues(hrir_set, measured_itd, h, power, center_hz, bandwidth_hz)
     model = replace(
         base,
@@ -567,7 +427,7 @@ def calibrate_sharpness(
             error, curvature = _peak_error_and_curvature(score, theta, model.grid)
             products[e, i] = error**2 * curvature
     median = np.median(products, axis=1)
-    if not np.all(median > _TINY):  # most windows found no mode near the truth: no curvature
+    if not np.all(median > TINY):  # most windows found no mode near the truth: no curvature
         raise HrirFileError(
             f"{hrir_set.name or 'the HRIR set'}: the pseudo-likelihoods of the band "
             f"{model.center_hz - model.bandwidth_hz / 2:g}-"

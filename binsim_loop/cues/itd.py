@@ -16,13 +16,11 @@ band-limited ear signals at that lag, in [0, 1].
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 import scipy.fft as sfft
 
-if TYPE_CHECKING:
-    from binsim_loop.cues.calibration import CueModel
+from binsim_loop.constants import TINY
+from binsim_loop.cues.model import CueModel
 
 __all__ = [
     "frame_itd",
@@ -39,8 +37,6 @@ MAX_LAG_S = 1e-3
 COARSE_LAG_FRACTION = 1 / 16
 #: Newton refinement steps of the correlation peak.
 NEWTON_STEPS = 4
-#: Guard against dividing by an empty bin.
-_TINY = 1e-300
 
 
 def frame_spectra(ears: np.ndarray, model: CueModel) -> np.ndarray:
@@ -95,7 +91,7 @@ def phat_cross_spectra(spectra: np.ndarray) -> np.ndarray:
         Unit magnitude (0 where a bin is empty).
     """
     cross = spectra[..., 0, :] * np.conj(spectra[..., 1, :])
-    return cross / np.maximum(np.abs(cross), _TINY)
+    return cross / np.maximum(np.abs(cross), TINY)
 
 
 def itd_from_cross_spectra(cross: np.ndarray, model: CueModel) -> tuple[np.ndarray, np.ndarray]:
@@ -183,4 +179,4 @@ def _correlation_coefficient(spectra: np.ndarray, itd_s: np.ndarray, model: CueM
     num = (cross * phase).sum(axis=1).real
     power = (np.abs(spectra) ** 2).sum(axis=-1)  # (n_frames, 2)
     energy = np.sqrt(power[:, 0] * power[:, 1])
-    return np.clip(num / np.maximum(energy, _TINY), 0.0, 1.0)
+    return np.clip(num / np.maximum(energy, TINY), 0.0, 1.0)

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from binsim_loop.constants import DEFAULT_HEAD_RADIUS_M, DEFAULT_SOUND_SPEED
 from binsim_loop.dual import array_namespace
 from binsim_loop.geometry import azimuth
 
@@ -39,8 +40,6 @@ __all__ = [
     "woodworth_itd",
 ]
 
-DEFAULT_HEAD_RADIUS_M = 0.0875
-DEFAULT_SOUND_SPEED = 343.0
 DEFAULT_ORDERS = (1, 3, 5)
 
 

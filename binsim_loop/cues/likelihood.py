@@ -20,14 +20,12 @@ likelihood, which keeps the cone of confusion alive (`hrtf_likelihood`).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
-from binsim_loop.cues.itd import _TINY, frame_spectra, phat_cross_spectra
-
-if TYPE_CHECKING:
-    from binsim_loop.cues.calibration import CueModel
+from binsim_loop.constants import TINY
+from binsim_loop.cues.itd import frame_spectra, phat_cross_spectra
+from binsim_loop.cues.model import ITD_ONLY_WEIGHT as ITD_ONLY_WEIGHT
+from binsim_loop.cues.model import CueModel
 
 __all__ = [
     "gcc_likelihood",
@@ -46,8 +44,6 @@ __all__ = [
 
 #: Log-likelihood depth below the maximum within which a mode's curvature counts, nats.
 TEMPER_DEPTH = 20.0
-#: Weight of the ITD-only (GCC) likelihood mixed into the HRTF one (see `hrtf_likelihood`).
-ITD_ONLY_WEIGHT = 0.1
 
 
 def gcc_scores(spectra: np.ndarray, model: CueModel) -> np.ndarray:
@@ -86,7 +82,7 @@ def hrtf_statistics(spectra: np.ndarray) -> np.ndarray:
     """
     left, right = spectra[..., 0, :], spectra[..., 1, :]
     power = np.abs(left) ** 2 + np.abs(right) ** 2
-    inv = 1.0 / np.maximum(power, _TINY)
+    inv = 1.0 / np.maximum(power, TINY)
     stats = [np.abs(left) ** 2 * inv, np.abs(right) ** 2 * inv, left * np.conj(right) * inv]
     return np.stack(stats, axis=-2)
 

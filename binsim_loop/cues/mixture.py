@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from binsim_loop.constants import TINY
 from binsim_loop.geometry import wrap_angle
 
 __all__ = ["AzimuthMixture", "azimuth_grid", "front_back_peaks", "mixture_summary"]
@@ -29,8 +30,6 @@ EM_ITERATIONS = 25
 EM_TOLERANCE_RAD = 1e-5
 #: ... and no weight by more than this.
 EM_TOLERANCE_WEIGHT = 1e-5
-#: Guard against dividing by an empty bin.
-_TINY = 1e-300
 
 
 def azimuth_grid(step_deg: float = 1.0) -> np.ndarray:
@@ -223,8 +222,8 @@ def _em_on_grid(grid, p, means, variances, weights, step, iterations: int = EM_I
     floor = (step / 2) ** 2
     for _ in range(iterations):
         g = _sampled_components(grid, means, variances, weights)
-        resp = g / np.maximum(g.sum(axis=1, keepdims=True), _TINY) * p[:, None]
-        mass = np.maximum(resp.sum(axis=0), _TINY)
+        resp = g / np.maximum(g.sum(axis=1, keepdims=True), TINY) * p[:, None]
+        mass = np.maximum(resp.sum(axis=0), TINY)
         d = wrap_angle(grid[:, None] - means[None, :]).reshape(len(grid), -1)
         shift = (resp * d).sum(axis=0) / mass
         means = wrap_angle(means + shift).reshape(-1)
@@ -314,7 +313,7 @@ def front_back_peaks(grid: np.ndarray, likelihood: np.ndarray) -> tuple[np.ndarr
     """
     p = np.asarray(likelihood, dtype=float)
     step = 2 * np.pi / len(grid)
-    log_p = np.log(np.maximum(p, _TINY))
+    log_p = np.log(np.maximum(p, TINY))
     up, down = np.roll(log_p, -1, axis=-1), np.roll(log_p, 1, axis=-1)
     peaks = (log_p > down) & (log_p >= up)
     best = np.argmax(log_p, axis=-1)

@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from binsim_loop import dual
+from binsim_loop.constants import DEFAULT_HEAD_RADIUS_M, DEFAULT_SOUND_SPEED
 from binsim_loop.cues.itd_model import sine_series_itd, woodworth_itd
 from binsim_loop.estimation.ukf import UnscentedParams, entropy, sigma_points
 from binsim_loop.planning.measurement import MeasurementModel
@@ -93,8 +94,8 @@ def _itd_of_points(measurement: MeasurementModel, y: np.ndarray, z: np.ndarray, 
     """
     model = measurement.itd_model
     if model.function is woodworth_itd:
-        k = model.parameters.get("head_radius_m", 0.0875) / model.parameters.get(
-            "sound_speed", 343.0
+        k = model.parameters.get("head_radius_m", DEFAULT_HEAD_RADIUS_M) / model.parameters.get(
+            "sound_speed", DEFAULT_SOUND_SPEED
         )
         rho2 = y * y + z * z
         rho = np.sqrt(rho2)

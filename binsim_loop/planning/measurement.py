@@ -45,7 +45,7 @@ class MeasurementModel:
 
     @classmethod
     def default(cls) -> MeasurementModel:
-        """Woodworth-Schlosberg (a = 0.0875 m, c = 343 m/s) with 30 µs of noise (DESIGN.md)."""
+        """Woodworth-Schlosberg (a and c of `binsim_loop.constants`) with 30 µs of noise (DESIGN.md)."""
         return cls.from_noise_std(ItdModel.woodworth(), 30e-6)
 
     @property
