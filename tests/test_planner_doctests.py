@@ -1,4 +1,4 @@
-"""The Examples sections of the planning layer's docstrings run, as a user would type them."""
+"""The Examples sections of the docstrings run, as a user would type them."""
 
 import doctest
 import importlib
@@ -6,6 +6,7 @@ import importlib
 import pytest
 
 MODULES = [
+    "binsim_loop.cues.model",
     "binsim_loop.gaussian",
     "binsim_loop.planning.admissible",
     "binsim_loop.planning.optimiser",

@@ -209,7 +209,7 @@ def analysis_layout(
     --------
     >>> frame_len, n_fft, bins, freqs = analysis_layout(44100.0, 0.02, 1000.0, 1000.0, 1e-3)
     >>> frame_len, n_fft, len(bins)
-    (882, 960, 22)
+    (882, 945, 22)
     """
     frame_len = int(round(frame_s * fs))
     max_lag = int(np.ceil(max_lag_s * fs))
