@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 
-from binsim_loop.audio.render import PoseTrack
 from binsim_loop.errors import UserError
 
 __all__ = [
@@ -175,8 +174,15 @@ def write_json_atomic(path: str | Path, data: dict) -> None:
     write_text_atomic(path, json.dumps(data, indent=2, default=_default) + "\n")
 
 
-def pose_track_json(track: PoseTrack) -> dict:
-    """Head keyframes as ``{"t_s": [...], "y": [...], "z": [...], "heading_deg": [...]}``."""
+def pose_track_json(track) -> dict:
+    """Head keyframes as ``{"t_s": [...], "y": [...], "z": [...], "heading_deg": [...]}``.
+
+    Parameters
+    ----------
+    track : binsim_loop.audio.render.PoseTrack
+        Read through its ``times_s`` and ``poses`` only, so that this module (below ``audio``
+        in the layers) imports nothing of the layers above it.
+    """
     return {
         "t_s": track.times_s.tolist(),
         "y": track.poses[:, 0].tolist(),
@@ -199,7 +205,7 @@ def render_truth(
     n_samples : int
     noise_rms : float
         Sensor noise RMS before scaling (0: none).
-    track : PoseTrack
+    track : binsim_loop.audio.render.PoseTrack
         The head's keyframes.
     activity : binsim_loop.audio.activity.Activity, optional
         When the source played (on its own clock); default always.
