@@ -830,8 +830,20 @@ def test_the_fuzzer_notices_a_traceback_and_two_lines(tmp_path):
     (tmp_path / "o" / "steps.csv").write_text("k,est_y,u_ty\n0,nan,0.1\n1,0.2,nan\n")
     (tmp_path / "o" / "summary.json").write_text("{}")
     assert classify(case, 0, "", 1, True)[0] == "non-finite output"
+    # the last step has no control: its NaN is no fault
     (tmp_path / "o" / "steps.csv").write_text("k,est_y,u_ty\n0,0.1,0.1\n1,0.2,nan\n")
-    assert classify(case, 0, "", 1, True)[0] in ("ok", "bad wav")
+    assert classify(case, 0, "", 1, True)[0] == "ok"
+    import soundfile
+
+    ears = np.zeros((100, 2))
+    soundfile.write(str(tmp_path / "o" / "binaural.wav"), ears, 44100)
+    assert classify(case, 0, "", 1, True) == ("bad wav", "binaural.wav channel(s) [0, 1] all zero")
+    ears[:, 0] = 0.1
+    soundfile.write(str(tmp_path / "o" / "binaural.wav"), ears, 44100)
+    assert classify(case, 0, "", 1, True) == ("bad wav", "binaural.wav channel(s) [1] all zero")
+    ears[:, 1] = -0.1
+    soundfile.write(str(tmp_path / "o" / "binaural.wav"), ears, 44100)
+    assert classify(case, 0, "", 1, True)[0] == "ok"
     assert classify(case, None, "", 61, False)[0] == "hang"
 
 

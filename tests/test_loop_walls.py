@@ -66,11 +66,10 @@ def test_a_goal_pulls_the_head_and_zero_weight_changes_nothing(weight):
             np.array(plain.step_rows()), np.array(goal.step_rows())[:, :-1], equal_nan=True
         )
     else:
-        assert (
-            goal.goal_distance_m[-1] < plain.goal_distance_m[-1]
-            if plain.goal_world is not None
-            else True
-        )
+        np.testing.assert_array_equal(goal.goal_world, [-1.0, 0.5])
+        # the plain run has no goal: its distance to the same point, from its own path
+        plain_distance = np.hypot(*(plain.pose[-1, :2] - goal.goal_world))
+        assert goal.goal_distance_m[-1] < plain_distance
         assert goal.goal_distance_m[-1] < np.hypot(-1.0, 0.5) - 0.3
 
 

@@ -271,11 +271,6 @@ def test_the_image_source_count_is_the_lattice_octahedron():
     assert image_source_count(6) <= MAX_IMAGE_SOURCES < image_source_count(7)
 
 
-def test_shipped_scenarios_are_within_the_bounds():
-    for path in sorted((ROOT / "scenarios").glob("*.toml")):
-        load_scenario(path)
-
-
 def test_messages_quote_values_short(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text("")

@@ -76,8 +76,10 @@ def test_bad_keys_name_the_key(tmp_path, text, message):
     assert "s.toml: " in str(info.value)
 
 
-def test_shipped_scenarios_load():
-    for path in sorted((ROOT / "scenarios").glob("*.toml")):
+def test_shipped_scenarios_load_within_the_bounds():
+    paths = sorted((ROOT / "scenarios").glob("*.toml"))
+    assert {"paper_fig2.toml", "paper_fig3.toml", "room_office.toml"} <= {p.name for p in paths}
+    for path in paths:
         load_scenario(path)
 
 

@@ -1,4 +1,5 @@
-"""Ten thousand updates with a nearly noiseless ITD keep the factor positive definite."""
+"""Ten thousand updates with a nearly noiseless ITD keep the factor positive definite, and the
+covariance it stands for consistent with the actual error."""
 
 import numpy as np
 
@@ -7,6 +8,10 @@ from binsim_loop.estimation.ukf import entropy, predict, simulate_measurement, u
 
 N_UPDATES = 10_000
 R_TINY = (1e-10) ** 2  # s², far below any physical ITD noise (30 µs)
+#: 99.9 % quantile of χ² with 2 degrees of freedom: the squared Mahalanobis distance of a
+#: consistent filter's error passes it once in a thousand runs; a factor that collapsed (an
+#: overconfident covariance) puts the error far beyond it.
+CHI2_2_999 = 13.815510557964274
 
 
 def test_tiny_noise_keeps_covariance_positive_definite():
@@ -27,7 +32,8 @@ def test_tiny_noise_keeps_covariance_positive_definite():
         assert np.all(np.isfinite(mean)) and np.all(np.isfinite(sqrt_cov))
         assert sqrt_cov[0, 0] > 0 and sqrt_cov[1, 1] > 0 and sqrt_cov[0, 1] == 0.0
     cov = sqrt_cov @ sqrt_cov.T
-    np.testing.assert_array_equal(cov, cov.T)
     assert np.all(np.linalg.eigvalsh(cov) > 0)
+    error = mean - x_true
+    assert error @ np.linalg.solve(cov, error) < CHI2_2_999
     assert np.isfinite(entropy(sqrt_cov))
     assert np.linalg.norm(mean - x_true) < 0.05
