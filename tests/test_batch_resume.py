@@ -116,10 +116,10 @@ def test_dask_cluster_runs_the_same_batch(tmp_path):
         np.testing.assert_array_equal(a.entropy, b.entropy)
 
 
-def test_expected_identities_equal_each_jobs_own():
+def testexpected_identities_equal_each_jobs_own():
     """The batch derives the identities of jobs that differ only in their seed from one loaded
     scenario; each must equal the identity of that job's own scenario, loaded alone."""
-    from binsim_loop.simulation.batch import _expected_identities
+    from binsim_loop.simulation.batch import expected_identities
     from binsim_loop.simulation.scene import run_identity
 
     batch = [
@@ -128,7 +128,7 @@ def test_expected_identities_equal_each_jobs_own():
         BatchJob(FIG3, ("planner.horizon=1", "run.steps=3"), 7, "n1"),
         BatchJob(FIG3, ("planner.horizon=1", "run.steps=3"), 2**40, "n1"),
     ]
-    expected = _expected_identities(batch)
+    expected = expected_identities(batch)
     for job in batch:
         scenario = job.load()
         alone = run_identity(scenario, job.describe(scenario))

@@ -9,7 +9,6 @@
 - `activity`, `source`: when a source plays, and the recipes of what it plays.
 """
 
-
 #: Public name → the module that defines it (imported on first use).
 _EXPORTS = {
     "Activity": "binsim_loop.audio.activity",

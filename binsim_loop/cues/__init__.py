@@ -6,12 +6,12 @@
 - `presence`: which frames hear the source at all, tested against the sensor noise;
 - `listener`: the `Listener`, a step's ears → what its window heard (`Listening`);
 - `scene_calibration`: the calibration for a scene's band, noise and room;
+- `model`: the `CueModel` the extractors read, and its frame layout (`analysis_layout`);
 - `calibration`: the `CueModel` of an HRIR set and a band (calibrated ITD(θ), sharpness);
 - `itd_model`: the measurement functions h̄(θ) of eq. (2) (Woodworth, sine series).
 """
 
 from binsim_loop.cues.calibration import (
-    CueModel,
     calibrate,
     calibrate_sharpness,
     hrtf_on_bins,
@@ -41,6 +41,7 @@ from binsim_loop.cues.likelihood import (
 )
 from binsim_loop.cues.listener import Listener
 from binsim_loop.cues.mixture import AzimuthMixture, azimuth_grid, front_back_peaks, mixture_summary
+from binsim_loop.cues.model import CueModel, analysis_layout
 from binsim_loop.cues.presence import Listening, heard_frames, noise_energy_quantile
 
 __all__ = [
@@ -48,6 +49,7 @@ __all__ = [
     "CueModel",
     "Listener",
     "Listening",
+    "analysis_layout",
     "azimuth_grid",
     "calibrate",
     "calibrate_sharpness",

@@ -11,7 +11,6 @@
 - `stats`, `figures`: statistics over runs, the paper's figures.
 """
 
-
 #: Public name → the module that defines it (imported on first use).
 _EXPORTS = {
     "AudioScene": "binsim_loop.simulation.scenes",

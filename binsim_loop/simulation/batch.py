@@ -43,6 +43,7 @@ __all__ = [
     "BatchOutcome",
     "StaleRuns",
     "dask_executor",
+    "expected_identities",
     "local_executor",
     "run_batch",
     "run_one",
@@ -190,7 +191,7 @@ class BatchOutcome:
     compute_s: float
 
 
-def _expected_identities(jobs: list[BatchJob]) -> dict[str, object]:
+def expected_identities(jobs: list[BatchJob]) -> dict[str, object]:
     """Every job's identity, computed once per distinct configuration.
 
     Jobs that differ only in their seed share one loaded scenario and one reading of its files:
@@ -229,7 +230,7 @@ def _saved_runs(
     StaleRuns
         A saved run has another identity and ``recompute`` is false.
     """
-    expected = _expected_identities(jobs)
+    expected = expected_identities(jobs)
     saved, todo = {}, []
     for job in jobs:
         path = runs / job.filename

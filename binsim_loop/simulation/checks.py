@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from binsim_loop.cues.calibration import LayoutError, analysis_layout
+from binsim_loop.cues.itd import MAX_LAG_S
+from binsim_loop.cues.model import LayoutError, analysis_layout
 from binsim_loop.errors import ScenarioError
 from binsim_loop.scenario import MAX_DURATION_S, Scenario, check_waypoints_in_room
 from binsim_loop.simulation.build import render_duration_s, scripted_track
@@ -45,10 +46,10 @@ def check_source_file(scenario: Scenario) -> None:
 
 
 def check_cue_layout(scenario: Scenario) -> None:
-    """The cue calibration's frame and band (`binsim_loop.cues.calibration.analysis_layout`)."""
+    """The cue calibration's frame and band (`binsim_loop.cues.model.analysis_layout`)."""
     src, frame_s = scenario.source, scenario.cues.frame_s
     try:
-        analysis_layout(scenario.audio.fs, frame_s, src.center_hz, src.bandwidth_hz)
+        analysis_layout(scenario.audio.fs, frame_s, src.center_hz, src.bandwidth_hz, MAX_LAG_S)
     except LayoutError as error:
         key = "cues.frame_s" if error.part == "frame" else "source.bandwidth_hz"
         raise _refuse(
