@@ -207,14 +207,18 @@ def render_truth(
         Sensor noise RMS before scaling (0: none).
     track : binsim_loop.audio.render.PoseTrack
         The head's keyframes.
-    activity : binsim_loop.audio.activity.Activity, optional
-        When the source played (on its own clock); default always.
+    activity : binsim_loop.audio.activity.Activity or tuple of them, optional
+        When the source played (on its own clock); default always. A scene of several
+        sources gives one per source: ``source_position`` and ``source_activity`` are then
+        the first's, and ``sources`` lists every one's name, position and activity.
 
     Returns
     -------
     dict
     """
-    return {
+    several = isinstance(activity, tuple)
+    first = activity[0] if several else activity
+    truth = {
         "fs": fs,
         "hrir": str(scenario.hrir_path),
         "gain": gain,
@@ -223,9 +227,15 @@ def render_truth(
         "duration_s": n_samples / fs,
         "noise_rms": noise_rms,
         "poses": pose_track_json(track),
-        "source_activity": "always" if activity is None else activity.to_json(),
+        "source_activity": "always" if first is None else first.to_json(),
         "scenario": scenario.to_dict(),
     }
+    if several:
+        truth["sources"] = [
+            {"name": src.name, "position": list(src.position), "activity": a.to_json()}
+            for src, a in zip(scenario.sources, activity, strict=True)
+        ]
+    return truth
 
 
 def write_csv_atomic(path: str | Path, columns: list[str], rows: list[list]) -> None:

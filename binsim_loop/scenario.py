@@ -33,6 +33,7 @@ __all__ = [
     "shipped_hrir_path",
     "shipped_scenario",
     "load_scenario",
+    "named_sources",
     "parse_override",
     "reference_markdown",
     "scenario_from_dict",
@@ -67,6 +68,10 @@ MAX_PATH_BYTES, MAX_NAME_BYTES = 4096, 255
 MIN_BANDWIDTH_HZ = 100.0
 #: Deepest nesting of lists and tables in a scenario file or a --set value.
 MAX_NESTING = 8
+#: Most [[sources]] tables, and most sources a bank tracks.
+MAX_TRACKS = 8
+#: Longest name of a [[sources]] table, characters.
+MAX_NAME_CHARS = 64
 
 
 def image_source_count(max_order: int) -> int:
@@ -136,6 +141,16 @@ def _integer(lo=-(2**62), hi=2**62):
         return value
 
     check.allowed = f"integer >= {lo}" + (f", <= {hi}" if hi < 2**62 else "")
+    return check
+
+
+def _optional_integer(lo, hi):
+    integer = _integer(lo, hi)
+
+    def check(value, key):
+        return None if value is None else integer(value, key)
+
+    check.allowed = integer.allowed + " or omitted"
     return check
 
 
@@ -283,7 +298,8 @@ def check_file(path: str | Path, key: str) -> Path:
     Symbolic links are followed; a loop of them, a folder, a missing or unreadable file is
     refused in one line: ``audio.hrir: /data/kemar.sofa: a folder, not a SOFA file``.
     """
-    resolved, problem = _file_problem(path, _FILE_KINDS.get(key, ""))
+    kind = _FILE_KINDS.get(key, "audio " if key.endswith("].file") else "")
+    resolved, problem = _file_problem(path, kind)
     if problem:
         raise ScenarioError(f"{key}: {path_text(path)}: {problem}")
     return resolved
@@ -440,6 +456,97 @@ class SourceConfig:
         "always",
         _activity,
         "s",
+    )
+
+
+def _name(value, key):
+    if not isinstance(value, str) or not value.strip():
+        _fail(key, "every [[sources]] table needs a name (a non-empty string)", value)
+    if any(ord(c) < 32 or ord(c) == 127 for c in value) or len(value) > MAX_NAME_CHARS:
+        _fail(key, f"must be a short name (at most {MAX_NAME_CHARS} printable characters)", value)
+    return value
+
+
+_name.allowed = f"a non-empty string of at most {MAX_NAME_CHARS} characters, unique"
+
+
+@dataclass(frozen=True)
+class SourcesEntry(SourceConfig):
+    """One ``[[sources]]`` table: the ``[source]`` keys, a name and a level."""
+
+    name: str = _key(
+        "what the source is called in the outputs; required, unique ([[sources]] only)",
+        None,
+        _name,
+    )
+    level_db: float = _key(
+        "level against the other sources: the signal's unit RMS times 10^(level_db/20) "
+        "([[sources]] only)",
+        0.0,
+        _number(-60, 60),
+        "dB",
+    )
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    """``[tracking]``: how a scene of several sources is tracked (with ``[[sources]]``).
+
+    A bank of Gaussian-mixture srUKFs, one per believed source, the modes of each window's
+    pseudo-likelihood associated with them by joint integrated probabilistic data association
+    (`binsim_loop.estimation.association`, `binsim_loop.estimation.bank`).
+    """
+
+    count: int | None = _key(
+        "how many sources there are, when known (it must be the number of [[sources]] tables); "
+        "omit to estimate it (tracks are born from unexplained modes and die unconfirmed)",
+        None,
+        _optional_integer(1, MAX_TRACKS),
+    )
+    detection_probability: float = _key(
+        "probability that a window which heard something shows a source's mode, when no "
+        "other source's mode shows",
+        0.9,
+        _number(0.01, 0.99),
+    )
+    masked_detection_probability: float = _key(
+        "the same when another source's mode shows (a louder source masks a quieter one; a "
+        "paused one shows nothing)",
+        0.2,
+        _number(0.01, 0.99),
+    )
+    clutter_rate: float = _key(
+        "expected modes per window that come from no source", 0.05, _number(1e-6, 10)
+    )
+    birth_existence: float = _key(
+        "count unknown: probability that a mode no belief explains is a new source, before "
+        "it is heard",
+        0.1,
+        _number(1e-4, 0.99),
+    )
+    survival_probability: float = _key(
+        "probability that a source is still there one step later", 0.999, _number(0.5, 1)
+    )
+    confirm_existence: float = _key(
+        "a belief counts as a source at or above this existence probability",
+        0.5,
+        _number(0.01, 0.99),
+    )
+    death_existence: float = _key(
+        "a belief below this existence probability is dropped", 0.02, _number(1e-6, 0.5)
+    )
+    resolution_deg: float = _key(
+        "modes closer than this, or this close to each other's front/back mirror, are one "
+        "source's detection",
+        10.0,
+        _number(0, 90),
+        "deg",
+    )
+    plan_weights: str = _key(
+        '"equal": the planner sums the sources\' expected entropies; "existence": weighted '
+        "by each belief's existence probability",
+        "existence",
+        _choice("equal", "existence"),
     )
 
 
@@ -646,6 +753,19 @@ class CuesConfig:
         _number(1, 45, optional=True),
         "deg",
     )
+    center_hz: float | None = _key(
+        "centre of the band the cues are analysed in (default: source.center_hz; with "
+        "[[sources]], the band spanning all of theirs)",
+        None,
+        _number(1, 96000, lo_open=True, optional=True),
+        "Hz",
+    )
+    bandwidth_hz: float | None = _key(
+        "width of that band (default: source.bandwidth_hz, or spanning the [[sources]])",
+        None,
+        _number(MIN_BANDWIDTH_HZ, 192000, optional=True),
+        "Hz",
+    )
 
 
 @dataclass(frozen=True)
@@ -766,6 +886,8 @@ class Scenario:
     cues: CuesConfig
     room: RoomConfig | None = None
     path: Path | None = None
+    sources: tuple[SourcesEntry, ...] | None = None
+    tracking: TrackingConfig | None = None
 
     @property
     def hrir_path(self) -> Path:
@@ -777,14 +899,43 @@ class Scenario:
         """The SOFA file the cues are calibrated on (``cues.hrir``, default `hrir_path`)."""
         return Path(self.cues.hrir) if self.cues.hrir else self.hrir_path
 
+    @property
+    def all_sources(self) -> tuple[SourceConfig, ...]:
+        """Every source of the scene: the ``[[sources]]`` tables, or the one ``[source]``."""
+        return (self.source,) if self.sources is None else self.sources
+
+    @property
+    def cue_band(self) -> tuple[float, float]:
+        """The band the cues are analysed in, ``(center_hz, bandwidth_hz)``, Hz.
+
+        ``cues.center_hz`` and ``cues.bandwidth_hz`` where given; else the source's band, or
+        the band spanning every ``[[sources]]`` table's.
+        """
+        low = min(src.center_hz - src.bandwidth_hz / 2 for src in self.all_sources)
+        high = max(src.center_hz + src.bandwidth_hz / 2 for src in self.all_sources)
+        center = (low + high) / 2 if self.sources is not None else self.source.center_hz
+        width = high - low if self.sources is not None else self.source.bandwidth_hz
+        if self.cues.center_hz is not None:
+            center = self.cues.center_hz
+        if self.cues.bandwidth_hz is not None:
+            width = self.cues.bandwidth_hz
+        return center, width
+
     def to_dict(self) -> dict:
-        """Every key with its resolved value, for ``summary.json`` and ``render.json``."""
+        """Every key with its resolved value, for ``summary.json`` and ``render.json``.
+
+        A scene of ``[[sources]]`` lists them under ``sources`` (and ``source`` is the first of
+        them), with its ``tracking``; a scene of one ``[source]`` has neither key.
+        """
         out = {"name": self.name, "seed": self.seed}
         for section in SECTIONS:
             value = getattr(self, section)
             out[section] = None if value is None else _plain(dataclasses.asdict(value))
         out["audio"]["hrir"] = str(self.hrir_path)
         out["cues"]["hrir"] = str(self.cue_hrir_path)
+        if self.sources is not None:
+            out["sources"] = [_plain(dataclasses.asdict(src)) for src in self.sources]
+            out["tracking"] = _plain(dataclasses.asdict(self.tracking))
         return out
 
     def replace(self, **changes) -> Scenario:
@@ -828,31 +979,25 @@ def scenario_from_dict(
     ScenarioError
         Naming the first key that is wrong.
     """
-    all_keys = list(TOP_LEVEL) + list(SECTIONS)
+    all_keys = list(TOP_LEVEL) + list(SECTIONS) + ["sources", "tracking"]
     all_keys += [f"{s}.{f.name}" for s, c in SECTIONS.items() for f in dataclasses.fields(c)]
+    all_keys += [f"tracking.{f.name}" for f in dataclasses.fields(TrackingConfig)]
     values: dict[str, Any] = {}
     data = {k: v for k, v in data.items() if not (k in OPTIONAL_SECTIONS and v is False)}
     for key, value in data.items():
         if key in TOP_LEVEL:
             values[key] = TOP_LEVEL[key][2](value, key)
-        elif key in SECTIONS:
+        elif key in SECTIONS or key == "tracking":
             if not isinstance(value, dict):
                 raise ScenarioError(f"{key}: must be a section [{key}], got {value!r}")
-        else:
+        elif key != "sources":
             raise _unknown(key, all_keys)
     sections = {}
     for name, cls in SECTIONS.items():
         if name in OPTIONAL_SECTIONS and name not in data:
             sections[name] = None
             continue
-        given = dict(data.get(name, {}))
-        kwargs = {}
-        for f in dataclasses.fields(cls):
-            if f.name in given:
-                kwargs[f.name] = f.metadata["check"](given.pop(f.name), f"{name}.{f.name}")
-        if given:
-            raise _unknown(f"{name}.{next(iter(given))}", all_keys)
-        sections[name] = cls(**kwargs)
+        sections[name] = _checked(cls, dict(data.get(name, {})), name, all_keys)
 
     def resolve(p, key):
         return None if p is None else str(check_file((base or Path()) / p, key))
@@ -866,37 +1011,116 @@ def scenario_from_dict(
     sections["cues"] = dataclasses.replace(
         sections["cues"], hrir=resolve(sections["cues"].hrir, "cues.hrir")
     )
+    several = {}
+    if "sources" in data:
+        entries = _sources_entries(data, resolve)
+        sections["source"] = entries[0]  # what reads one source reads the first
+        tracking = _checked(TrackingConfig, dict(data.get("tracking", {})), "tracking", all_keys)
+        several = {"sources": entries, "tracking": tracking}
+    elif "tracking" in data:
+        raise ScenarioError(
+            "tracking: [tracking] needs [[sources]] tables (one [source] is tracked by one belief)"
+        )
     scenario = Scenario(
         name=values.get("name", default_name),
         seed=values.get("seed", TOP_LEVEL["seed"][1]),
         **sections,
+        **several,
     )
     _check_together(scenario)
     return scenario
 
 
-def _check_together(s: Scenario) -> None:
-    """Checks that involve more than one key."""
-    if s.source.signal == "file" and s.source.file is None:
-        raise ScenarioError('source.file: must name a WAV file when source.signal = "file"')
-    low = s.source.center_hz - s.source.bandwidth_hz / 2
-    high = s.source.center_hz + s.source.bandwidth_hz / 2
+def _checked(cls, given: dict, prefix: str, known: list[str]):
+    """``cls`` of the keys ``given`` (each checked, named ``prefix.key``); unknown keys refused."""
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        if f.name in given:
+            kwargs[f.name] = f.metadata["check"](given.pop(f.name), f"{prefix}.{f.name}")
+    if given:
+        raise _unknown(f"{prefix}.{next(iter(given))}", known)
+    return cls(**kwargs)
+
+
+def _sources_entries(data: dict, resolve) -> tuple[SourcesEntry, ...]:
+    """The ``[[sources]]`` tables, checked: names given and unique, files resolved."""
+    raw = data["sources"]
+    if "source" in data:
+        raise ScenarioError("sources: give one [source] or [[sources]] tables, not both")
+    if not isinstance(raw, list) or not all(isinstance(t, dict) for t in raw):
+        raise ScenarioError(
+            f"sources: must be [[sources]] tables (an array of tables), got {shown(raw)}; "
+            "the number of sources, when known, is tracking.count"
+        )
+    if not raw:
+        raise ScenarioError("sources: needs at least one [[sources]] table")
+    if len(raw) > MAX_TRACKS:
+        raise ScenarioError(f"sources: at most {MAX_TRACKS} [[sources]] tables, got {len(raw)}")
+    entries, names = [], {}
+    for i, table in enumerate(raw, start=1):
+        prefix = f"sources[{i}]"
+        if "name" not in table:
+            raise ScenarioError(f"{prefix}.name: every [[sources]] table needs a name")
+        known = [f"{prefix}.{f.name}" for f in dataclasses.fields(SourcesEntry)]
+        entry = _checked(SourcesEntry, dict(table), prefix, known)
+        if entry.name in names:
+            raise ScenarioError(
+                f"{prefix}.name: {entry.name!r} already names sources[{names[entry.name]}]; "
+                "names must be unique"
+            )
+        names[entry.name] = i
+        entries.append(dataclasses.replace(entry, file=resolve(entry.file, f"{prefix}.file")))
+    return tuple(entries)
+
+
+def named_sources(s: Scenario) -> list[tuple[str, SourceConfig]]:
+    """``(key prefix, source)`` of every source: ``source``, or ``sources[1]`` and on."""
+    if s.sources is None:
+        return [("source", s.source)]
+    return [(f"sources[{i}]", src) for i, src in enumerate(s.sources, start=1)]
+
+
+def _check_source(s: Scenario, src: SourceConfig, prefix: str) -> None:
+    """One source's checks: its file, its band, not inside the head nor too far."""
+    if src.signal == "file" and src.file is None:
+        raise ScenarioError(f'{prefix}.file: must name a WAV file when {prefix}.signal = "file"')
+    low = src.center_hz - src.bandwidth_hz / 2
+    high = src.center_hz + src.bandwidth_hz / 2
     if low <= 0 or high >= s.audio.fs / 2:
         raise ScenarioError(
-            f"source.bandwidth_hz: the band {low:g}-{high:g} Hz (source.center_hz +- half the "
-            f"width) must lie inside 0-{s.audio.fs / 2:g} Hz (audio.fs / 2), ends excluded"
+            f"{prefix}.bandwidth_hz: the band {low:g}-{high:g} Hz ({prefix}.center_hz +- half "
+            f"the width) must lie inside 0-{s.audio.fs / 2:g} Hz (audio.fs / 2), ends excluded"
         )
     start = np.array(s.head.position)
     if s.head.waypoints:
         start = np.array(s.head.waypoints[0][1:3])
-    distance = math.hypot(*(np.array(s.source.position) - start))
+    distance = math.hypot(*(np.array(src.position) - start))
     if distance < 0.1:
-        raise ScenarioError("source.position: the source is inside the head (closer than 0.1 m)")
+        raise ScenarioError(f"{prefix}.position: the source is inside the head (closer than 0.1 m)")
     if distance > MAX_DISTANCE_M:
         raise ScenarioError(
-            f"source.position: {distance:.4g} m from the head's start, more than "
+            f"{prefix}.position: {distance:.4g} m from the head's start, more than "
             f"{MAX_DISTANCE_M:g} m"
         )
+
+
+def _check_together(s: Scenario) -> None:
+    """Checks that involve more than one key."""
+    for prefix, src in named_sources(s):
+        _check_source(s, src, prefix)
+    if s.tracking is not None and s.tracking.count not in (None, len(s.sources)):
+        raise ScenarioError(
+            f"tracking.count: {s.tracking.count} sources known, but the scene has "
+            f"{len(s.sources)} [[sources]] tables"
+        )
+    if s.cues.center_hz is not None or s.cues.bandwidth_hz is not None:
+        center, width = s.cue_band
+        if center - width / 2 <= 0 or center + width / 2 >= s.audio.fs / 2:
+            key = "cues.bandwidth_hz" if s.cues.bandwidth_hz is not None else "cues.center_hz"
+            raise ScenarioError(
+                f"{key}: the cues' band {center - width / 2:g}-{center + width / 2:g} Hz must "
+                f"lie inside 0-{s.audio.fs / 2:g} Hz (audio.fs / 2), ends excluded"
+            )
     if s.run.listen_s > s.run.dt:
         raise ScenarioError(
             f"run.listen_s: must be <= run.dt = {s.run.dt:g} s, got {s.run.listen_s!r}"
@@ -927,7 +1151,8 @@ def _check_room_geometry(s: Scenario) -> None:
     room = s.room
     check = _room_point_check(room)
     check("head.position", s.head.position, "the head's start")  # where a run starts
-    check("source.position", s.source.position, "the source")
+    for prefix, src in named_sources(s):
+        check(f"{prefix}.position", src.position, "the source")
     if s.planner.goal is not None:
         check("planner.goal", s.planner.goal, "the goal")
     length, width, height = room.dimensions_m
@@ -1106,14 +1331,30 @@ def load_scenario(path: str | Path, overrides: list[str] = ()) -> Scenario:
         keys, value = parse_override(text)
         node = data
         for part in keys[:-1]:
+            if isinstance(node, list):  # [[sources]] tables, picked by their name
+                node = _table_named(node, part, text)
+                continue
             node = node.setdefault(part, {})
-            if not isinstance(node, dict):
+            if not isinstance(node, dict) and not (part == "sources" and isinstance(node, list)):
                 raise ScenarioError(f"--set {shown(text)}: {part} is not a section")
+        if isinstance(node, list):
+            raise ScenarioError(
+                f"--set {shown(text)}: name a [[sources]] table and its key "
+                "(sources.NAME.KEY=VALUE)"
+            )
         node[keys[-1]] = value
     try:
         return scenario_from_dict(data, base=path.parent, default_name=path.stem).replace(path=path)
     except ScenarioError as error:
         raise ScenarioError(f"{path}: {error}") from None
+
+
+def _table_named(tables: list, name: str, text: str) -> dict:
+    """The ``[[sources]]`` table called ``name`` (for ``--set sources.NAME.KEY=VALUE``)."""
+    for table in tables:
+        if isinstance(table, dict) and table.get("name") == name:
+            return table
+    raise ScenarioError(f"--set {shown(text)}: no [[sources]] table is named {name!r}")
 
 
 def reference_markdown() -> str:
@@ -1129,4 +1370,12 @@ def reference_markdown() -> str:
             lines.append(
                 f"| `{name}.{f.name}` | {text} | {unit} | {allowed} | {f.metadata['doc']} |"
             )
+    own = {f.name for f in dataclasses.fields(SourceConfig)}
+    extra = [("sources[]", f) for f in dataclasses.fields(SourcesEntry) if f.name not in own]
+    extra += [("tracking", f) for f in dataclasses.fields(TrackingConfig)]
+    for name, f in extra:
+        default = _plain(f.default)
+        text = "—" if default is None else f"`{default}`"
+        unit, allowed = f.metadata["unit"], f.metadata["check"].allowed
+        lines.append(f"| `{name}.{f.name}` | {text} | {unit} | {allowed} | {f.metadata['doc']} |")
     return "\n".join(lines)

@@ -77,11 +77,24 @@ class Source:
     activity : Activity or "signal"
         When it plays: on-intervals on its clock (`Activity`; the signal is gated), or
         ``"signal"``: its own envelope says (nothing is gated).
+    level_db : float, dB
+        Its level against the other sources of a scene (the signal's unit RMS times
+        ``10^(level_db / 20)``); a source heard alone is heard the same at any level, since
+        the sensor noise refers to the ears' power.
+    name : str
+        What a scene with several sources calls it (its records, plots and summaries).
     """
 
     position: tuple[float, float]
     signal: NoiseSignal | FileSignal = NoiseSignal()
     activity: Activity | str = Activity()
+    level_db: float = 0.0
+    name: str = ""
+
+    @property
+    def gain(self) -> float:
+        """The amplitude factor of ``level_db``."""
+        return float(10 ** (self.level_db / 20))
 
     def played(self, fs: float, n_samples: int, rng: np.random.Generator):
         """The run's signal as it plays, the signal itself and its activity.

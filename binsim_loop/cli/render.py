@@ -81,13 +81,15 @@ def run(args: argparse.Namespace) -> int:
                 ears,
                 stream.fs,
                 gain,
-                scenario.source.position,
+                [s.position for s in scenario.sources]
+                if scenario.sources
+                else scenario.source.position,
                 walls=room_walls(scenario_shoebox(scenario)),
                 activity=stream.activity,
                 title=f"{scenario.name}: the scripted head motion, heard",
                 progress=ProgressBar("run.mp4"),
             )
-    if stream.activity.never:
+    if stream.never:
         note("source.activity = []: the source never plays; binaural.wav holds the sensor noise")
     seconds = stats.n_frames / stream.fs
     print(f"wrote {out / 'binaural.wav'} ({seconds:.1f} s, gain {gain:.3g}) and render.json")

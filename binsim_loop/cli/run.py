@@ -48,8 +48,13 @@ def run_wav_gain(scenario, noise_rms: float, ears: np.ndarray) -> float:
     from binsim_loop.simulation.scene import initial_pose, load_scenario_hrirs
     from binsim_loop.simulation.streaming import wav_gain
 
-    start = np.hypot(*(np.array(scenario.source.position) - initial_pose(scenario)[:2]))
-    gain = wav_gain(scenario, load_scenario_hrirs(scenario), float(start), noise_rms)
+    head = initial_pose(scenario)[:2]
+    starts = [float(np.hypot(*(np.array(s.position) - head))) for s in scenario.all_sources]
+    if scenario.sources is None:
+        gain = wav_gain(scenario, load_scenario_hrirs(scenario), starts[0], noise_rms)
+    else:  # [[sources]]: the sum of their bounds
+        signals = [None] * len(starts)
+        gain = wav_gain(scenario, load_scenario_hrirs(scenario), starts, noise_rms, signals)
     peak = float(np.max(np.abs(ears))) if ears.size else 0.0
     return min(gain, PEAK_LEVEL / peak) if peak > 0 else gain
 
@@ -186,7 +191,7 @@ def run(args: argparse.Namespace) -> int:
                 result.ears,
                 result.fs,
                 gain,
-                record.source_world,
+                record.source_world if record.sources is None else record.sources.positions,
                 record,
                 walls=room_walls(scenario_shoebox(scenario)),
                 title=_video_title(scenario),

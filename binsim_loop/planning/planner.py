@@ -351,13 +351,53 @@ class Planner:
         >>> np.rad2deg(plan.controls[:, 2]).round(6)  # φ per step, deg: to the left, at the limit
         array([-15., -15.])
         """
+        limits, goal = self._seen_from(pose)
+        weights, means, sqrt_covs = _components(belief)
+        return self._search(weights, means, sqrt_covs, limits, goal, warm, _starts_rng(rng))
+
+    def plan_objective(
+        self,
+        objective: Any,
+        aim: np.ndarray,
+        entropy: float,
+        pose: np.ndarray | None = None,
+        warm: np.ndarray | None = None,
+        rng: np.random.Generator | int | None = None,
+    ) -> Plan:
+        """The admissible sequence of N controls minimising any objective, as `plan` searches.
+
+        What `plan` does after building its `Objective` from a belief: the same starts,
+        descent and polish, over this planner's limits (seen from ``pose``). For objectives
+        of one's own, e.g. the sum over several sources of `binsim_loop.planning.multi`.
+
+        Parameters
+        ----------
+        objective : object
+            As `Objective`: called on controls (..., N, 3) (m, m, rad) it gives their cost
+            (nats); ``with_gradient`` also the gradient; ``goal_part`` the goal's share of the
+            cost at one sequence; ``n_values`` and ``n_gradients`` count the sequences.
+        aim : ndarray, shape (2,), m
+            Where the "towards the belief" start heads (head frame F_k).
+        entropy : float, nats
+            The entropy of what is planned from (the `Plan`'s ``entropy``).
+        pose, warm, rng
+            As in `plan`.
+
+        Returns
+        -------
+        Plan
+        """
+        limits, _ = self._seen_from(pose)
+        return self._minimise(objective, aim, entropy, limits, warm, _starts_rng(rng))
+
+    def _seen_from(self, pose: np.ndarray | None) -> tuple[ControlLimits, Goal | None]:
+        """The limits and the goal in the head frame of ``pose`` (as given without one)."""
         limits, goal = self.limits, self.goal
         if pose is not None:
             pose = np.asarray(pose, dtype=float)
             limits = limits.seen_from(pose)
             goal = None if goal is None else goal.seen_from(pose)
-        weights, means, sqrt_covs = _components(belief)
-        return self._search(weights, means, sqrt_covs, limits, goal, warm, _starts_rng(rng))
+        return limits, goal
 
     def objective(self, belief: Any, pose: np.ndarray | None = None) -> Objective:
         """The cost `plan` minimises for ``belief`` (and ``pose``), on control sequences.
@@ -401,13 +441,26 @@ class Planner:
         rng: np.random.Generator,
     ) -> Plan:
         """Screen, descend, polish: the plan from a set of Gaussians, limits and goal in F_k."""
+        objective = self._objective(weights, means, sqrt_covs, goal)
+        aim = np.einsum("c,ci->i", weights, means)
+        prior_entropy = float(np.sum(weights * np.asarray(entropy(sqrt_covs))))
+        return self._minimise(objective, aim, prior_entropy, limits, warm, rng)
+
+    def _minimise(
+        self,
+        objective: Any,
+        aim: np.ndarray,
+        prior_entropy: float,
+        limits: ControlLimits,
+        warm: np.ndarray | None,
+        rng: np.random.Generator,
+    ) -> Plan:
+        """Screen, descend, polish: the plan minimising ``objective``, limits in F_k."""
         t0 = time.perf_counter()
         horizon, settings = self.horizon, self.optimiser
-        objective = self._objective(weights, means, sqrt_covs, goal)
         extra = None
         if warm is not None:
             extra = limits.project(np.asarray(warm, float).reshape(horizon, 3))
-        aim = np.einsum("c,ci->i", weights, means)
         n_screen = settings.screen_size(horizon)
         pool = _starting_pool(aim, horizon, limits, n_screen, rng)
         fused = horizon <= SCREEN_GRADIENT_MAX_N and n_screen <= SCREEN_GRADIENT_MAX
@@ -427,7 +480,6 @@ class Planner:
             controls = np.zeros((horizon, 3))
             j0, g0 = objective.with_gradient(controls)
             j_best, g_best, it_best = float(j0), g0, 0
-        prior_entropy = float(np.sum(weights * np.asarray(entropy(sqrt_covs))))
         goal_part = objective.goal_part(controls)
         return Plan(
             controls=controls,

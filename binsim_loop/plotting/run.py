@@ -19,11 +19,44 @@ __all__ = [
     "plot_entropy",
     "plot_trajectory",
     "save_figure",
+    "source_colours",
+    "track_colours",
     "world_axes_ellipse",
 ]
 
 #: χ²₂ quantile of a 99 % confidence ellipse.
 CHI2_99 = 9.2103
+#: Colours of the true sources of a scene of several, in their order; a believed source takes
+#: the colour of the true one it is assigned to (grey: none).
+SOURCE_COLOURS = ("C3", "C2", "C4", "C1", "C5", "C6", "C8", "C9")
+#: The colour of a believed source assigned to no true one.
+UNMATCHED = "0.5"
+
+
+def source_colours(n: int) -> list[str]:
+    """The colours of ``n`` true sources (`SOURCE_COLOURS`, repeated if need be)."""
+    return [SOURCE_COLOURS[i % len(SOURCE_COLOURS)] for i in range(n)]
+
+
+def track_colours(sources, k: int = -1) -> dict[int, str]:
+    """Each believed source's colour at step ``k``: its true source's, or `UNMATCHED`.
+
+    Parameters
+    ----------
+    sources : binsim_loop.simulation.sources.SourcesRecord
+    k : int
+
+    Returns
+    -------
+    dict
+        Track label → colour.
+    """
+    colours = source_colours(len(sources.names))
+    out = {label: UNMATCHED for label in sources.labels}
+    for m in sources.matches(k):
+        if m.label is not None:
+            out[m.label] = colours[m.index]
+    return out
 
 
 def world_axes_ellipse(mean, cov, prob_scale=CHI2_99, **kwargs) -> Ellipse:
@@ -176,6 +209,9 @@ def plot_trajectory(
     """
     if ax is None:
         ax = new_axes((7.5, 5))
+    if getattr(record, "sources", None) is not None:
+        args = (label, color, ellipses_every, heading_every, legend)
+        return _plot_sources_trajectory(record, ax, *args)
     color = draw_path(ax, record.pose, color, heading_every=heading_every)
     handles = [head_handle(color)]
     labels = [label or "head path: a dot per step,\nstick towards its front (heading)"]
@@ -195,6 +231,60 @@ def plot_trajectory(
     source = record.source_world
     handles.append(ax.plot(source[1], source[0], "k*", ms=12)[0])
     labels.append("source (truth)")
+    ax.set_xlabel("z (m), front at k = 0")
+    ax.set_ylabel("y (m), left at k = 0")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    if legend:
+        legend_outside(ax, handles, labels)
+    return ax
+
+
+def _plot_sources_trajectory(record, ax, label, color, ellipses_every, heading_every, legend):
+    """`plot_trajectory` of a run with several believed sources: a colour per source.
+
+    Each believed source takes the colour of the true source it was assigned to at its last
+    step (`track_colours`).
+    """
+    from matplotlib.lines import Line2D
+
+    sources = record.sources
+    color = draw_path(ax, record.pose, color or "0.25", heading_every=heading_every)
+    handles = [head_handle(color)]
+    labels = [label or "head path: a dot per step,\nstick towards its front (heading)"]
+    colours = source_colours(len(sources.names))
+    for name, position, c in zip(sources.names, sources.positions, colours, strict=True):
+        handles.append(ax.plot(position[1], position[0], "*", color=c, ms=14, mec="k")[0])
+        labels.append(f"{name} (truth)")
+    steps = np.arange(0, len(record.t_s), ellipses_every) if ellipses_every else np.array([])
+    for j, number in enumerate(sources.labels):
+        alive = np.flatnonzero(np.isfinite(sources.existence[:, j]))
+        last = int(alive[-1])
+        c = track_colours(sources, last)[number]
+        path = sources.estimate_world[alive, j]
+        ax.plot(path[:, 1], path[:, 0], ":", color=c, lw=0.8)
+        for k in np.intersect1d(steps, alive):
+            mean, cov = sources.estimate_world[k, j], sources.cov_world[k, j]
+            ax.add_patch(world_axes_ellipse(mean, cov, ec=c, lw=0.7, alpha=0.6))
+        end = sources.estimate_world[last, j]
+        ax.plot(end[1], end[0], "+", color=c, ms=11, mew=2)
+        ax.add_patch(world_axes_ellipse(end, sources.cov_world[last, j], ec=c, lw=1.6))
+        ax.annotate(
+            str(number), (end[1], end[0]), xytext=(4, 4), textcoords="offset points", color=c
+        )
+    every = f", and every {ellipses_every} steps" if ellipses_every else ""
+    handles += [
+        Line2D([], [], marker="+", color="0.2", ms=10, mew=2, lw=0),
+        ellipse_handle(ec="0.2", lw=1.6),
+        Line2D([], [], ls=":", color="0.2", lw=0.8),
+        Line2D([], [], marker="+", color=UNMATCHED, ms=10, mew=2, lw=0),
+    ]
+    labels += [
+        "believed source (its number):\nlast estimate, in its true source's colour",
+        f"its belief (99 %){every}",
+        "its estimate over time",
+        "believed source matching none",
+    ]
     ax.set_xlabel("z (m), front at k = 0")
     ax.set_ylabel("y (m), left at k = 0")
     ax.set_aspect("equal", adjustable="datalim")
@@ -249,6 +339,14 @@ def plot_entropy(record, ax=None, label=None, color=None, expected_lead_s=None):
             lw=1,
             label=f"expected by the planner {expected_lead_s:g} s earlier",
         )
+    sources = getattr(record, "sources", None)
+    if sources is not None:  # every believed source in its colour, and their sum
+        colours = track_colours(sources, -1)
+        for j, label_j in enumerate(sources.labels):
+            name = f"believed source {label_j}"
+            ax.plot(t, sources.entropy[:, j], "-", color=colours[label_j], lw=1, label=name)
+        name = "believed sources, summed"
+        ax.plot(t, sources.entropy_sum, "-", color="k", lw=1.2, alpha=0.7, label=name)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("entropy (nats)")
     ax.grid(True, alpha=0.3)

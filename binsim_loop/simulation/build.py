@@ -12,6 +12,7 @@ cue calibration, each under a key holding everything it reads (the files' SHA-25
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,8 @@ from binsim_loop.cues.calibration import MIN_SIGMA_EXACT_DEG, MIN_SIGMA_MODEL_DE
 from binsim_loop.cues.itd_model import ItdModel
 from binsim_loop.cues.listener import Listener
 from binsim_loop.cues.scene_calibration import CueCalibrationInputs, calibrate_cues
+from binsim_loop.estimation.association import DetectionModel
+from binsim_loop.estimation.bank import BankSettings, SourceBank
 from binsim_loop.estimation.beliefs import (
     FilterSettings,
     GaussianMixtureUKF,
@@ -43,6 +46,7 @@ from binsim_loop.simulation.scenes import AudioScene, ModelScene
 from binsim_loop.simulation.strategies import NStep, Random, RotateToward, Static
 
 __all__ = [
+    "bank_settings",
     "calibration_inputs",
     "cue_model",
     "initial_pose",
@@ -59,6 +63,7 @@ __all__ = [
     "scene_from_scenario",
     "scripted_track",
     "source_from_scenario",
+    "sources_from_scenario",
     "strategy_from_scenario",
     "unscented_params",
 ]
@@ -85,7 +90,11 @@ def scenario_files(scenario: Scenario) -> dict[str, Path]:
     files = {"audio.hrir": scenario.hrir_path}
     if scenario.cue_hrir_path != scenario.hrir_path:  # cues.hrir: the listener's model
         files["cues.hrir"] = scenario.cue_hrir_path
-    if scenario.source.signal == "file":
+    if scenario.sources is not None:
+        for i, src in enumerate(scenario.sources, start=1):
+            if src.signal == "file":
+                files[f"sources[{i}].file"] = Path(src.file)
+    elif scenario.source.signal == "file":
         files["source.file"] = Path(scenario.source.file)
     return files
 
@@ -152,7 +161,21 @@ def scenario_shoebox(scenario: Scenario) -> Shoebox | None:
 
 def source_from_scenario(scenario: Scenario) -> Source:
     """The source of ``[source]``: its position, its signal's recipe, when it plays."""
-    src = scenario.source
+    return _source(scenario.source)
+
+
+def sources_from_scenario(scenario: Scenario) -> Source | tuple[Source, ...]:
+    """The scene's source: ``[source]``'s, or those of the ``[[sources]]`` tables (a tuple)."""
+    if scenario.sources is None:
+        return source_from_scenario(scenario)
+    return tuple(
+        dataclasses.replace(_source(src), level_db=src.level_db, name=src.name)
+        for src in scenario.sources
+    )
+
+
+def _source(src) -> Source:
+    """A `Source` of one source's keys (``[source]`` or a ``[[sources]]`` table)."""
     if src.signal == "file":
         signal = FileSignal(str(src.file), src.loop)
     else:
@@ -173,11 +196,12 @@ def calibration_inputs(scenario: Scenario) -> CueCalibrationInputs:
     if min_sigma is None:  # exact when the listener's model is the head that hears
         exact = model_sha256 == file_sha256(scenario.hrir_path)
         min_sigma = MIN_SIGMA_EXACT_DEG if exact else MIN_SIGMA_MODEL_DEG
+    center_hz, bandwidth_hz = scenario.cue_band
     return CueCalibrationInputs(
         hrir_sha256=model_sha256,  # cues.hrir: the listener's model
         fs=scenario.audio.fs,
-        center_hz=scenario.source.center_hz,
-        bandwidth_hz=scenario.source.bandwidth_hz,
+        center_hz=center_hz,
+        bandwidth_hz=bandwidth_hz,
         frame_s=scenario.cues.frame_s,
         sound_speed=scenario.planner.sound_speed,
         snr_db=scenario.audio.snr_db,
@@ -270,7 +294,7 @@ def scene_from_scenario(scenario: Scenario, memo: Memo | None = None, listener: 
     room = scenario_shoebox(scenario)
     return AudioScene(
         hrir_set=load_hrirs(path, fs, memo),
-        source=source_from_scenario(scenario),
+        source=sources_from_scenario(scenario),
         listener=listener_from_scenario(scenario, memo) if listener else None,
         snr_db=scenario.audio.snr_db,
         block=scenario.audio.block,
@@ -328,8 +352,9 @@ def prior_from_scenario(scenario: Scenario):
 
     Returns
     -------
-    SquareRootUKF, GaussianMixtureUKF or ListenPrior
-        Model mode: one srUKF. Audio mode: a one-component GMsrUKF, or a listen prior.
+    SquareRootUKF, GaussianMixtureUKF, ListenPrior or SourceBank
+        Model mode: one srUKF. Audio mode: a one-component GMsrUKF, or a listen prior; with
+        ``[[sources]]``, a bank of them (`bank_settings`), empty until a window is heard.
     """
     f, prior = scenario.filter, scenario.prior
     params = unscented_params(scenario)
@@ -337,6 +362,26 @@ def prior_from_scenario(scenario: Scenario):
         return SquareRootUKF.from_gaussian(prior.mean, prior.cov, FilterSettings(f.q_std_m, params))
     mixture = MixtureSettings(f.prune_below, f.merge_distance, f.max_components, params)
     settings = {"settings": mixture, "q_std_m": f.q_std_m, "handoff": f.handoff}
+    if scenario.sources is not None:
+        unheard = ListenPrior(prior.range_m, prior.n_ranges, **settings)
+        return SourceBank(unheard=unheard, settings=bank_settings(scenario))
     if prior.kind == "listen":
         return ListenPrior(prior.range_m, prior.n_ranges, **settings)
     return GaussianMixtureUKF.from_gaussian(prior.mean, prior.cov, **settings)
+
+
+def bank_settings(scenario: Scenario) -> BankSettings:
+    """The bank's association, births and deaths of ``[tracking]``."""
+    t = scenario.tracking
+    return BankSettings(
+        count=t.count,
+        detection=DetectionModel(
+            t.detection_probability, t.masked_detection_probability, t.clutter_rate
+        ),  # fmt: skip
+        birth_existence=t.birth_existence,
+        survival=t.survival_probability,
+        confirm_existence=t.confirm_existence,
+        death_existence=t.death_existence,
+        resolution=float(np.deg2rad(t.resolution_deg)),
+        plan_weights=t.plan_weights,
+    )

@@ -11,7 +11,12 @@ import numpy as np
 from binsim_loop.cues.itd import MAX_LAG_S
 from binsim_loop.cues.model import LayoutError, analysis_layout
 from binsim_loop.errors import ScenarioError
-from binsim_loop.scenario import MAX_DURATION_S, Scenario, check_waypoints_in_room
+from binsim_loop.scenario import (
+    MAX_DURATION_S,
+    Scenario,
+    check_waypoints_in_room,
+    named_sources,
+)
 from binsim_loop.simulation.build import render_duration_s, scripted_track
 
 __all__ = ["check_render", "check_run"]
@@ -22,36 +27,41 @@ def _refuse(scenario: Scenario, message: str) -> ScenarioError:
     return ScenarioError(f"{scenario.path}: {message}" if scenario.path else message)
 
 
-def _delay_s(scenario: Scenario, head_yz) -> float:
+def _delay_s(scenario: Scenario, head_yz, source=None) -> float:
     """Time the direct sound takes from the source to a head at ``head_yz`` (m), s."""
-    distance = float(np.hypot(*(np.asarray(scenario.source.position) - np.asarray(head_yz))))
+    position = (scenario.source if source is None else source).position
+    distance = float(np.hypot(*(np.asarray(position) - np.asarray(head_yz))))
     return distance / scenario.planner.sound_speed
 
 
 def check_source_file(scenario: Scenario) -> None:
-    """A source WAV that holds samples, read from its header before any work."""
-    if scenario.source.signal != "file":
-        return
-    import soundfile
+    """Every source WAV holds samples, read from its header before any work."""
+    for prefix, src in named_sources(scenario):
+        if src.signal != "file":
+            continue
+        import soundfile
 
-    path = scenario.source.file
-    try:
-        frames = soundfile.info(path).frames
-    except Exception as error:  # libsndfile's errors
-        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-        message = f"source.file: {path}: not a readable audio file ({reason})"
-        raise _refuse(scenario, message) from None
-    if frames == 0:
-        raise _refuse(scenario, f"source.file: {path}: the file holds no samples")
+        path = src.file
+        try:
+            frames = soundfile.info(path).frames
+        except Exception as error:  # libsndfile's errors
+            reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+            message = f"{prefix}.file: {path}: not a readable audio file ({reason})"
+            raise _refuse(scenario, message) from None
+        if frames == 0:
+            raise _refuse(scenario, f"{prefix}.file: {path}: the file holds no samples")
 
 
 def check_cue_layout(scenario: Scenario) -> None:
     """The cue calibration's frame and band (`binsim_loop.cues.model.analysis_layout`)."""
-    src, frame_s = scenario.source, scenario.cues.frame_s
+    (center, width), frame_s = scenario.cue_band, scenario.cues.frame_s
     try:
-        analysis_layout(scenario.audio.fs, frame_s, src.center_hz, src.bandwidth_hz, MAX_LAG_S)
+        analysis_layout(scenario.audio.fs, frame_s, center, width, MAX_LAG_S)
     except LayoutError as error:
-        key = "cues.frame_s" if error.part == "frame" else "source.bandwidth_hz"
+        band = "source.bandwidth_hz" if scenario.sources is None else "sources[1].bandwidth_hz"
+        if scenario.cues.bandwidth_hz is not None:
+            band = "cues.bandwidth_hz"
+        key = "cues.frame_s" if error.part == "frame" else band
         raise _refuse(
             scenario, f"{key}: {error} (cues.frame_s = {frame_s:g} s, the cues' analysis frame)"
         ) from None
@@ -85,13 +95,14 @@ def check_render(scenario: Scenario) -> None:
     check_waypoints_in_room(scenario)
     check_source_file(scenario)
     start = scripted_track(scenario).poses[0, :2]
-    delay = _delay_s(scenario, start)
-    if delay > duration / 2:
-        raise _refuse(
-            scenario,
-            f"source.position: its sound takes {delay:.3g} s to reach the head, more than half "
-            f"the render ({duration:g} s); bring it closer or render longer",
-        )
+    for prefix, src in named_sources(scenario):
+        delay = _delay_s(scenario, start, src)
+        if delay > duration / 2:
+            raise _refuse(
+                scenario,
+                f"{prefix}.position: its sound takes {delay:.3g} s to reach the head, more than "
+                f"half the render ({duration:g} s); bring it closer or render longer",
+            )
 
 
 def check_run(scenario: Scenario) -> None:
@@ -110,6 +121,15 @@ def check_run(scenario: Scenario) -> None:
     calibrated = scenario.run.measurement == "audio" or scenario.planner.itd_model != "woodworth"
     if calibrated:
         check_cue_layout(scenario)
+    if scenario.sources is not None:
+        if scenario.run.measurement != "audio":
+            raise _refuse(scenario, 'run.measurement: [[sources]] are heard in "audio" mode only')
+        if scenario.prior.kind != "listen":
+            raise _refuse(
+                scenario,
+                "prior.kind: with [[sources]] every belief is born from what is heard: set "
+                'prior.kind = "listen" (its range_m and n_ranges shape the births)',
+            )
     if scenario.run.truth == "prior" and scenario.prior.kind != "gaussian":
         raise _refuse(scenario, 'run.truth: "prior" needs a "gaussian" prior')
     if scenario.run.measurement != "audio":
@@ -125,11 +145,12 @@ def check_run(scenario: Scenario) -> None:
     check_source_file(scenario)
     r = scenario.run
     first = 0.0 if scenario.prior.kind == "listen" else r.dt - r.listen_s
-    delay = _delay_s(scenario, scenario.head.position)
-    if delay > first + r.listen_s / 2:
-        raise _refuse(
-            scenario,
-            f"source.position: its sound takes {delay:.3g} s to reach the head, after the "
-            f"middle of the first listening window ({first:g}-{first + r.listen_s:g} s); "
-            "bring it closer or lengthen run.dt",
-        )
+    for prefix, src in named_sources(scenario):
+        delay = _delay_s(scenario, scenario.head.position, src)
+        if delay > first + r.listen_s / 2:
+            raise _refuse(
+                scenario,
+                f"{prefix}.position: its sound takes {delay:.3g} s to reach the head, after "
+                f"the middle of the first listening window ({first:g}-{first + r.listen_s:g} "
+                "s); bring it closer or lengthen run.dt",
+            )

@@ -48,6 +48,7 @@ from binsim_loop.geometry import Rectangle, pose_after_control
 from binsim_loop.simulation.memo import Memo
 from binsim_loop.simulation.records import RunIdentity, RunRecord, StepLog
 from binsim_loop.simulation.scenes import run_generators
+from binsim_loop.simulation.sources import SourcesLog
 from binsim_loop.simulation.strategies import start, timed
 
 __all__ = ["FLOOR_TOLERANCE_M", "RunResult", "kept_on_floor", "run_loop", "simulate"]
@@ -202,10 +203,13 @@ def simulate(
         t = listen_s
     step_clock = getattr(hearing, "step_clock", False)
     log = StepLog(hearing.source_world)
+    sources = _sources_log(belief, hearing)
     progress(0, steps)
     for k in range(steps + 1):
         handoff = belief.gaussian()
         mean, cov, mixture = handoff.mean, handoff.cov, belief.mixture
+        if sources is not None:
+            sources.add(pose, belief)
         if k == steps:
             log.add(t, pose, mean, cov, mixture=mixture, **window)
             break
@@ -232,10 +236,21 @@ def simulate(
         likelihood_grid=getattr(getattr(scene, "listener", None), "grid", None),
         goal_world=scene.goal_world,
         goal_tolerance_m=scene.goal_tolerance_m,
+        sources=None if sources is None else sources.build(),
     )
     if not hasattr(hearing, "ears"):
         return RunResult(record)
     return RunResult(record, hearing.ears, hearing.fs, hearing.track, hearing.activity)
+
+
+def _sources_log(belief, hearing) -> SourcesLog | None:
+    """A log of every believed source, for a belief of several (one with ``tracks``)."""
+    if getattr(belief, "tracks", None) is None:
+        return None
+    positions = getattr(hearing, "sources_world", np.asarray(hearing.source_world)[None, :])
+    names = getattr(hearing, "source_names", ("",) * len(positions))
+    count = getattr(getattr(belief, "settings", None), "count", None)
+    return SourcesLog(names, positions, count)
 
 
 def _window(measurement, playing: float, before: dict) -> dict:

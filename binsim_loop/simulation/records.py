@@ -31,6 +31,7 @@ import numpy as np
 
 from binsim_loop.estimation import ukf
 from binsim_loop.geometry import azimuth, head_to_world, rotation, world_to_head, wrap_angle
+from binsim_loop.simulation.sources import SourcesRecord
 
 __all__ = [
     "STEP_COLUMNS",
@@ -261,6 +262,10 @@ class RunRecord:
         The position the head was asked to reach (``planner.goal``), world frame.
     goal_tolerance_m : float, m
         Within this distance of the goal counts as reached.
+    sources : SourcesRecord, optional
+        A bank of believed sources (`binsim_loop.estimation.bank.SourceBank`): every track
+        step by step and the true sources; the columns above are then those of its likeliest
+        track, against the first true source.
     """
 
     t_s: np.ndarray
@@ -288,6 +293,7 @@ class RunRecord:
     likelihood_grid: np.ndarray | None = None
     goal_world: np.ndarray | None = None
     goal_tolerance_m: float = 0.1
+    sources: SourcesRecord | None = None
 
     def __post_init__(self):
         n = len(np.atleast_1d(self.t_s))
@@ -397,8 +403,14 @@ class RunRecord:
     # -- views ----------------------------------------------------------------------------------
     @property
     def step_columns(self) -> list[str]:
-        """The columns of `step_rows`: `STEP_COLUMNS`, and the goal's distance with a goal."""
-        return STEP_COLUMNS + (["goal_distance_m"] if self.goal_world is not None else [])
+        """The columns of `step_rows`: `STEP_COLUMNS`, the goal's, the sources' (if any).
+
+        With a goal its distance; with a bank of believed sources, their columns
+        (`SourcesRecord.step_columns`).
+        """
+        goal = ["goal_distance_m"] if self.goal_world is not None else []
+        sources = [] if self.sources is None else self.sources.step_columns()
+        return STEP_COLUMNS + goal + sources
 
     def step_rows(self) -> list[list]:
         """The rows of ``steps.csv`` (`step_columns`), degrees at the edge (NaN: not defined)."""
@@ -430,6 +442,9 @@ class RunRecord:
                 ]
                 + ([] if goal is None else [float(goal[k])])
             )
+        if self.sources is not None:
+            for row, extra in zip(rows, self.sources.step_rows(), strict=True):
+                row += extra
         return rows
 
     def csv_rows(self) -> list[list]:
@@ -439,6 +454,10 @@ class RunRecord:
         step has no next step.
         """
         blank = [self.step_columns.index(c) for c in _LISTENING_COLUMNS]
+        if self.sources is not None:  # a track's group where it did not exist
+            blank += range(
+                len(STEP_COLUMNS) + (self.goal_world is not None), len(self.step_columns)
+            )
         rows = self.step_rows()
         for row in rows:
             for i in blank:
@@ -463,6 +482,7 @@ class RunRecord:
             "heard_nothing": self.updates == 0,
             "wall_s": self.wall_s,
             **self._goal_summary(),
+            **({} if self.sources is None else self.sources.summary(self.pose[-1])),
         }
 
     def _goal_summary(self) -> dict:
@@ -493,6 +513,7 @@ class RunRecord:
             value = getattr(self, name)
             out[name] = None if value is None else value.tolist()
         out["goal_tolerance_m"] = float(self.goal_tolerance_m)
+        out["sources"] = None if self.sources is None else self.sources.to_json()
         out["schema"] = SCHEMA
         return out
 
@@ -520,6 +541,9 @@ class RunRecord:
                 likelihood_grid=data["likelihood_grid"],
                 goal_world=data["goal_world"],
                 goal_tolerance_m=float(data["goal_tolerance_m"]),
+                sources=None
+                if data.get("sources") is None
+                else SourcesRecord.from_json(data["sources"]),
             )
         except (KeyError, TypeError, ValueError) as error:
             if isinstance(error, RecordError):
@@ -663,6 +687,7 @@ class StepLog:
         likelihood_grid: np.ndarray | None = None,
         goal_world: np.ndarray | None = None,
         goal_tolerance_m: float = 0.1,
+        sources: SourcesRecord | None = None,
     ) -> RunRecord:
         """The `RunRecord` of the steps logged, with the run's facts (see `RunRecord`)."""
         likelihood = None
@@ -682,4 +707,5 @@ class StepLog:
             likelihood_grid=likelihood_grid,
             goal_world=None if goal_world is None else np.array(goal_world, dtype=float),
             goal_tolerance_m=float(goal_tolerance_m),
+            sources=sources,
         )

@@ -32,6 +32,7 @@ import numpy as np
 
 from binsim_loop.audio.activity import Activity
 from binsim_loop.audio.hrir import HrirSet
+from binsim_loop.audio.mix import played_together, render_mix
 from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource
 from binsim_loop.audio.room import Shoebox, render_room, room_model
 from binsim_loop.audio.signals import WhiteNoise, noise_key, noise_rms_for_snr
@@ -76,19 +77,21 @@ def _zero_pose() -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class AudioScene:
-    """A source heard through HRIRs by a head that listens with a `Listener`.
+    """A source, or several, heard through HRIRs by a head that listens with a `Listener`.
 
     Attributes
     ----------
     hrir_set : HrirSet
         The head that hears, at the scene's rate (``hrir_set.fs``).
-    source : Source
-        Where the source is (world frame), what it plays and when.
+    source : Source or tuple of Source
+        Where the source is (world frame), what it plays and when; or several sources, each
+        rendered along its own paths (its own image sources and tail in a room) at its own
+        level, the ears summed (`binsim_loop.audio.mix`).
     listener : Listener or None
         The ear signals of a step → what its window heard (None: a scene only rendered).
     snr_db : float or None, dB
         Sensor noise: the clean ears' mean power over the noise power per ear, the source
-        playing, over the first step; None: none.
+        playing (all of them), over the first step; None: none.
     block : int, samples
         The renderer's filter-update interval.
     sound_speed : float, m/s
@@ -106,7 +109,7 @@ class AudioScene:
     """
 
     hrir_set: HrirSet
-    source: Source
+    source: Source | tuple[Source, ...]
     listener: Listener | None
     snr_db: float | None = 40.0
     block: int = 256
@@ -124,9 +127,29 @@ class AudioScene:
         return self.hrir_set.fs
 
     @property
+    def sources(self) -> tuple[Source, ...]:
+        """Every source of the scene, in its order."""
+        return self.source if isinstance(self.source, tuple) else (self.source,)
+
+    @property
     def source_world(self) -> np.ndarray:
-        """The source's position, world frame, shape (2,), m."""
-        return np.asarray(self.source.position, dtype=float)
+        """The (first) source's position, world frame, shape (2,), m."""
+        return np.asarray(self.sources[0].position, dtype=float)
+
+    @property
+    def sources_world(self) -> np.ndarray:
+        """Every source's position, world frame, shape (n_sources, 2), m."""
+        return np.array([s.position for s in self.sources], dtype=float).reshape(-1, 2)
+
+    def played(self, fs: float, n_samples: int, rng: np.random.Generator):
+        """What the scene plays: as heard, throughout, and when (`Source.played`).
+
+        With several sources: `binsim_loop.audio.mix.Mix` signals and one `Activity` per
+        source (`binsim_loop.audio.mix.played_together`), drawn in the sources' order.
+        """
+        if isinstance(self.source, tuple):
+            return played_together(self.source, fs, n_samples, rng)
+        return self.source.played(fs, n_samples, rng)
 
     def start(self, seed: int, duration_s: float) -> AudioHearing:
         """The hearing of one run of ``duration_s`` seconds (its source signal, tail, noise).
@@ -138,23 +161,34 @@ class AudioScene:
         gens = run_generators(seed)
         fs = self.fs
         n_samples = int(np.ceil(duration_s * fs)) + int(fs)
-        heard, playing, activity = self.source.played(fs, n_samples, gens.signal)
+        heard, playing, activity = self.played(fs, n_samples, gens.signal)
         render = self.renderer(gens.signal)
         return AudioHearing(self, render, heard, playing, activity, gens.noise)
 
     def renderer(self, rng: np.random.Generator):
         """``render(signal, track, start, stop)``: the scene heard, without sensor noise.
 
-        A room's diffuse tail is drawn from ``rng``, once, here.
+        A room's diffuse tail is drawn from ``rng``, once, here (one per source, in the
+        sources' order).
 
         Returns
         -------
         callable
             Clean ear signals, shape (2, stop - start), of samples ``[start, stop)`` of
-            ``signal`` along ``track``; exact in chunks.
+            ``signal`` (a `binsim_loop.audio.mix.Mix` with several sources) along ``track``;
+            exact in chunks.
         """
         renderer = Renderer(self.hrir_set, block=self.block, sound_speed=self.sound_speed)
-        position = self.source_world
+        if not isinstance(self.source, tuple):
+            return self._path_renderer(renderer, self.source_world, rng)
+        parts = tuple(
+            self._path_renderer(renderer, np.asarray(s.position, dtype=float), rng)
+            for s in self.source
+        )
+        return functools.partial(render_mix, parts, tuple(s.gain for s in self.source))
+
+    def _path_renderer(self, renderer: Renderer, position: np.ndarray, rng):
+        """One source's paths to the ears: its direct path, or its room's images and tail."""
         if self.room is None:
             return functools.partial(_render_free_field, renderer, [VirtualSource(position)])
         model = room_model(
@@ -181,8 +215,10 @@ class AudioHearing:
     def __init__(self, scene: AudioScene, render, heard, playing, activity: Activity, rng):
         self.scene = scene
         self._render, self._heard, self._playing = render, heard, playing
-        self.activity = activity
+        self.activity = activity  # a tuple of them, one per source, with several sources
         self.source_world = scene.source_world
+        self.sources_world = scene.sources_world
+        self.source_names = tuple(s.name for s in scene.sources)
         self.times, self.poses = [0.0], [np.asarray(scene.initial_pose, dtype=float)]
         self.chunks: list[np.ndarray] = []
         self.noise = WhiteNoise(noise_key(rng), channels=2)  # random access, as in a render
@@ -203,7 +239,7 @@ class AudioHearing:
         snr = self.scene.snr_db
         if self.noise_rms is None:  # the first step fixes the noise, the source playing
             reference = clean
-            if self._playing is not self._heard:
+            if self._playing is not self._heard:  # a gated source: its signal throughout
                 reference = self._render(self._playing, track, start, stop)
             self.noise_rms = 0.0 if snr is None else noise_rms_for_snr(reference, snr)
             quiet = noise_rms_for_snr(reference, NOISELESS_FLOOR_DB)
@@ -213,13 +249,26 @@ class AudioHearing:
         return ears
 
     def _playing_share(self, window_start: float, listening: Listening, pose) -> float:
-        """The share of the window's frames during which the direct sound reached the head."""
-        if self.activity.always:
-            return 1.0
-        r = float(np.hypot(*(self.source_world - np.asarray(pose)[:2])))
+        """The share of the window's frames during which the direct sound reached the head.
+
+        With several sources: the direct sound of any of them.
+        """
+        if not isinstance(self.activity, tuple):
+            if self.activity.always:
+                return 1.0
+            plays = self._plays(self.activity, self.source_world, window_start, listening, pose)
+            return float(np.mean(plays))
+        plays = [
+            self._plays(a, p, window_start, listening, pose)
+            for a, p in zip(self.activity, self.sources_world, strict=True)
+        ]
+        return float(np.mean(np.any(plays, axis=0)))
+
+    def _plays(self, activity: Activity, position, window_start: float, listening, pose):
+        """Whether a source's direct sound reached the head at each frame of the window."""
+        r = float(np.hypot(*(np.asarray(position) - np.asarray(pose)[:2])))
         delay = (r - self.scene.hrir_set.distance_m) / self.scene.sound_speed
-        times = window_start + listening.frame_times_s - delay
-        return float(np.mean(self.activity.plays(times)))
+        return activity.plays(window_start + listening.frame_times_s - delay)
 
     def listen_first(self, listen_s: float) -> tuple[Listening, float]:
         """Listen still at the start for ``listen_s``: the window and its playing share."""

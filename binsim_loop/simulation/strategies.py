@@ -40,6 +40,7 @@ import numpy as np
 from binsim_loop.gaussian import Gaussian
 from binsim_loop.geometry import azimuth
 from binsim_loop.planning.admissible import KeepOut, random_admissible_controls
+from binsim_loop.planning.multi import plan_sources
 from binsim_loop.planning.planner import Planner
 from binsim_loop.simulation.memo import Memo, fingerprint
 
@@ -138,6 +139,12 @@ class NStep:
     keep_out_m : float, m
         Keep the planned head this far from the belief's mean (0: no limit).
 
+    A belief of several sources (one with ``to_plan()``, as
+    `binsim_loop.estimation.bank.SourceBank`) is planned for as the weighted sum of its
+    sources' expected entropies (`binsim_loop.planning.multi.plan_sources`), each source
+    planned on as a belief of its own would be; the head keeps out of a disc around the
+    nearest of them.
+
     Notes
     -----
     The random starts of the plan at a run's step k are seeded by k alone
@@ -167,22 +174,42 @@ class NStep:
     def plan(self, belief, pose, warm, rng) -> Decision:
         """The planner's N controls and J_N from ``belief`` at ``pose``, from ``warm``."""
         target, planner = self._setup(belief)
-        plan = planner.plan(target, pose=pose, warm=warm, rng=rng)
+        if isinstance(target, tuple):  # several sources: (target, weight) each
+            plan = plan_sources(planner, target, pose=pose, warm=warm, rng=rng)
+        else:
+            plan = planner.plan(target, pose=pose, warm=warm, rng=rng)
         return Decision(plan.controls, float(plan.expected_entropy))
 
     def _setup(self, belief) -> tuple[Any, Planner]:
-        """What is planned on (the mixture or a Gaussian) and the planner with its keep-out."""
+        """What is planned on (the mixture or a Gaussian) and the planner with its keep-out.
+
+        A belief of several sources gives a tuple of ``(target, weight)``.
+        """
+        to_plan = getattr(belief, "to_plan", None)
+        if to_plan is not None:
+            sources = to_plan()
+            targets = tuple((self._target(b), w) for b, w in sources)
+            means = np.array([b.gaussian().mean for b, _ in sources], dtype=float)
+            nearest = means[int(np.argmin(np.hypot(means[:, 0], means[:, 1])))]
+            return targets, self._kept_out(nearest)
         handoff = belief.gaussian()
+        return self._target(belief), self._kept_out(np.array(handoff.mean, dtype=float))
+
+    def _target(self, belief) -> Any:
+        """A belief's mixture, or its hand-off Gaussian (see ``plan_on``)."""
         mixture = belief.mixture
-        target = handoff
         if self.plan_on == "mixture" and mixture is not None and len(mixture) > 1:
-            target = mixture
+            return mixture
+        return belief.gaussian()
+
+    def _kept_out(self, center: np.ndarray) -> Planner:
+        """The planner, its head kept ``keep_out_m`` from ``center`` (head frame F_k, m)."""
         planner = self.planner
         if self.keep_out_m > 0:
-            keep_out = KeepOut(np.array(handoff.mean, dtype=float), self.keep_out_m)
+            keep_out = KeepOut(center, self.keep_out_m)
             limits = dataclasses.replace(planner.limits, keep_out=keep_out)
             planner = dataclasses.replace(planner, limits=limits)
-        return target, planner
+        return planner
 
 
 class _NStepRun:
@@ -223,7 +250,9 @@ class _NStepRun:
 
 
 def _belief_key(target) -> tuple:
-    """The arrays a plan reads of what it plans on (a Gaussian or a mixture)."""
+    """The arrays a plan reads of what it plans on (a Gaussian, a mixture, or several)."""
+    if isinstance(target, tuple):
+        return ("sources", tuple((_belief_key(t), w) for t, w in target))
     if isinstance(target, Gaussian):
         return ("gaussian", target.mean, target.cov)
     return ("mixture", target.weights, target.means, target.sqrt_covs)

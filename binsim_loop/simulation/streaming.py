@@ -113,17 +113,34 @@ def wav_gain(
     -------
     float
         File = gain × ears.
+
+    Notes
+    -----
+    With ``[[sources]]``, ``distance_m`` and ``signal`` are sequences, one per source, and the
+    bound is the sum of the sources' bounds, each at its level (``level_db``).
     """
-    src = scenario.source
+    if scenario.sources is None:
+        level, crest_db = _source_level(scenario.source, hrir_set, distance_m, signal)
+        return gain_for_level(level + noise_rms, crest_db)
+    parts = [
+        _source_level(src, hrir_set, d, x)
+        for src, d, x in zip(scenario.sources, distance_m, signal, strict=True)
+    ]
+    gains = [10 ** (src.level_db / 20) for src in scenario.sources]
+    level = sum(g * p[0] for g, p in zip(gains, parts, strict=True)) + noise_rms
+    return gain_for_level(level, max(p[1] for p in parts))
+
+
+def _source_level(src, hrir_set: HrirSet, distance_m: float, signal) -> tuple[float, float]:
+    """One source's RMS bound at the ears (at unit level) and the headroom it needs, dB."""
     band = None
     if src.signal == "bandpass_noise":
         band = (src.center_hz - src.bandwidth_hz / 2, src.center_hz + src.bandwidth_hz / 2)
     near = hrir_set.distance_m / max(distance_m, MIN_DISTANCE_M)
-    level = peak_gain(hrir_set, band) * near + noise_rms
     crest_db = HEADROOM_DB
     if isinstance(signal, WavSignal):
         crest_db = max(crest_db, 20 * np.log10(signal.crest))
-    return gain_for_level(level, crest_db)
+    return peak_gain(hrir_set, band) * near, crest_db
 
 
 @dataclass(frozen=True)
@@ -152,8 +169,9 @@ class RenderStream:
         The clean ears' first ``m`` samples, already rendered (the SNR's reference): the
         blocks take them from here rather than render them twice (the same samples, since the
         renderer is exact in chunks).
-    activity : Activity
-        When the source plays (``source.activity``, on the source's clock).
+    activity : Activity or tuple of Activity
+        When the source plays (``source.activity``, on the source's clock); one per source
+        with ``[[sources]]``.
     """
 
     render: Callable[[PoseTrack, int, int], np.ndarray]
@@ -166,7 +184,21 @@ class RenderStream:
     distance_m: float
     arrival_s: float
     head: np.ndarray = field(default_factory=lambda: np.zeros((2, 0)))
-    activity: Activity = field(default_factory=Activity)
+    activity: Activity | tuple = field(default_factory=Activity)
+
+    @property
+    def never(self) -> bool:
+        """Whether no source ever plays."""
+        if isinstance(self.activity, tuple):
+            return all(a.never for a in self.activity)
+        return self.activity.never
+
+    @property
+    def always(self) -> bool:
+        """Whether every source plays throughout."""
+        if isinstance(self.activity, tuple):
+            return all(a.always for a in self.activity)
+        return self.activity.always
 
     def _arrival(self) -> str:
         return (
@@ -214,8 +246,8 @@ class RenderStream:
             if self.noise is not None:
                 ears = ears + self.noise_rms * self.noise.samples(start, stop)
             yield ears
-        if not heard and not self.activity.never:  # a source told never to play is silent
-            if not self.activity.always:
+        if not heard and not self.never:  # a source told never to play is silent
+            if not self.always:
                 raise UserError(
                     "source.activity: the rendered ears are silent: the source plays at no "
                     f"time its sound reaches the head within the render ({self._arrival()})"
@@ -299,13 +331,14 @@ def render_stream(scenario: Scenario) -> RenderStream:
     n_source = n + int(round(SOURCE_RUN_ON_S * fs))
     scene = scene_from_scenario(scenario, listener=False)
     hrir_set = scene.hrir_set
-    heard, signal, activity = scene.source.played(fs, n_source, rng)
+    heard, signal, activity = scene.played(fs, n_source, rng)
     track = scripted_track(scenario)
-    source = scene.source_world
+    sources = scene.sources_world
     clean = scene.renderer(rng)
     render = functools.partial(_bound, clean, heard)
     playing = render if heard is signal else functools.partial(_bound, clean, signal)
-    distance = float(np.hypot(*(source - initial_pose(scenario)[:2])))
+    start = initial_pose(scenario)[:2]
+    distance = float(np.min(np.hypot(*(sources - start).T)))  # the nearest source
     arrival = max(distance - hrir_set.distance_m, 0.0) / scenario.planner.sound_speed
     noise_rms, noise, reference = 0.0, None, np.zeros((2, 0))
     if scenario.audio.snr_db is not None:
@@ -318,7 +351,11 @@ def render_stream(scenario: Scenario) -> RenderStream:
             )
         noise_rms = noise_rms_for_snr(reference, scenario.audio.snr_db)
         noise = WhiteNoise(noise_key(rng), channels=2)
-    gain = wav_gain(scenario, hrir_set, nearest_distance(track, source), noise_rms, signal)
+    if scenario.sources is None:
+        gain = wav_gain(scenario, hrir_set, nearest_distance(track, sources[0]), noise_rms, signal)
+    else:
+        nearest = [nearest_distance(track, p) for p in sources]
+        gain = wav_gain(scenario, hrir_set, nearest, noise_rms, signal.signals)
     head = reference if heard is signal else np.zeros((2, 0))  # the heard ears' first samples
     return RenderStream(
         render, track, fs, n, noise_rms, noise, gain, distance, arrival, head, activity

@@ -29,7 +29,7 @@ import numpy as np
 
 from binsim_loop.constants import DEFAULT_HEAD_RADIUS_M, DEFAULT_SOUND_SPEED
 from binsim_loop.geometry import azimuth, world_to_head
-from binsim_loop.plotting.run import CHI2_99, world_axes_ellipse
+from binsim_loop.plotting.run import CHI2_99, source_colours, track_colours, world_axes_ellipse
 
 __all__ = [
     "HEAD_FACE",
@@ -109,8 +109,10 @@ class RunFrames:
         The head's keyframes (``(y, z, heading)`` in the world frame, m, m, rad).
     duration_s : float, s
         Of the sound; the time axis of the panels.
-    source_world : array_like, shape (2,), m
-        ``(y, z)`` of the source.
+    source_world : array_like, shape (2,) or (n_sources, 2), m
+        ``(y, z)`` of the source, or of each of several (each drawn in its own colour, with
+        the believed sources of a run's `RunRecord.sources` in the colour of the true source
+        each is assigned to).
     record : RunRecord, optional
         A closed-loop run: its belief, entropy and pseudo-likelihood are shown. None (a render):
         the source's azimuth and the ear levels are shown instead.
@@ -120,8 +122,9 @@ class RunFrames:
         Corners ``(y, z)`` of the room's walls in the world frame, drawn as a closed line.
     title : str
     settings : VideoSettings
-    activity : binsim_loop.audio.activity.Activity, optional
-        When the source plays (its star is hollow while the head does not hear it).
+    activity : binsim_loop.audio.activity.Activity or tuple of them, optional
+        When the source plays (its star is hollow while the head does not hear it); one per
+        source for several.
     """
 
     def __init__(
@@ -142,9 +145,15 @@ class RunFrames:
         self.settings = settings or VideoSettings()
         self.track = track
         self.duration_s = float(duration_s)
-        self.source = np.asarray(source_world, dtype=float)
+        self.sources = np.asarray(source_world, dtype=float).reshape(-1, 2)
+        self.source = self.sources[0]
+        self.several = np.ndim(source_world) == 2
         self.record = record
-        self.activity = None if activity is None or activity.always else activity
+        self.activities = tuple(activity) if isinstance(activity, tuple) else (activity,)
+        self.activities += (None,) * (len(self.sources) - len(self.activities))
+        if all(a is None or a.always for a in self.activities):
+            self.activities = (None,) * len(self.sources)
+        self.activity = self.activities[0]
         dpi = 100
         w, h = self.settings.width, self.settings.height
         self.figure = Figure(figsize=(w / dpi, h / dpi), dpi=dpi)
@@ -183,7 +192,7 @@ class RunFrames:
 
         ax = self.world_ax
         f = self._font
-        points = np.concatenate([self.track.poses[:, :2], self.source[None, :]])
+        points = np.concatenate([self.track.poses[:, :2], self.sources])
         scene_lo, scene_hi = points.min(axis=0), points.max(axis=0)
         # the belief's 99 % boxes and the walls too, but no more than 1.5 m beyond the scene
         # (a wide first belief or a large hall's far walls would make the head a dot)
@@ -217,11 +226,15 @@ class RunFrames:
                 lw=2.5,
                 label="walls",
             )
-        self.source_star = ax.plot(
-            self.source[1], self.source[0], "k*", ms=14, label="source", zorder=4
-        )[0]
-        if self.activity is not None:  # filled while its sound reaches the head, else hollow
-            self._animated.append(self.source_star)
+        colours = source_colours(len(self.sources)) if self.several else ["k"]
+        self.source_stars = [
+            ax.plot(p[1], p[0], "*", color=c, mec="k", ms=14, label="source", zorder=4)[0]
+            for p, c in zip(self.sources, colours, strict=True)
+        ]
+        self.source_star = self.source_stars[0]
+        for star, a in zip(self.source_stars, self.activities, strict=True):
+            if a is not None:  # filled while its sound reaches the head, else hollow
+                self._animated.append(star)
         # the head: to scale, but never smaller than 1.6 % of the view
         self.head_radius = max(DEFAULT_HEAD_RADIUS_M, 0.016 * 2 * half)
         self.path_line = ax.plot([], [], "-", color="0.35", lw=1.2, label="head's path")[0]
@@ -255,21 +268,31 @@ class RunFrames:
             Line2D([], [], color="0.35", lw=1.2),
         ]
         labels = ["source", "head (nose: front)", "left ear", "right ear", "path so far"]
-        if self.activity is not None:
+        if any(a is not None for a in self.activities):
             handles[0] = Line2D([], [], marker="*", color="k", mfc="none", ms=10, lw=0)
             labels[0] = "source (hollow: silent)"
+        if self.several:
+            paused = any(a is not None for a in self.activities)
+            labels[0] = "sources" + (" (hollow: silent)" if paused else "")
         if walls is not None:
             handles.append(Line2D([], [], color="0.2", lw=2.5))
             labels.append("walls")
         if self.record is not None:
             from binsim_loop.plotting.run import ellipse_handle
 
-            handles += [
-                ellipse_handle(ec="C0", lw=2.2),
-                Line2D([], [], marker="+", color="C0", ms=9, mew=2, lw=0),
-                ellipse_handle(ec="C0", lw=0.8),
-            ]
-            labels += ["belief (99 %): planner's Gaussian", "its mean", "its components"]
+            if getattr(self.record, "sources", None) is not None:
+                handles += [
+                    ellipse_handle(ec="0.3", lw=2.2),
+                    Line2D([], [], marker="+", color="0.3", ms=9, mew=2, lw=0),
+                ]
+                labels += ["believed source (99 %)", "its estimate (its source's colour)"]
+            else:
+                handles += [
+                    ellipse_handle(ec="C0", lw=2.2),
+                    Line2D([], [], marker="+", color="C0", ms=9, mew=2, lw=0),
+                    ellipse_handle(ec="C0", lw=0.8),
+                ]
+                labels += ["belief (99 %): planner's Gaussian", "its mean", "its components"]
         from binsim_loop.plotting.run import LEGEND_HANDLERS
 
         ax.legend(
@@ -309,8 +332,18 @@ class RunFrames:
             label="heard nothing: belief only predicted",
         )[0]  # fmt: skip
         self._per_step.append(self.unheard_marks)
+        self.track_lines = {}
+        if getattr(rec, "sources", None) is not None:  # every believed source, its colour
+            colours = track_colours(rec.sources, -1)
+            for label in rec.sources.labels:
+                self.track_lines[label] = ax.plot([], [], "-", color=colours[label], lw=1)[0]
+                self._per_step.append(self.track_lines[label])
+            finite = rec.sources.entropy[np.isfinite(rec.sources.entropy)]
+            if finite.size:
+                lo, hi = min(lo, finite.min()), max(hi, finite.max())
+                ax.set_ylim(lo - pad, hi + pad)
         self.mixture_line = None
-        if np.any(rec.components > 1):
+        if np.any(rec.components > 1) and not self.track_lines:
             self.mixture_line = ax.plot(
                 [], [], "--", color="C0", lw=1, label="whole mixture (moment-matched)"
             )[0]
@@ -336,6 +369,16 @@ class RunFrames:
         ]
         self.truth_line = ax.axvline(0, color="k", lw=1.2, label="true azimuth")
         self.mirror_line = ax.axvline(0, color="k", lw=1, ls=":", label="its mirror π - θ")
+        self.more_truths = []  # the other sources' azimuths, in their colours
+        if self.several:
+            colours = source_colours(len(self.sources))
+            self.truth_line.set_color(colours[0])
+            self.mirror_line.set_color(colours[0])
+            for c in colours[1:]:
+                self.more_truths.append(
+                    (ax.axvline(0, color=c, lw=1.2), ax.axvline(0, color=c, lw=1, ls=":"))
+                )
+            self._per_step += [line for pair in self.more_truths for line in pair]
         self.component_marks = ax.scatter(
             [],
             [],
@@ -434,7 +477,9 @@ class RunFrames:
             self.truth_line.set_visible(False)
             self.mirror_line.set_visible(False)
             return
-        if rec.mixtures is not None:
+        if getattr(rec, "sources", None) is not None:
+            self._draw_tracks(k)
+        elif rec.mixtures is not None:
             m = rec.mixtures[k]
             shapes = [
                 _ellipse_params(mean, cov) for mean, cov in zip(m["means"], m["covs"], strict=True)
@@ -455,17 +500,20 @@ class RunFrames:
                 zorder=3,
             )
             self._step_artists.append(ax.add_collection(components, autolim=False))
-        handoff = world_axes_ellipse(
-            rec.estimate_world[k], rec.cov_world[k], ec="C0", lw=2.2, zorder=3
-        )
-        self._step_artists.append(ax.add_patch(handoff))
-        estimate = rec.estimate_world[k]
-        self._step_artists.append(
-            ax.plot(estimate[1], estimate[0], "+", color="C0", ms=10, mew=2, zorder=3)[0]
-        )
+        if getattr(rec, "sources", None) is None:
+            handoff = world_axes_ellipse(
+                rec.estimate_world[k], rec.cov_world[k], ec="C0", lw=2.2, zorder=3
+            )
+            self._step_artists.append(ax.add_patch(handoff))
+            estimate = rec.estimate_world[k]
+            self._step_artists.append(
+                ax.plot(estimate[1], estimate[0], "+", color="C0", ms=10, mew=2, zorder=3)[0]
+            )
         for artist in self._step_artists:
             artist.set_animated(True)
         self.entropy_line.set_data(rec.t_s[: k + 1], rec.entropy[: k + 1])
+        for j, label in enumerate(self.track_lines):
+            self.track_lines[label].set_data(rec.t_s[: k + 1], rec.sources.entropy[: k + 1, j])
         unheard = np.flatnonzero(_heard_nothing(rec)[: k + 1])
         self.unheard_marks.set_data(rec.t_s[unheard], rec.entropy[unheard])
         if self.mixture_line is not None:
@@ -494,7 +542,14 @@ class RunFrames:
         for line, angle in ((self.truth_line, theta), (self.mirror_line, np.pi - theta)):
             line.set_xdata([np.rad2deg(np.angle(np.exp(1j * angle)))] * 2)
             line.set_visible(True)
-        if rec.mixtures is not None:
+        for (line, mirror), position in zip(self.more_truths, self.sources[1:], strict=True):
+            head = world_to_head(position, rec.pose[k])
+            angle = azimuth(head[0], head[1])
+            line.set_xdata([np.rad2deg(angle)] * 2)
+            mirror.set_xdata([np.rad2deg(np.angle(np.exp(1j * (np.pi - angle))))] * 2)
+        if getattr(rec, "sources", None) is not None:
+            self._track_marks(k)
+        elif rec.mixtures is not None:
             m = rec.mixtures[k]
             head = world_to_head(np.asarray(m["means"]), rec.pose[k])
             theta_c = np.rad2deg(azimuth(head[:, 0], head[:, 1]))
@@ -502,10 +557,33 @@ class RunFrames:
             self.component_marks.set_offsets(np.column_stack([theta_c, np.full(len(w), 1.06)]))
             self.component_marks.set_sizes(15 + 85 * w / max(w.max(), 1e-12))
 
-    def _source_heard(self, t_s: float, head_yz: np.ndarray) -> bool:
-        """Whether the source's sound reaches the head at ``t_s`` (about its delay r/c)."""
-        r = float(np.hypot(*(self.source - head_yz)))
-        return bool(self.activity.plays(t_s - r / DEFAULT_SOUND_SPEED)[0])
+    def _draw_tracks(self, k: int) -> None:
+        """Every believed source at step k: its 99 % ellipse and estimate, in its colour."""
+        ax, sources = self.world_ax, self.record.sources
+        colours = track_colours(sources, k)
+        for j, label in enumerate(sources.labels):
+            mean, cov = sources.estimate_world[k, j], sources.cov_world[k, j]
+            if not np.all(np.isfinite(mean)):
+                continue
+            c, lw = colours[label], 2.2 if sources.believed[k, j] else 1.0
+            self._step_artists.append(ax.add_patch(world_axes_ellipse(mean, cov, ec=c, lw=lw)))
+            self._step_artists.append(ax.plot(mean[1], mean[0], "+", color=c, ms=10, mew=2)[0])
+
+    def _track_marks(self, k: int) -> None:
+        """The believed sources' azimuths above the pseudo-likelihood, in their colours."""
+        rec, sources = self.record, self.record.sources
+        alive = np.flatnonzero(np.isfinite(sources.existence[k]))
+        colours = track_colours(sources, k)
+        head = world_to_head(sources.estimate_world[k, alive], rec.pose[k]).reshape(-1, 2)
+        theta = np.rad2deg(azimuth(head[:, 0], head[:, 1]))
+        self.component_marks.set_offsets(np.column_stack([theta, np.full(len(alive), 1.06)]))
+        self.component_marks.set_sizes(np.full(len(alive), 60.0))
+        self.component_marks.set_color([colours[sources.labels[j]] for j in alive])
+
+    def _source_heard(self, t_s: float, head_yz: np.ndarray, i: int = 0) -> bool:
+        """Whether source i's sound reaches the head at ``t_s`` (about its delay r/c)."""
+        r = float(np.hypot(*(self.sources[i] - head_yz)))
+        return bool(self.activities[i].plays(t_s - r / DEFAULT_SOUND_SPEED)[0])
 
     # -- per frame: the head --------------------------------------------------------------------
     def _draw_head(self, t_s: float) -> None:
@@ -532,11 +610,18 @@ class RunFrames:
         else:
             what = "moving" if moving else "still"
         self.clock.set_text(f"t = {t_s:5.2f} s  {what}")
-        if self.activity is not None:
-            heard = self._source_heard(t_s, centre)
-            self.source_star.set_markerfacecolor("k" if heard else "none")
+        silent = []
+        for i, (star, a) in enumerate(zip(self.source_stars, self.activities, strict=True)):
+            if a is None:
+                continue
+            heard = self._source_heard(t_s, centre, i)
+            star.set_markerfacecolor(star.get_color() if heard else "none")
             if not heard:
-                self.clock.set_text(f"t = {t_s:5.2f} s  {what}, source silent")
+                silent.append(i)
+        if silent and not self.several:
+            self.clock.set_text(f"t = {t_s:5.2f} s  {what}, source silent")
+        elif silent:
+            self.clock.set_text(f"t = {t_s:5.2f} s  {what}, {len(silent)} silent")
         for cursor in self.cursors:
             cursor.set_xdata([t_s, t_s])
         if self.record is None:
