@@ -144,14 +144,14 @@ def _integer(lo=-(2**62), hi=2**62):
     return check
 
 
-def _optional_integer(lo, hi):
-    integer = _integer(lo, hi)
+def _count(value, key):
+    """``tracking.count``: an integer, or ``"estimated"`` (None) as when left out."""
+    if value is None or value == "estimated":
+        return None
+    return _integer(1, MAX_TRACKS)(value, key)
 
-    def check(value, key):
-        return None if value is None else integer(value, key)
 
-    check.allowed = integer.allowed + " or omitted"
-    return check
+_count.allowed = f'integer >= 1, <= {MAX_TRACKS}, or "estimated" (or omitted)'
 
 
 def _choice(*options):
@@ -499,9 +499,10 @@ class TrackingConfig:
 
     count: int | None = _key(
         "how many sources there are, when known (it must be the number of [[sources]] tables); "
-        "omit to estimate it (tracks are born from unexplained modes and die unconfirmed)",
+        'omit, or "estimated", to estimate it (tracks are born from unexplained modes and die '
+        "unconfirmed)",
         None,
-        _optional_integer(1, MAX_TRACKS),
+        _count,
     )
     detection_probability: float = _key(
         "probability that a window which heard something shows a source's mode, when no "
@@ -512,11 +513,17 @@ class TrackingConfig:
     masked_detection_probability: float = _key(
         "the same when another source's mode shows (a louder source masks a quieter one; a "
         "paused one shows nothing)",
-        0.2,
+        0.5,
         _number(0.01, 0.99),
     )
     clutter_rate: float = _key(
-        "expected modes per window that come from no source", 0.05, _number(1e-6, 10)
+        "expected detections per window that come from no source", 1.0, _number(1e-6, 100)
+    )
+    clutter_weight: float = _key(
+        "mean share of its window's cells a detection of no source holds (a source's is "
+        "taken as uniform)",
+        0.05,
+        _number(1e-3, 1),
     )
     birth_existence: float = _key(
         "count unknown: probability that a mode no belief explains is a new source, before "
@@ -542,11 +549,33 @@ class TrackingConfig:
         _number(0, 90),
         "deg",
     )
+    min_detection_weight: float = _key(
+        "detections lighter than this share of their window are left out (scattered votes of "
+        "noise)",
+        0.03,
+        _number(0, 1),
+    )
+    separation_weight: float = _key(
+        "the planner's cost of two believed sources in line (too close in azimuth to be told "
+        "apart), per step (0: none)",
+        1.0,
+        _number(0, 100),
+        "nats",
+    )
+    separation_deg: float = _key(
+        "the angle between two sources, seen from the head, within which they count as in line "
+        "(the width of that cost)",
+        20.0,
+        _number(0.1, 90),
+        "deg",
+    )
     plan_weights: str = _key(
-        '"equal": the planner sums the sources\' expected entropies; "existence": weighted '
-        "by each belief's existence probability",
-        "existence",
-        _choice("equal", "existence"),
+        "the weights of the sources' expected entropies in the planner's sum: \"area\": each "
+        "belief's existence times the area of its uncertainty (exp of its entropy), so that the "
+        'sum is, to first order, that of the areas; "existence": its existence alone; '
+        '"equal": one for every believed source',
+        "area",
+        _choice("area", "existence", "equal"),
     )
 
 

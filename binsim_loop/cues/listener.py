@@ -28,7 +28,7 @@ import numpy as np
 
 from binsim_loop.cues.itd import frame_spectra, frame_times
 from binsim_loop.cues.likelihood import gcc_likelihood_of_spectra, hrtf_likelihood_of_spectra
-from binsim_loop.cues.mixture import mixture_summary
+from binsim_loop.cues.mixture import AzimuthMixture, mixture_summary
 from binsim_loop.cues.presence import Listening, frame_energy, heard_frames, min_heard_frames
 
 __all__ = ["DEFAULT_MIN_HEARD_SHARE", "DEFAULT_TAIL_GATE_DB", "Listener"]
@@ -100,8 +100,25 @@ class Listener:
         fewest = min_heard_frames(len(heard), cues.false_alarm_rate, self.min_heard_share)
         if np.count_nonzero(heard) < fewest:
             return Listening(heard, times)
+        modes, p = self.summary(spectra if heard.all() else spectra[heard])
+        return Listening(heard, times, modes, p)
+
+    def summary(self, spectra: np.ndarray) -> tuple[AzimuthMixture, np.ndarray]:
+        """The pseudo-likelihood of the heard frames and its mixture summary.
+
+        Parameters
+        ----------
+        spectra : ndarray, shape (n_frames, 2, n_bins), complex
+            The heard frames' band spectra, at least one.
+
+        Returns
+        -------
+        modes : AzimuthMixture
+        likelihood : ndarray, shape (n_grid,)
+            Sums to one.
+        """
         likelihood = (
             hrtf_likelihood_of_spectra if self.extractor == "hrtf" else gcc_likelihood_of_spectra
         )
-        p = likelihood(spectra if heard.all() else spectra[heard], cues)
-        return Listening(heard, times, mixture_summary(cues.grid, p), p)
+        p = likelihood(spectra, self.cues)
+        return mixture_summary(self.cues.grid, p), p

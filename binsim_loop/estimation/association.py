@@ -20,10 +20,16 @@ track, the rest is clutter. With each track's probability of existence ``r_t`` a
 (Mušicki & Evans, "Joint integrated probabilistic data association: JIPDA", IEEE Trans.
 Aerospace and Electronic Systems 40(3), 2004), an event ``e`` has the weight
 
-    W(e) = Π_{t → d} r_t P_D ℓ_td Π_d / c  ×  Π_{t missed} (1 - r_t P_D(e)),
+    W(e) = Π_{t → d} r_t P_D ℓ_td g(Π_d) / c  ×  Π_{t missed} (1 - r_t P_D(e)),
 
 with ``ℓ_td`` the likelihood of detection d under track t's belief (1/rad), ``c = λ / 2π`` the
-clutter density of λ spurious detections per window spread over the circle. A window of the
+clutter density of λ spurious detections per window spread over the circle, and ``g(Π_d)`` the
+likelihood ratio of the detection's weight under a source and under clutter, as a target's
+amplitude enters PDA (Lerro & Bar-Shalom, "Automated tracking with target amplitude
+information", IEEE Trans. Aerospace and Electronic Systems 29(4), 1993): a source's share of
+its window's cells is taken as uniform on (0, 1], clutter's as exponential with a small mean
+μ (scattered votes), so ``g(Π) = μ exp(Π / μ)``: a heavy detection is a source's, a light one
+is most likely clutter unless a track predicts it. A window of the
 HRTF criterion is mostly one source's: a louder source masks a quieter one, and a paused source
 shows nothing while the other plays. So the detection probability of a missed track depends on
 the event, as for unresolved measurements (Chang & Bar-Shalom, IEEE Trans. Automatic Control
@@ -46,7 +52,7 @@ One track heard at 30° to the left, a window with a mode there and its light mi
 >>> detections = group_detections(modes, np.deg2rad(10.0))
 >>> len(detections), detections[0].weight
 (1, 1.0)
->>> result = associate(np.array([[10.0]]), np.array([1.0]), np.array([1.0]), DetectionModel())
+>>> result = associate(np.array([[10.0]]), np.array([1.0]), np.array([0.5]), DetectionModel())
 >>> bool(result.assigned[0, 0] > 0.99)
 True
 """
@@ -58,7 +64,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from binsim_loop.cues import AzimuthMixture
-from binsim_loop.geometry import wrap_angle
+from binsim_loop.cues.segregation import cone_groups
 
 __all__ = ["Association", "Detection", "DetectionModel", "associate", "group_detections"]
 
@@ -87,7 +93,7 @@ def group_detections(modes: AzimuthMixture, resolution: float) -> tuple[Detectio
 
     Two modes are of one group when their means are closer than ``resolution`` on the circle,
     or one is that close to the other's front/back mirror ``π - θ``; groups are closed under
-    this relation (single linkage).
+    this relation (single linkage: `binsim_loop.cues.segregation.cone_groups`).
 
     Parameters
     ----------
@@ -101,13 +107,7 @@ def group_detections(modes: AzimuthMixture, resolution: float) -> tuple[Detectio
         By decreasing weight.
     """
     mu = np.asarray(modes.means, dtype=float)
-    near = np.abs(wrap_angle(mu[:, None] - mu[None, :])) < resolution
-    mirror = np.abs(wrap_angle(np.pi - mu[:, None] - mu[None, :])) < resolution
-    linked = near | mirror
-    group = np.arange(len(mu))
-    for _ in range(len(mu)):  # propagate the smallest index through the links
-        group = np.min(np.where(linked, group[None, :], len(mu)), axis=1)
-        group = np.minimum(group, group[group])
+    group = cone_groups(mu, resolution)
     out = []
     for g in np.unique(group):
         members = np.flatnonzero(group == g)
@@ -135,16 +135,34 @@ class DetectionModel:
         ``P_masked``: the same when another source shows in that window.
     clutter_rate : float
         λ: detections per window that come from no source, uniform over the circle.
+    clutter_weight : float
+        μ: the mean share of its window a clutter detection holds.
     """
 
     p_detect: float = 0.9
-    p_masked: float = 0.2
-    clutter_rate: float = 0.05
+    p_masked: float = 0.5
+    clutter_rate: float = 1.0
+    clutter_weight: float = 0.05
 
     @property
     def clutter_density(self) -> float:
         """``c = λ / 2π``, 1/rad."""
         return self.clutter_rate / (2 * np.pi)
+
+    def weight_ratio(self, weights: np.ndarray) -> np.ndarray:
+        """``g(Π) = μ exp(Π / μ)``: a detection's weight, source against clutter.
+
+        Parameters
+        ----------
+        weights : ndarray, shape (D,)
+            ``Π_d`` in (0, 1].
+
+        Returns
+        -------
+        ndarray, shape (D,)
+        """
+        mu = self.clutter_weight
+        return mu * np.exp(np.minimum(np.asarray(weights, dtype=float) / mu, 700.0))
 
 
 @dataclass(frozen=True)
@@ -224,7 +242,7 @@ def associate(
     existence : ndarray, shape (T,)
         ``r_t`` in (0, 1].
     weights : ndarray, shape (D,)
-        ``Π_d``, each detection's share of its window.
+        ``Π_d``, each detection's share of its window (`DetectionModel.weight_ratio`).
     model : DetectionModel
 
     Returns
@@ -234,7 +252,7 @@ def associate(
     ell = np.asarray(likelihood, dtype=float)
     r = np.asarray(existence, dtype=float)
     n_tracks, n_det = ell.shape
-    a = r[:, None] * model.p_detect * ell * np.asarray(weights, float)[None, :]
+    a = r[:, None] * model.p_detect * ell * model.weight_ratio(weights)[None, :]
     a = a / model.clutter_density
     masked = 1 - r * model.p_masked
     unmasked = float(np.prod(1 - r * model.p_detect))

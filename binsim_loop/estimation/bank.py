@@ -96,10 +96,14 @@ class BankSettings:
         A track below this existence is dropped (and no birth less likely than this is made).
     resolution : float, rad
         Modes closer than this, or this close to each other's mirror, are one detection.
+    min_detection_weight : float
+        Detections lighter than this share of their window are left out (scattered votes of
+        noise).
     merge_distance : float
         Tracks closer than this Mahalanobis distance follow one source.
-    plan_weights : {"existence", "equal"}
-        The planner's weight of each track: its existence, or 1 for every track believed.
+    plan_weights : {"area", "existence", "equal"}
+        The planner's weight of each track: its existence times the area of its uncertainty
+        (``exp H``), its existence, or 1 for every track believed (`SourceBank.to_plan`).
     max_tracks : int
         At most this many tracks.
     """
@@ -111,14 +115,15 @@ class BankSettings:
     confirm_existence: float = 0.5
     death_existence: float = 0.02
     resolution: float = float(np.deg2rad(10.0))
+    min_detection_weight: float = 0.03
     merge_distance: float = 2.0
-    plan_weights: str = "existence"
+    plan_weights: str = "area"
     max_tracks: int = 8
 
     def __post_init__(self):
-        if self.plan_weights not in ("existence", "equal"):
+        if self.plan_weights not in ("existence", "area", "equal"):
             raise ValueError(
-                f"plan_weights must be 'existence' or 'equal', not {self.plan_weights!r}"
+                f"plan_weights must be 'existence', 'area' or 'equal', not {self.plan_weights!r}"
             )
 
 
@@ -229,6 +234,7 @@ class SourceBank:
         s = self.settings
         modes = listening.modes
         detections = group_detections(modes, s.resolution)
+        detections = tuple(d for d in detections if d.weight >= s.min_detection_weight)
         updates = [_mode_updates(t.belief, modes) for t in self.tracks]
         log_ell = np.array([[_log_likelihood(u, d) for d in detections] for u in updates])
         log_ell = log_ell.reshape(len(self.tracks), len(detections))
@@ -297,14 +303,21 @@ class SourceBank:
     def to_plan(self) -> tuple[tuple[object, float], ...]:
         """What the planner sums: ``(belief, weight)`` per track (`BankSettings.plan_weights`).
 
-        ``"existence"``: every track, weighted by its existence over the largest (so the
-        likeliest weighs one, and a bank of one track plans as its belief alone);
-        ``"equal"``: the believed tracks, each of weight one. Before any is, the unheard
-        belief alone.
+        ``"area"``: every track, weighted by its existence times the area of its uncertainty
+        (``√det P ∝ exp H``): since ``d√det P = √det P dH``, the weighted sum of the expected
+        entropies is, to first order, the sum of the areas, so a source known to a millimetre
+        is not refined further at the expense of one known to a decimetre (the plain sum of
+        entropies, scale-free per source, rewards both alike). ``"existence"``: weighted by
+        the existence alone. Both are divided by the largest weight (so a bank of one track
+        plans as its belief alone). ``"equal"``: the believed tracks, each of weight one.
+        Before any track is, the unheard belief alone.
         """
-        if self.settings.plan_weights == "existence" and self.tracks:
-            top = max(t.existence for t in self.tracks)
-            return tuple((t.belief, float(t.existence / top)) for t in self.tracks)
+        if self.settings.plan_weights in ("existence", "area") and self.tracks:
+            weights = np.array([t.existence for t in self.tracks])
+            if self.settings.plan_weights == "area":  # d√det P = √det P dH: areas, not nats
+                weights = weights * np.exp([t.belief.entropy for t in self.tracks])
+            weights = weights / weights.max()
+            return tuple((t.belief, float(w)) for t, w in zip(self.tracks, weights, strict=True))
         out = tuple((t.belief, 1.0) for t in self.believed())
         return out if out else ((self.unheard, 1.0),)
 

@@ -34,16 +34,82 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from binsim_loop import dual
+from binsim_loop.dual import array_namespace
 from binsim_loop.estimation.ukf import entropy as gaussian_entropy
+from binsim_loop.geometry import motion
 from binsim_loop.planning.goal import Goal, goal_cost
 from binsim_loop.planning.planner import Plan, Planner
 
-__all__ = ["SummedObjective", "plan_sources"]
+__all__ = ["Separation", "SummedObjective", "plan_sources", "separation_cost"]
+
+
+@dataclass(frozen=True)
+class Separation:
+    """The cost of believed sources too close in their cones of confusion to be told apart.
+
+    Two sources whose interaural time differences are close, i.e. whose ``sin θ`` are close
+    (the same direction, or one near the other's front/back mirror ``π - θ``), are heard as
+    one: the louder masks the quieter, their modes merge, and their measurements are
+    confounded. The planner's rewards model each source as measured alone, so on their own they
+    lead the head to where every source is in front of it or behind it, where the ITD changes
+    fastest, and so on one cone. This cost,
+    ``λ Σ_i Σ_{s<s'} ω_s ω_s' exp(-(sin θ_{s,i} - sin θ_{s',i})² / 2 sin²δ)``, over the N steps
+    i and the pairs of sources (θ the azimuth of each mean after step i, eq. (3)), keeps them on
+    different cones.
+
+    Attributes
+    ----------
+    means : ndarray, shape (S, 2), m
+        The sources' means, head frame F_k.
+    weights : ndarray, shape (S,)
+        ``ω_s``.
+    width : float, rad
+        δ: sources in front this much apart in azimuth are one standard deviation apart.
+    weight : float, nats
+        λ: the cost of two sources on one cone, per step.
+    """
+
+    means: np.ndarray
+    weights: np.ndarray
+    width: float
+    weight: float
+
+
+def separation_cost(controls: Any, separation: Separation) -> Any:
+    """The `Separation` cost of control sequences, generic over dual numbers.
+
+    Parameters
+    ----------
+    controls : ndarray or Dual, shape (..., N, 3)
+        m, m, rad.
+    separation : Separation
+
+    Returns
+    -------
+    ndarray or Dual, shape (...), nats
+    """
+    xp = array_namespace(controls)
+    w = np.asarray(separation.weights, dtype=float)
+    scale = np.sin(separation.width)
+    points = [np.asarray(m, dtype=float) for m in separation.means]
+    total = 0.0
+    for i in range(controls.shape[-2]):
+        points = [motion(x, controls[..., i, :]) for x in points]  # eq. (3)
+        # sin θ = -e_y / |e|: the lateral coordinate of each source's cone of confusion
+        lateral = [
+            -x[..., 0] / xp.sqrt(x[..., 0] * x[..., 0] + x[..., 1] * x[..., 1]) for x in points
+        ]
+        for s in range(len(points)):
+            for t in range(s + 1, len(points)):
+                ratio = (lateral[s] - lateral[t]) / scale
+                total = total + (w[s] * w[t]) * xp.exp(-0.5 * ratio * ratio)
+    return separation.weight * total
 
 
 class SummedObjective:
@@ -57,6 +123,8 @@ class SummedObjective:
         ``ω_s``.
     goal : Goal, optional
         Its cost is added once; None or λ = 0: none.
+    separation : Separation, optional
+        Its cost is added too; None or λ = 0: none.
 
     Attributes
     ----------
@@ -65,13 +133,18 @@ class SummedObjective:
     """
 
     def __init__(
-        self, parts: Sequence[Any], weights: Sequence[float], goal: Goal | None = None
+        self,
+        parts: Sequence[Any],
+        weights: Sequence[float],
+        goal: Goal | None = None,
+        separation: Separation | None = None,
     ) -> None:
         self.parts = list(parts)
         self.weights = [float(w) for w in weights]
         if len(self.parts) != len(self.weights) or not self.parts:
             raise ValueError("give one weight per source, and at least one source")
         self.goal = goal if goal is not None and goal.weight > 0 else None
+        self.separation = separation if separation is not None and separation.weight > 0 else None
         self.n_values = 0
         self.n_gradients = 0
 
@@ -83,6 +156,8 @@ class SummedObjective:
         )
         if self.goal is not None:
             total = total + goal_cost(np.asarray(controls, dtype=float), self.goal)
+        if self.separation is not None:
+            total = total + separation_cost(np.asarray(controls, dtype=float), self.separation)
         return np.asarray(total)
 
     def with_gradient(self, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -92,16 +167,26 @@ class SummedObjective:
         for part, w in zip(self.parts, self.weights, strict=True):
             j, g = part.with_gradient(controls)
             j_total, g_total = j_total + w * np.asarray(j), g_total + w * np.asarray(g)
-        if self.goal is not None:  # the same forward-mode duals as the rewards'
-            controls = np.asarray(controls, dtype=float)
-            cost = goal_cost(dual.seed(controls, batch_ndim=controls.ndim - 2), self.goal)
+        controls = np.asarray(controls, dtype=float)
+        for extra in self._extras():  # the same forward-mode duals as the rewards'
+            cost = extra(dual.seed(controls, batch_ndim=controls.ndim - 2))
             j_total = j_total + cost.value
             g_total = g_total + cost.deriv.reshape(controls.shape)
         return np.asarray(j_total), np.asarray(g_total)
 
+    def _extras(self) -> list:
+        """The costs beside the rewards: the goal's, the separation's."""
+        out = []
+        if self.goal is not None:
+            out.append(lambda c: goal_cost(c, self.goal))
+        if self.separation is not None:
+            out.append(lambda c: separation_cost(c, self.separation))
+        return out
+
     def goal_part(self, controls: np.ndarray) -> float:
-        """The goal's share of the cost at one sequence (0 without a goal), nats."""
-        return 0.0 if self.goal is None else float(goal_cost(controls, self.goal))
+        """The share of the cost at one sequence that is no reward (goal, separation), nats."""
+        controls = np.asarray(controls, dtype=float)
+        return float(sum(extra(controls) for extra in self._extras()))
 
 
 def plan_sources(
@@ -110,6 +195,7 @@ def plan_sources(
     pose: np.ndarray | None = None,
     warm: np.ndarray | None = None,
     rng: np.random.Generator | int | None = None,
+    separation: tuple[float, float] = (0.0, 0.0),
 ) -> Plan:
     """The plan minimising the weighted sum of the sources' expected entropies.
 
@@ -122,12 +208,14 @@ def plan_sources(
         its weight ``ω_s`` (> 0).
     pose, warm, rng
         As in `Planner.plan`.
+    separation : (float, float)
+        λ (nats) and δ (rad) of the `Separation` cost of sources in line; λ = 0: none.
 
     Returns
     -------
     Plan
-        ``expected_entropy`` is ``Σ_s ω_s J_s`` at the plan; ``entropy`` ``Σ_s ω_s H_s`` of
-        the beliefs planned from.
+        ``expected_entropy`` is ``Σ_s ω_s J_s`` at the plan (without the separation's cost);
+        ``entropy`` ``Σ_s ω_s H_s`` of the beliefs planned from.
     """
     sources = list(sources)
     if len(sources) == 1 and sources[0][1] == 1.0:
@@ -138,8 +226,11 @@ def plan_sources(
     bare = dataclasses.replace(planner, goal=None)
     parts = [bare.objective(belief) for belief, _ in sources]
     weights = np.array([w for _, w in sources], dtype=float)
-    objective = SummedObjective(parts, weights, goal)
     means = np.array([_aim(part) for part in parts])
+    apart = None
+    if separation[0] > 0 and len(parts) > 1:
+        apart = Separation(means, weights, float(separation[1]), float(separation[0]))
+    objective = SummedObjective(parts, weights, goal, apart)
     aim = weights @ means / weights.sum()
     entropy = float(sum(w * _entropy(part) for part, w in zip(parts, weights, strict=True)))
     return planner.plan_objective(objective, aim, entropy, pose=pose, warm=warm, rng=rng)

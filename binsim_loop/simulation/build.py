@@ -27,6 +27,7 @@ from binsim_loop.cues.calibration import MIN_SIGMA_EXACT_DEG, MIN_SIGMA_MODEL_DE
 from binsim_loop.cues.itd_model import ItdModel
 from binsim_loop.cues.listener import Listener
 from binsim_loop.cues.scene_calibration import CueCalibrationInputs, calibrate_cues
+from binsim_loop.cues.segregation import SegregatingListener
 from binsim_loop.estimation.association import DetectionModel
 from binsim_loop.estimation.bank import BankSettings, SourceBank
 from binsim_loop.estimation.beliefs import (
@@ -227,9 +228,17 @@ def cue_model(scenario: Scenario, memo: Memo | None = None):
 
 
 def listener_from_scenario(scenario: Scenario, memo: Memo | None = None) -> Listener:
-    """The listener of ``[cues]``: the calibrated extractor and its presence test."""
+    """The listener of ``[cues]``: the calibrated extractor and its presence test.
+
+    With ``[[sources]]``, a `SegregatingListener`: each window's cells localized by the source
+    that dominates them, at ``tracking.resolution_deg``.
+    """
     c = scenario.cues
-    return Listener(cue_model(scenario, memo), c.extractor, c.min_heard_share, c.tail_gate_db)
+    args = (cue_model(scenario, memo), c.extractor, c.min_heard_share, c.tail_gate_db)
+    if scenario.sources is not None:
+        resolution = float(np.deg2rad(scenario.tracking.resolution_deg))
+        return SegregatingListener(*args, resolution=resolution)
+    return Listener(*args)
 
 
 def itd_model_for(scenario: Scenario, cues=None) -> ItdModel:
@@ -342,8 +351,16 @@ def strategy_from_scenario(scenario: Scenario, memo: Memo | None = None):
         return Random(p.r_max, phi_max)
     if p.strategy == "rotate_toward":
         return RotateToward(phi_max)
+    separation = (0.0, 0.0)
+    if scenario.tracking is not None:
+        t = scenario.tracking
+        separation = (t.separation_weight, float(np.deg2rad(t.separation_deg)))
     return NStep(
-        planner_from_scenario(scenario, memo), p.receding, p.belief, p.min_source_distance_m
+        planner_from_scenario(scenario, memo),
+        p.receding,
+        p.belief,
+        p.min_source_distance_m,
+        separation,
     )
 
 
@@ -383,5 +400,6 @@ def bank_settings(scenario: Scenario) -> BankSettings:
         confirm_existence=t.confirm_existence,
         death_existence=t.death_existence,
         resolution=float(np.deg2rad(t.resolution_deg)),
+        min_detection_weight=t.min_detection_weight,
         plan_weights=t.plan_weights,
     )

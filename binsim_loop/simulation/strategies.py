@@ -138,6 +138,9 @@ class NStep:
         Gaussian. A belief of one Gaussian plans on it either way.
     keep_out_m : float, m
         Keep the planned head this far from the belief's mean (0: no limit).
+    separation : (float, float)
+        With several sources: λ (nats) and δ (rad) of the cost of sources in line
+        (`binsim_loop.planning.multi.Separation`); λ = 0: none.
 
     A belief of several sources (one with ``to_plan()``, as
     `binsim_loop.estimation.bank.SourceBank`) is planned for as the weighted sum of its
@@ -158,6 +161,7 @@ class NStep:
     receding: bool = True
     plan_on: str = "mixture"
     keep_out_m: float = 0.0
+    separation: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self):
         if self.plan_on not in ("mixture", "handoff"):
@@ -175,7 +179,7 @@ class NStep:
         """The planner's N controls and J_N from ``belief`` at ``pose``, from ``warm``."""
         target, planner = self._setup(belief)
         if isinstance(target, tuple):  # several sources: (target, weight) each
-            plan = plan_sources(planner, target, pose=pose, warm=warm, rng=rng)
+            plan = plan_sources(planner, target, pose, warm, rng, self.separation)
         else:
             plan = planner.plan(target, pose=pose, warm=warm, rng=rng)
         return Decision(plan.controls, float(plan.expected_entropy))
