@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from binsim_loop.errors import ScenarioError, one_line
+from binsim_loop.planning.rewards import REWARDS
 from binsim_loop.shipped import HRIR_FILE, shipped_hrir_path, shipped_scenario
 
 __all__ = [
@@ -53,6 +54,8 @@ MAX_DURATION_S = 7200.0
 MAX_HEADING_DEG = 1e5
 #: Most rows of head.waypoints.
 MAX_WAYPOINTS = 100_000
+#: The strategies a scenario may name (`binsim_loop.simulation.build` makes each).
+STRATEGY_NAMES = ("nstep", "static", "random", "rotate_toward")
 #: Most on-intervals of source.activity.
 MAX_ACTIVITY_INTERVALS = 10_000
 #: Most control steps of a run (each keeps its belief, likelihood and plan: about 0.35 MB).
@@ -519,7 +522,7 @@ class PlannerConfig:
     strategy: str = _key(
         "nstep, static, random or rotate_toward",
         "nstep",
-        _choice("nstep", "static", "random", "rotate_toward"),
+        _choice(*STRATEGY_NAMES),
     )
     horizon: int = _key("N of the N-step planner", 3, _integer(1, 12))
     r_max: float = _key("largest translation per step", 0.1, _number(0, 10, lo_open=True), "m")
@@ -553,7 +556,7 @@ class PlannerConfig:
     reward: str = _key(
         '"paper": J_N of eqs. (8)-(9); "filter": the entropy the UKF will have after N steps',
         "paper",
-        _choice("paper", "filter"),
+        _choice(*REWARDS),
     )
     belief: str = _key(
         '"handoff": plan on the filter\'s hand-off Gaussian; "mixture": on the whole mixture '

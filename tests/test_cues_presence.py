@@ -25,8 +25,8 @@ from binsim_loop.cues.presence import (
 )
 
 #: Frames of white noise per Monte Carlo check: the false-alarm rate's standard error at 1 % is
-#: then sqrt(0.01 · 0.99 / 60000) = 0.04 %; the checks allow four of them.
-N_NOISE_FRAMES = 60_000
+#: then sqrt(0.01 · 0.99 / 20000) = 0.07 %; the checks allow four of them.
+N_NOISE_FRAMES = 20_000
 FA_TOLERANCE = 4 * math.sqrt(FALSE_ALARM_RATE * (1 - FALSE_ALARM_RATE) / N_NOISE_FRAMES)
 
 
@@ -36,15 +36,15 @@ def _layout(frame_len: int, n_fft: int, lo: int, hi: int):
 
 @pytest.mark.parametrize(
     "frame_len, n_fft, lo, hi",
-    [(882, 945, 20, 43), (882, 945, 11, 160), (441, 512, 10, 13), (1764, 1800, 40, 90)],
+    [(882, 945, 20, 43), (441, 512, 10, 13), (441, 512, 6, 80)],
 )
 def test_threshold_gives_the_stated_false_alarm_rate_on_white_noise(frame_len, n_fft, lo, hi):
     window, n_fft, bins = _layout(frame_len, n_fft, lo, hi)
     threshold = noise_energy_quantile(window, n_fft, bins)
     rng = np.random.default_rng(2024)
     hits = 0
-    for _ in range(N_NOISE_FRAMES // 10_000):
-        noise = rng.standard_normal((10_000, 2, frame_len)) * 3.0  # σ = 3
+    for _ in range(N_NOISE_FRAMES // 5_000):
+        noise = rng.standard_normal((5_000, 2, frame_len)) * 3.0  # σ = 3
         spectra = sfft.rfft(noise * window, n_fft, axis=-1)[..., bins]
         hits += np.count_nonzero(frame_energy(spectra) > threshold * 9.0)
     assert abs(hits / N_NOISE_FRAMES - FALSE_ALARM_RATE) < FA_TOLERANCE

@@ -92,3 +92,14 @@ def test_reference_lists_every_key():
 def test_readme_reference_is_up_to_date():
     """README.md carries reference_markdown() verbatim; regenerate it when a key changes."""
     assert reference_markdown() in (ROOT / "README.md").read_text()
+
+
+def test_every_strategy_name_builds_its_strategy():
+    from binsim_loop.scenario import STRATEGY_NAMES
+    from binsim_loop.simulation.build import STRATEGY_BUILDERS, strategy_from_scenario
+
+    assert set(STRATEGY_NAMES) == set(STRATEGY_BUILDERS)
+    fig3 = ROOT / "scenarios" / "paper_fig3.toml"
+    for name in STRATEGY_NAMES:
+        strategy = strategy_from_scenario(load_scenario(fig3, [f"planner.strategy={name}"]))
+        assert type(strategy).__name__.lower().replace("_", "") == name.replace("_", "")

@@ -29,6 +29,7 @@ __all__ = [
     "BANDPASS_ATTENUATION_DB",
     "NOISE_CHUNK",
     "BandpassNoise",
+    "SensorNoise",
     "WhiteNoise",
     "band_fir",
     "bandpass_noise",
@@ -295,6 +296,31 @@ def noise_rms_for_snr(clean: np.ndarray, snr_db: float) -> float:
         In the units of ``clean``.
     """
     return float(np.sqrt(np.mean(np.square(clean))) * 10 ** (-snr_db / 20))
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """The ears' self noise: independent white noise at each ear, random access, at an RMS.
+
+    Attributes
+    ----------
+    rms : float
+        Per ear, in the ears' units.
+    noise : WhiteNoise
+        Two channels of unit variance.
+    """
+
+    rms: float
+    noise: WhiteNoise
+
+    @classmethod
+    def at_snr(cls, reference: np.ndarray, snr_db: float, key: tuple[int, ...]) -> SensorNoise:
+        """The noise whose level gives ``snr_db`` against the clean ears ``reference`` (2, n)."""
+        return cls(noise_rms_for_snr(reference, snr_db), WhiteNoise(key, channels=2))
+
+    def add(self, clean: np.ndarray, start: int) -> np.ndarray:
+        """``clean`` (2, n), samples ``[start, start + n)``, with the noise of those samples."""
+        return clean + self.rms * self.noise.samples(start, start + clean.shape[1])
 
 
 def resample_signal(signal: np.ndarray, fs_in: float, fs_out: float) -> np.ndarray:

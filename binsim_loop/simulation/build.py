@@ -43,6 +43,7 @@ from binsim_loop.simulation.scenes import AudioScene, ModelScene
 from binsim_loop.simulation.strategies import NStep, Random, RotateToward, Static
 
 __all__ = [
+    "STRATEGY_BUILDERS",
     "calibration_inputs",
     "cue_model",
     "initial_pose",
@@ -309,18 +310,23 @@ def planner_from_scenario(scenario: Scenario, memo: Memo | None = None) -> Plann
 
 
 def strategy_from_scenario(scenario: Scenario, memo: Memo | None = None):
-    """The strategy of ``planner.strategy``."""
+    """The strategy ``planner.strategy`` names (`STRATEGY_BUILDERS`)."""
+    return STRATEGY_BUILDERS[scenario.planner.strategy](scenario, memo)
+
+
+def _nstep(scenario: Scenario, memo: Memo | None) -> NStep:
     p = scenario.planner
-    phi_max = float(np.deg2rad(p.phi_max_deg))
-    if p.strategy == "static":
-        return Static()
-    if p.strategy == "random":
-        return Random(p.r_max, phi_max)
-    if p.strategy == "rotate_toward":
-        return RotateToward(phi_max)
-    return NStep(
-        planner_from_scenario(scenario, memo), p.receding, p.belief, p.min_source_distance_m
-    )
+    planner = planner_from_scenario(scenario, memo)
+    return NStep(planner, p.receding, p.belief, p.min_source_distance_m)
+
+
+#: ``planner.strategy`` → the strategy it builds, from the scenario (and a memo).
+STRATEGY_BUILDERS = {
+    "nstep": _nstep,
+    "static": lambda scenario, memo: Static(),
+    "random": lambda s, memo: Random(s.planner.r_max, float(np.deg2rad(s.planner.phi_max_deg))),
+    "rotate_toward": lambda s, memo: RotateToward(float(np.deg2rad(s.planner.phi_max_deg))),
+}
 
 
 def prior_from_scenario(scenario: Scenario):

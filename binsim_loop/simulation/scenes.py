@@ -34,7 +34,7 @@ from binsim_loop.audio.activity import Activity
 from binsim_loop.audio.hrir import HrirSet
 from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource
 from binsim_loop.audio.room import Shoebox, render_room, room_model
-from binsim_loop.audio.signals import WhiteNoise, noise_key, noise_rms_for_snr
+from binsim_loop.audio.signals import SensorNoise, noise_key, noise_rms_for_snr
 from binsim_loop.audio.source import Source
 from binsim_loop.cues.itd_model import ItdModel
 from binsim_loop.cues.listener import Listener
@@ -185,7 +185,8 @@ class AudioHearing:
         self.source_world = scene.source_world
         self.times, self.poses = [0.0], [np.asarray(scene.initial_pose, dtype=float)]
         self.chunks: list[np.ndarray] = []
-        self.noise = WhiteNoise(noise_key(rng), channels=2)  # random access, as in a render
+        self.noise_key = noise_key(rng)  # random access, as in a render
+        self.noise: SensorNoise | None = None
         self.noise_rms: float | None = None
         self.floor_rms = 0.0
 
@@ -205,10 +206,12 @@ class AudioHearing:
             reference = clean
             if self._playing is not self._heard:
                 reference = self._render(self._playing, track, start, stop)
-            self.noise_rms = 0.0 if snr is None else noise_rms_for_snr(reference, snr)
+            if snr is not None:
+                self.noise = SensorNoise.at_snr(reference, snr, self.noise_key)
+            self.noise_rms = 0.0 if self.noise is None else self.noise.rms
             quiet = noise_rms_for_snr(reference, NOISELESS_FLOOR_DB)
             self.floor_rms = quiet if snr is None else self.noise_rms
-        ears = clean if snr is None else clean + self.noise_rms * self.noise.samples(start, stop)
+        ears = clean if self.noise is None else self.noise.add(clean, start)
         self.chunks.append(ears)
         return ears
 

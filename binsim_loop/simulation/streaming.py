@@ -33,7 +33,7 @@ import numpy as np
 from binsim_loop.audio.activity import Activity
 from binsim_loop.audio.hrir import HrirSet, peak_gain
 from binsim_loop.audio.render import MIN_DISTANCE_M, PoseTrack
-from binsim_loop.audio.signals import WhiteNoise, noise_key, noise_rms_for_snr
+from binsim_loop.audio.signals import SensorNoise, noise_key
 from binsim_loop.audio.wav import HEADROOM_DB, WavSignal, gain_for_level
 from binsim_loop.errors import UserError
 from binsim_loop.scenario import Scenario
@@ -140,8 +140,8 @@ class RenderStream:
         Length of the render, samples.
     noise_rms : float
         The sensor noise's RMS (0 without), in the ears' units.
-    noise : WhiteNoise or None
-        The sensor noise (two channels, unit variance), random access.
+    noise : SensorNoise or None
+        The sensor noise, random access (None: none).
     gain : float
         The WAV's scale (`wav_gain`).
     distance_m : float, m
@@ -161,7 +161,7 @@ class RenderStream:
     fs: float
     n_samples: int
     noise_rms: float
-    noise: WhiteNoise | None
+    noise: SensorNoise | None
     gain: float
     distance_m: float
     arrival_s: float
@@ -212,7 +212,7 @@ class RenderStream:
                 )
             heard = heard or bool(np.any(ears))
             if self.noise is not None:
-                ears = ears + self.noise_rms * self.noise.samples(start, stop)
+                ears = self.noise.add(ears, start)
             yield ears
         if not heard and not self.activity.never:  # a source told never to play is silent
             if not self.activity.always:
@@ -316,8 +316,8 @@ def render_stream(scenario: Scenario) -> RenderStream:
                 f"audio.snr_db: the clean ears are silent over the first {SNR_REFERENCE_S:g} s, "
                 f"the SNR's reference ({setup._arrival()})"
             )
-        noise_rms = noise_rms_for_snr(reference, scenario.audio.snr_db)
-        noise = WhiteNoise(noise_key(rng), channels=2)
+        noise = SensorNoise.at_snr(reference, scenario.audio.snr_db, noise_key(rng))
+        noise_rms = noise.rms
     gain = wav_gain(scenario, hrir_set, nearest_distance(track, source), noise_rms, signal)
     head = reference if heard is signal else np.zeros((2, 0))  # the heard ears' first samples
     return RenderStream(
