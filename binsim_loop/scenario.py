@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from binsim_loop.constants import REWARD_NAMES, STRATEGY_NAMES
 from binsim_loop.errors import ScenarioError, one_line
-from binsim_loop.planning.rewards import REWARDS
 from binsim_loop.shipped import HRIR_FILE, shipped_hrir_path, shipped_scenario
 
 __all__ = [
@@ -54,8 +54,6 @@ MAX_DURATION_S = 7200.0
 MAX_HEADING_DEG = 1e5
 #: Most rows of head.waypoints.
 MAX_WAYPOINTS = 100_000
-#: The strategies a scenario may name (`binsim_loop.simulation.build` makes each).
-STRATEGY_NAMES = ("nstep", "static", "random", "rotate_toward")
 #: Most on-intervals of source.activity.
 MAX_ACTIVITY_INTERVALS = 10_000
 #: Most control steps of a run (each keeps its belief, likelihood and plan: about 0.35 MB).
@@ -556,7 +554,7 @@ class PlannerConfig:
     reward: str = _key(
         '"paper": J_N of eqs. (8)-(9); "filter": the entropy the UKF will have after N steps',
         "paper",
-        _choice(*REWARDS),
+        _choice(*REWARD_NAMES),
     )
     belief: str = _key(
         '"handoff": plan on the filter\'s hand-off Gaussian; "mixture": on the whole mixture '

@@ -95,7 +95,7 @@ def test_readme_reference_is_up_to_date():
 
 
 def test_every_strategy_name_builds_its_strategy():
-    from binsim_loop.scenario import STRATEGY_NAMES
+    from binsim_loop.constants import STRATEGY_NAMES
     from binsim_loop.simulation.build import STRATEGY_BUILDERS, strategy_from_scenario
 
     assert set(STRATEGY_NAMES) == set(STRATEGY_BUILDERS)
@@ -103,3 +103,10 @@ def test_every_strategy_name_builds_its_strategy():
     for name in STRATEGY_NAMES:
         strategy = strategy_from_scenario(load_scenario(fig3, [f"planner.strategy={name}"]))
         assert type(strategy).__name__.lower().replace("_", "") == name.replace("_", "")
+
+
+def test_every_reward_name_has_its_reward():
+    from binsim_loop.constants import REWARD_NAMES
+    from binsim_loop.planning.rewards import REWARDS
+
+    assert tuple(REWARDS) == REWARD_NAMES

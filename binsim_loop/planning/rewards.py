@@ -55,6 +55,7 @@ from typing import Any
 import numpy as np
 
 from binsim_loop import dual
+from binsim_loop.constants import REWARD_NAMES
 from binsim_loop.dual import array_namespace
 from binsim_loop.estimation.ukf import DEFAULT_PARAMS, UnscentedParams, entropy, sigma_points
 from binsim_loop.geometry import motion
@@ -401,10 +402,10 @@ def filter_expected_entropy(
     return xp.einsum("b,...b->...", weights, posterior)
 
 
-REWARDS: dict[str, Reward] = {
-    "paper": paper_expected_entropy,
-    "filter": filter_expected_entropy,
-}
+#: The rewards by name (`binsim_loop.constants.REWARD_NAMES`, in that order).
+REWARDS: dict[str, Reward] = dict(
+    zip(REWARD_NAMES, (paper_expected_entropy, filter_expected_entropy), strict=True)
+)
 
 
 def reward_function(reward: str | Reward) -> Reward:
