@@ -56,9 +56,9 @@ MAX_HEADING_DEG = 1e5
 MAX_WAYPOINTS = 100_000
 #: Most on-intervals of source.activity.
 MAX_ACTIVITY_INTERVALS = 10_000
-#: Most control steps of a run (each keeps its belief, likelihood and plan: about 0.35 MB).
+#: Most control steps of a run (each keeps its belief, likelihood and plan in the record).
 MAX_STEPS = 2000
-#: Most image sources of a room (pyroomacoustics' order-12 office, 2625 images, took 70 s).
+#: Most image sources of a room (their cost grows as the order cubed; see `image_source_count`).
 MAX_IMAGE_SOURCES = 400
 #: Variances of the Gaussian prior, m^2.
 MIN_PRIOR_VARIANCE_M2, MAX_PRIOR_VARIANCE_M2 = 1e-8, 1e6
@@ -558,7 +558,7 @@ class PlannerConfig:
     )
     belief: str = _key(
         '"handoff": plan on the filter\'s hand-off Gaussian; "mixture": on the whole mixture '
-        "(the components' rewards weight-averaged; measured better on listen priors)",
+        "(the components' rewards weight-averaged)",
         "mixture",
         _choice("handoff", "mixture"),
     )
@@ -682,7 +682,7 @@ class RoomConfig:
     )
     rt60_s: float | None = _key(
         "target reverberation time (inverse Sabine), at most 3 s (the tail's cost grows with "
-        "it: 3 s in the office take 45 s for two steps); omit to use materials",
+        "it); omit to use materials",
         None,
         _number(0.05, 3, optional=True),
         "s",
@@ -691,7 +691,7 @@ class RoomConfig:
         "pyroomacoustics material of every wall, when rt60_s is omitted", None, _optional_text
     )
     max_order: int = _key(
-        "image-source order (at most 6: 377 image sources; order 12 took 70 s)",
+        "image-source order (at most 6: 377 image sources)",
         3,
         _max_order,
     )

@@ -80,7 +80,7 @@ def calibrate_cues(inputs: CueCalibrationInputs, hrir_set: HrirSet, rings=None):
     The calibration belongs to these inputs, not to a run: its Monte Carlo (at ``snr_db``) is
     seeded with 0. In a room the sharpness is calibrated on windows rendered in that very room
     (`room_listening`), so the pseudo-likelihood is as broad as the reflections make the
-    errors (about 10 s).
+    errors (the costliest part of a run in a room, hence the memo).
 
     Parameters
     ----------

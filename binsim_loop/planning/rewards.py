@@ -19,7 +19,7 @@ unscented *mean* weights of dimension d (they sum to one, as an expectation must
 dimension d is that of the leading block of the (N-1)-dimensional ``C`` and the Cholesky factor
 of a leading block is the leading block of the factor, so one factorisation serves every i.
 
-**"filter"** — the entropy the UKF will have (issue 13): push the sigma points of
+**"filter"** — the entropy the UKF will have: push the sigma points of
 ``N(x̂_k, P_k)`` through the N motions and predict their ITDs; form the joint Gaussian
 ``N(ẑ_{1:N}, C)``, ``C = Σ W^c (Z-ẑ)(Z-ẑ)ᵀ + R I_N``; take its 2N+1 sigma points (n = N, the
 same α, β, κ); for each, run the N UKF steps (motion, then update with that ``z_i``) from
