@@ -2,6 +2,10 @@
 
 import sys
 
-from binsim_loop.cli import main
+try:
+    from binsim_loop.cli import main
+except KeyboardInterrupt:  # Ctrl-C while the command line was being imported
+    print("binsim-loop: interrupted", file=sys.stderr)
+    sys.exit(130)
 
 sys.exit(main())

@@ -270,7 +270,7 @@ def _optional_text(value, key):
 
 
 def _optional_path(value, key):
-    """A file name as written (resolved and checked against the disk in `_check_file`)."""
+    """A file name as written (resolved and checked against the disk in `check_file`)."""
     if value is None:
         return None
     _text(value, key)
@@ -297,7 +297,7 @@ def check_file(path: str | Path, key: str) -> Path:
     Symbolic links are followed; a loop of them, a folder, a missing or unreadable file is
     refused in one line: ``audio.hrir: /data/kemar.sofa: a folder, not a SOFA file``.
     """
-    resolved, problem = _file_problem(path, _FILE_KINDS.get(key, ""))
+    resolved, problem = file_problem(path, _FILE_KINDS.get(key, ""))
     if problem:
         raise ScenarioError(f"{key}: {path_text(path)}: {problem}")
     return resolved
@@ -312,7 +312,7 @@ def path_text(path: str | Path) -> str:
     return text if len(text) <= 200 else text[:100] + "..." + text[-60:]
 
 
-def _file_problem(path: str | Path, kind: str = "") -> tuple[Path | None, str | None]:
+def file_problem(path: str | Path, kind: str = "") -> tuple[Path | None, str | None]:
     """``(resolved, None)`` for a readable regular file, else ``(None, what is wrong)``."""
     import errno
     import stat
@@ -1048,7 +1048,7 @@ def load_scenario(path: str | Path, overrides: list[str] = ()) -> Scenario:
         One line: the file, the key and what is wrong.
     """
     path = Path(path)
-    _, problem = _file_problem(path, "scenario ")
+    _, problem = file_problem(path, "scenario ")
     if problem:
         raise ScenarioError(f"{path_text(path)}: {problem}")
     try:

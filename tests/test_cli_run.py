@@ -159,11 +159,18 @@ def test_figures_command_writes_every_figure_and_its_data(tmp_path, capsys):
         and float(entropy[-1]["entropy_N3_nats"]) < float(entropy[0]["entropy_N3_nats"]) - 2.5
     )
     figures = json.loads((out / "figures.json").read_text())
-    assert set(figures["timings_s"]) == {"fig2_s", "fig3_s"}
     assert figures["fig3_protocol"] == "the source drawn from the prior for every run"
-    # a resume that finds every run saved keeps the computation's timings
-    assert main(["figures", "--out", str(out), "--runs", "3", "--jobs", "2", "--quiet"]) == 0
-    assert json.loads((out / "figures.json").read_text())["timings_s"] == figures["timings_s"]
+    first = figures["this_call"]
+    assert (first["fig3"]["runs_computed"], first["fig3"]["runs_read"]) == (18, 0)
+    assert (first["fig2"]["runs_computed"], first["fig2"]["runs_read"]) == (4, 0)
+    assert first["fig2"]["compute_s"] > 0
+    # a call that finds every run saved says what it did: read them, computed nothing
+    assert main(["figures", "--out", str(out), "--runs", "3", "--jobs", "2"]) == 0
+    said = capsys.readouterr().out
+    assert "Fig. 2: 0 runs computed in 0.0 s, 4 read from disk in" in said
+    assert "18 read from disk" in said
+    again = json.loads((out / "figures.json").read_text())["this_call"]
+    assert again["fig3"] == {**again["fig3"], "runs_computed": 0, "compute_s": 0.0, "runs_read": 18}
 
 
 def test_a_run_nearing_the_source_is_scaled_down_not_clipped():

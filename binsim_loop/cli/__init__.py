@@ -10,8 +10,9 @@ Each subcommand module has ``add_parser(subparsers)``, which registers its parse
   status 130, as a shell expects;
 - anything else is a bug: its traceback, then one line asking for a report, and exit status 1.
 
-An ``--out`` folder that the failed command created and left empty (but for its lock) is
-removed, so a refused command leaves nothing behind. Notes (`binsim_loop.notices`) are the other
+Each command writes its ``--out`` folder through `binsim_loop.outputs.results_folder`: held
+while it writes, its outputs replaced as a set, and a folder it created removed again if it
+fails before saving anything, so a refused command leaves nothing behind. Notes (`binsim_loop.notices`) are the other
 lines a command may print: ``binsim-loop COMMAND: note: …``.
 """
 
@@ -21,11 +22,9 @@ import argparse
 import errno
 import importlib
 import logging
-import os
 import platform
 import sys
 import traceback
-from pathlib import Path
 
 from binsim_loop._version import __version__
 from binsim_loop.errors import Interrupted, UserError, one_line
@@ -99,9 +98,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = _parse(parser, argv)
     handler = _show_notes(args.command)
-    created = _folder_to_create(getattr(args, "out", None))
     try:
         status = int(args.func(args) or 0)
     except BaseException as failure:  # noqa: BLE001 - the one funnel; SystemExit re-raised
@@ -111,9 +109,34 @@ def _main(argv: list[str] | None) -> int:
     finally:
         LOGGER.removeHandler(handler)
         LOGGER.propagate = True
-    if status != 0 and created is not None:
-        _remove_if_left_empty(created)
     return status
+
+
+def _parse(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
+    """Parse the command line; an option the subcommand does not know points to its help.
+
+    (argparse's own ``parse_args`` reports unknown options from the top-level parser, which
+    sends the user to ``binsim-loop --help`` rather than to ``binsim-loop run --help``.)
+    """
+    args, extras = parser.parse_known_args(argv)
+    if extras:
+        import difflib
+
+        subparser = _subparser(parser, args.command)
+        known = [s for action in subparser._actions for s in action.option_strings]
+        unknown = extras[0].split("=", 1)[0]
+        close = difflib.get_close_matches(unknown, known, n=1) if unknown.startswith("-") else []
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        subparser.error(f"unrecognized arguments: {' '.join(extras)}{hint}")
+    return args
+
+
+def _subparser(parser: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
+    """The parser of subcommand ``command``."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return action.choices[command]
+    raise KeyError(command)  # pragma: no cover - every command has a subparser
 
 
 def _report(command: str, failure: BaseException) -> int:
@@ -157,43 +180,6 @@ def _os_error(error: OSError) -> str:
         return f"disk quota exceeded (writing{where or ' the outputs'})"
     reason = error.strerror or type(error).__name__
     return f"{name}: {reason}" if name else f"{reason} ({error})"
-
-
-def _folder_to_create(out: str | None) -> Path | None:
-    """The outermost folder of ``--out`` that does not exist yet (the command will create it)."""
-    if not out:
-        return None
-    try:
-        path = Path(out).absolute()
-        if os.path.lexists(path):
-            return None
-        while not os.path.lexists(path.parent):
-            path = path.parent
-        return path
-    except (OSError, ValueError):
-        return None
-
-
-#: What a command leaves in its --out folder before it has written any output.
-_BOOKKEEPING = {".lock", ".write-test"}
-
-
-def _remove_if_left_empty(folder: Path) -> None:
-    """Remove ``folder`` (created by the failed command) if it holds only bookkeeping files."""
-    try:
-        if not folder.is_dir() or folder.is_symlink():
-            return
-        tree = list(os.walk(folder, topdown=False))
-        if any(set(files) - _BOOKKEEPING for _, _, files in tree):
-            return
-        for root, dirs, files in tree:
-            for name in files:
-                os.unlink(os.path.join(root, name))
-            for name in dirs:
-                os.rmdir(os.path.join(root, name))
-        os.rmdir(folder)
-    except OSError:
-        pass
 
 
 if __name__ == "__main__":

@@ -103,9 +103,12 @@ def read_binaural_wav(path: str | Path) -> tuple[np.ndarray, float]:
     """
     import soundfile
 
+    from binsim_loop.scenario import file_problem, path_text
+
     path = Path(path)
-    if not path.is_file():
-        raise AudioFileError(f"{path}: no such audio file")
+    _, problem = file_problem(path, "audio ")
+    if problem:  # missing, a folder, unreadable
+        raise AudioFileError(f"{path_text(path)}: {problem}")
     try:
         data, fs = soundfile.read(str(path), dtype="float64", always_2d=True)
     except Exception as error:  # libsndfile's errors
@@ -208,14 +211,6 @@ def _check_options(args: argparse.Namespace, fs: float) -> None:
         )
 
 
-def _replace_atomically(path: Path, write) -> None:
-    """Call ``write(tmp_path)``, then rename the temporary file to ``path``."""
-    from binsim_loop.outputs import replacing
-
-    with replacing(path) as tmp:
-        write(tmp)
-
-
 def _csv_text(times_s, itd_s, best, mirror) -> str:
     """The ``cues.csv`` document."""
     out = io.StringIO()
@@ -232,7 +227,8 @@ def run(args: argparse.Namespace) -> int:
     """Extract the cues and write the CSV and the plots."""
     from binsim_loop import cues
     from binsim_loop.audio.sofa_io import load_hrir_set
-    from binsim_loop.outputs import output_dir
+    from binsim_loop.outputs import results_folder, write_text_atomic
+    from binsim_loop.plotting.base import save_figure
     from binsim_loop.plotting.cues import plot_itd, plot_likelihood
     from binsim_loop.scenario import default_hrir_path
 
@@ -265,19 +261,16 @@ def run(args: argparse.Namespace) -> int:
     best, mirror = cues.front_back_peaks(model.grid, likelihood)
     truth = None if truth_source is None else true_azimuth(*truth_source, times)
 
-    out = output_dir(args.out)
-    text = _csv_text(times, itd_s, best, mirror)
-    _replace_atomically(out / "cues.csv", lambda tmp: tmp.write_text(text, encoding="utf-8"))
-    ax = plot_itd(times, itd_s, confidence, None if truth is None else model.itd(truth))
-    ax.set_title(f"{wav.name}: GCC-PHAT ITD per {args.frame_s * 1e3:g} ms frame")
-    _replace_atomically(out / "itd.png", lambda tmp: ax.figure.savefig(tmp, format="png", dpi=120))
-    ax = plot_likelihood(times, model.grid, likelihood, truth)
-    ax.set_title(f"{wav.name}: {args.extractor} pseudo-likelihood, {args.window_s:g} s windows")
-    _replace_atomically(
-        out / "likelihood.png", lambda tmp: ax.figure.savefig(tmp, format="png", dpi=120)
-    )
+    with results_folder(args.out, "cues") as out:
+        write_text_atomic(out / "cues.csv", _csv_text(times, itd_s, best, mirror))
+        ax = plot_itd(times, itd_s, confidence, None if truth is None else model.itd(truth))
+        ax.set_title(f"{wav.name}: GCC-PHAT ITD per {args.frame_s * 1e3:g} ms frame")
+        save_figure(ax, out / "itd.png", dpi=120)
+        ax = plot_likelihood(times, model.grid, likelihood, truth)
+        ax.set_title(f"{wav.name}: {args.extractor} pseudo-likelihood, {args.window_s:g} s windows")
+        save_figure(ax, out / "likelihood.png", dpi=120)
     print(
-        f"wrote {out / 'cues.csv'} ({len(times)} frames), itd.png and likelihood.png"
+        f"wrote {out.path / 'cues.csv'} ({len(times)} frames), itd.png and likelihood.png"
         + (" (true azimuth from render.json)" if truth is not None else "")
     )
     return 0

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 
 from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments, batch_executor
 from binsim_loop.errors import UserError
-from binsim_loop.outputs import folder_lock, output_dir, write_csv_atomic, write_json_atomic
+from binsim_loop.outputs import results_folder, write_csv_atomic, write_json_atomic
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario, shipped_scenario
 from binsim_loop.simulation.batch import run_batch
@@ -72,21 +71,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     """Run both figures' simulations and draw them."""
     executor = batch_executor(args)  # checks --runs and --jobs first
-    out = output_dir(args.out)
-    with folder_lock(out):
+    with results_folder(args.out, "figures") as out:
         _run_and_draw(args, executor, out)
     return 0
-
-
-def _previous_timings(path, runs: int) -> dict:
-    """The computation times an earlier call recorded for the same runs (else zeros)."""
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-        if data.get("runs") == runs and isinstance(data.get("timings_s"), dict):
-            return {k: float(data["timings_s"].get(k, 0.0)) for k in ("fig3_s", "fig2_s")}
-    except (OSError, ValueError, TypeError):
-        pass
-    return {"fig3_s": 0.0, "fig2_s": 0.0}
 
 
 def _predictor(truth: str):
@@ -144,17 +131,17 @@ def _run_and_draw(args, executor, out) -> None:
     rewards = _rewards(args.rewards)
     if args.fig3_truth not in ("prior", "source"):
         raise UserError(f"--fig3-truth: 'prior' or 'source', got {args.fig3_truth!r}")
-    # the time of a figure is that of computing its runs, summed over the calls that did
-    # (a resume that finds every run saved adds nothing)
-    timings = _previous_timings(out / "figures.json", args.runs)
+    # what this call did: the runs it computed and how long that took, the runs it read from
+    # disk (saved by an earlier call) and how long that took
+    timings = {}
     with executor as pool:
         bar = ProgressBar("Fig. 3 runs", enabled=not args.quiet)
         jobs = fig3_jobs(args.runs, rewards, args.fig3_truth)
-        batch = run_batch(jobs, out, pool, bar, recompute=args.recompute)
-        fig3, timings["fig3_s"] = batch.records, timings["fig3_s"] + batch.compute_s
+        batch = run_batch(jobs, out.path, pool, bar, recompute=args.recompute)
+        fig3, timings["fig3"] = batch.records, _timing(batch)
         bar = ProgressBar("Fig. 2 runs", enabled=not args.quiet)
-        batch = run_batch(fig2_jobs(), out, pool, bar, recompute=args.recompute)
-        fig2, timings["fig2_s"] = batch.records, timings["fig2_s"] + batch.compute_s
+        batch = run_batch(fig2_jobs(), out.path, pool, bar, recompute=args.recompute)
+        fig2, timings["fig2"] = batch.records, _timing(batch)
 
     source = np.array(load_scenario(shipped_scenario("paper_fig2.toml")).source.position)
     (traj, ent) = fig2_tables(fig2)
@@ -192,7 +179,7 @@ def _run_and_draw(args, executor, out) -> None:
             "runs": args.runs,
             "rewards": list(rewards),
             "fig3_protocol": protocol,
-            "timings_s": timings,
+            "this_call": timings,
             "fig3_mean_entropy_at_k7": means,
             "fig3_paired_differences_at_k7": [
                 {"group": g, "pair": p, "mean_nats": m, "ci95_nats": c, "runs": n}
@@ -207,8 +194,9 @@ def _run_and_draw(args, executor, out) -> None:
     )
     if not args.quiet:
         lines = [
-            f"Fig. 2 ({timings['fig2_s']:.0f} s) and Fig. 3 ({args.runs} runs per horizon and "
-            f"reward, {timings['fig3_s']:.0f} s) in {out}; {protocol}. Mean entropy at k = 7:"
+            f"Fig. 2: {_said(timings['fig2'])}. Fig. 3 ({args.runs} runs per horizon and "
+            f"reward): {_said(timings['fig3'])}. Figures in {out.path}; {protocol}. Mean "
+            "entropy at k = 7:"
         ]
         for reward in rewards:
             parts = {c: means[fig3_label(reward, c)] for c in FIG3_CONFIGS}
@@ -219,6 +207,24 @@ def _run_and_draw(args, executor, out) -> None:
                 + f" nats; lowest: {FIG3_NAMES[best]}."
             )
         print("\n".join(lines))
+
+
+def _timing(batch) -> dict:
+    """What `run_batch` did in this call, for figures.json."""
+    return {
+        "runs_computed": batch.computed,
+        "compute_s": batch.compute_s,
+        "runs_read": batch.reused,
+        "read_s": batch.read_s,
+    }
+
+
+def _said(timing: dict) -> str:
+    """``4 runs computed in 5.2 s, 0 read from disk`` (this call's work)."""
+    computed = f"{timing['runs_computed']} runs computed in {timing['compute_s']:.1f} s"
+    if not timing["runs_read"]:
+        return f"{computed}, none read from disk"
+    return f"{computed}, {timing['runs_read']} read from disk in {timing['read_s']:.1f} s"
 
 
 def _rewards(text: str) -> tuple[str, ...]:

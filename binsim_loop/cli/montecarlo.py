@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments, batch_executor
-from binsim_loop.outputs import folder_lock, output_dir, write_csv_atomic, write_json_atomic
+from binsim_loop.outputs import results_folder, write_csv_atomic, write_json_atomic
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario
 from binsim_loop.simulation.batch import BatchJob, run_batch
@@ -38,13 +38,12 @@ def run(args: argparse.Namespace) -> int:
 
     executor = batch_executor(args)  # checks --runs and --jobs first
     scenario = load_scenario(args.scenario, args.set)  # checks everything before any work
-    out = output_dir(args.out)
     path = str(Path(args.scenario).resolve())
     jobs = [BatchJob(path, tuple(args.set), scenario.seed + i, "run") for i in range(args.runs)]
-    with folder_lock(out):
+    with results_folder(args.out, "montecarlo") as out:
         with executor as pool:
             bar = ProgressBar(scenario.name, enabled=not args.quiet)
-            records = run_batch(jobs, out, pool, bar, recompute=args.recompute).records
+            records = run_batch(jobs, out.path, pool, bar, recompute=args.recompute).records
         write_csv_atomic(out / "runs.csv", *run_rows(records))
         write_csv_atomic(out / "entropy_per_step.csv", *entropy_quantiles(records))
         stats = summary_statistics(records)
@@ -56,6 +55,6 @@ def run(args: argparse.Namespace) -> int:
             f"{stats['final_error_m_median'] * 100:.1f} cm (90 % below "
             f"{stats['final_error_m_q90'] * 100:.1f} cm), front/back right in "
             f"{stats['front_back_success_rate'] * 100:.0f} %, final entropy "
-            f"{stats['final_entropy_nats_mean']:.2f} nats on average. Results in {out}."
+            f"{stats['final_entropy_nats_mean']:.2f} nats on average. Results in {out.path}."
         )
     return 0

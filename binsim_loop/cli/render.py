@@ -7,13 +7,7 @@ import argparse
 from binsim_loop.audio.wav import write_binaural_stream
 from binsim_loop.cli.options import add_scenario_arguments
 from binsim_loop.notices import note
-from binsim_loop.outputs import (
-    clear_outputs,
-    folder_lock,
-    output_dir,
-    render_truth,
-    write_json_atomic,
-)
+from binsim_loop.outputs import render_truth, results_folder, write_json_atomic
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario
 from binsim_loop.simulation.scene import check_render, scenario_shoebox
@@ -51,16 +45,15 @@ def run(args: argparse.Namespace) -> int:
         require_video()
     scenario = load_scenario(args.scenario, args.set)
     check_render(scenario)  # before the --out folder is made
-    out = output_dir(args.out)
-    writes = {"binaural.wav", "render.json"} | ({"run.mp4"} if args.video else set())
-    with folder_lock(out):
-        clear_outputs(out, writes)
+    with results_folder(args.out, "render") as out:
         stream = render_stream(scenario)
         wav = out / "binaural.wav"
         stats = write_binaural_stream(wav, stream.blocks(), stream.fs, stream.gain)
         gain = stats.gain
         if stats.clipped:
-            note(f"{wav}: {stats.clipped} samples clipped at full scale (peak {stats.peak:.2f})")
+            note(
+                f"{out.path / 'binaural.wav'}: {stats.clipped} samples clipped at full scale (peak {stats.peak:.2f})"
+            )
         truth = render_truth(
             scenario, stream.fs, gain, stats.n_frames, stream.noise_rms, stream.track
         )
@@ -81,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
                 progress=ProgressBar("run.mp4"),
             )
     seconds = stats.n_frames / stream.fs
-    print(f"wrote {out / 'binaural.wav'} ({seconds:.1f} s, gain {gain:.3g}) and render.json")
+    print(f"wrote {out.path / 'binaural.wav'} ({seconds:.1f} s, gain {gain:.3g}) and render.json")
     if args.video:
-        print(f"wrote {out / 'run.mp4'} ({video.frames} frames, made in {video.wall_s:.1f} s)")
+        print(f"wrote {out.path / 'run.mp4'} ({video.frames} frames, made in {video.wall_s:.1f} s)")
     return 0

@@ -12,11 +12,9 @@ from binsim_loop.cli.options import add_scenario_arguments
 from binsim_loop.errors import UserError
 from binsim_loop.notices import note
 from binsim_loop.outputs import (
-    clear_outputs,
-    folder_lock,
-    output_dir,
     pose_track_json,
     render_truth,
+    results_folder,
     write_csv_atomic,
     write_json_atomic,
 )
@@ -91,7 +89,7 @@ def _paragraph(summary: dict, scenario, steps: int, out) -> str:
         f"{summary['initial_entropy_nats']:.2f} to {summary['final_entropy_nats']:.2f} nats{whole}; the "
         f"final estimate is {summary['final_error_m'] * 100:.1f} cm from the source, {side}. "
         f"Planning took {summary['planner_ms_median'] or 0:.0f} ms per step (median); the run "
-        f"{summary['wall_s']:.1f} s. Outputs in {out}."
+        f"{summary['wall_s']:.1f} s. Outputs in {out.path}."
     )
 
 
@@ -120,14 +118,8 @@ def run(args: argparse.Namespace) -> int:
             '--video: model mode has no sound to put in a video; use run.measurement = "audio"'
         )
     check_run(scenario)  # before the --out folder is made
-    out = output_dir(args.out)
-    writes = {"steps.csv", "summary.json", "trajectory.png", "entropy.png"}
-    if audio:
-        writes |= {"binaural.wav", "render.json"}
-    if args.video:
-        writes |= {"run.mp4"}
-    with folder_lock(out):
-        clear_outputs(out, writes)
+    # the outputs are written aside and replace the folder's earlier ones as a set at the end
+    with results_folder(args.out, "run") as out:
         bar = ProgressBar(f"{scenario.name}", enabled=not args.quiet)
         t0 = time.perf_counter()
         result = run_scenario(scenario, progress=bar)
@@ -179,7 +171,7 @@ def run(args: argparse.Namespace) -> int:
                 title=_video_title(scenario),
                 progress=ProgressBar("run.mp4", enabled=not args.quiet),
             )
-        write_json_atomic(out / "summary.json", summary)  # last: its presence marks a whole run
+        write_json_atomic(out / "summary.json", summary)
     if not args.quiet:
         print(_paragraph(summary, scenario, scenario.run.steps, out))
         if args.video:

@@ -13,8 +13,7 @@ from pathlib import Path
 from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments, batch_executor
 from binsim_loop.errors import UserError
 from binsim_loop.outputs import (
-    folder_lock,
-    output_dir,
+    results_folder,
     write_csv_atomic,
     write_json_atomic,
     write_text_atomic,
@@ -88,11 +87,10 @@ def run(args: argparse.Namespace) -> int:
     for group in groups.values():  # every configuration must load before any work starts
         group[0].load()
     jobs = [group[i] for i in range(args.runs) for group in groups.values()]
-    out = output_dir(args.out)
-    with folder_lock(out):
+    with results_folder(args.out, "sweep") as out:
         with executor as pool:
             bar = ProgressBar(f"sweep {scenario.name}", enabled=not args.quiet)
-            records = run_batch(jobs, out, pool, bar, recompute=args.recompute).records
+            records = run_batch(jobs, out.path, pool, bar, recompute=args.recompute).records
         by_job = dict(zip([j.filename for j in jobs], records, strict=True))
         grouped = {w: [by_job[j.filename] for j in group] for w, group in groups.items()}
         columns, rows = goal_sweep_rows(grouped)

@@ -23,6 +23,7 @@ seed run alone, bit for bit, whatever the worker ran before.
 
 from __future__ import annotations
 
+import errno
 import os
 import threading
 import time
@@ -182,12 +183,16 @@ class BatchOutcome:
         Runs computed by this call.
     compute_s : float, s
         Wall-clock time this call spent computing (0 when every run was saved).
+    read_s : float, s
+        Wall-clock time this call spent checking the jobs' identities and reading the saved
+        runs from disk.
     """
 
     records: list[RunRecord]
     reused: int
     computed: int
     compute_s: float
+    read_s: float = 0.0
 
 
 def _expected_identities(jobs: list[BatchJob]) -> dict[str, object]:
@@ -234,6 +239,11 @@ def _saved_runs(
     for job in jobs:
         path = runs / job.filename
         if not path.is_file():
+            if os.path.lexists(path):  # a folder or another file where the run is saved
+                raise UserError(
+                    f"{path}: {'a folder' if path.is_dir() else 'not a regular file'} where "
+                    "the batch saves a run; move it away and run the same command again"
+                )
             todo.append(job)
             continue
         try:
@@ -260,6 +270,17 @@ def _saved_runs(
                 "use --recompute to replace them, or another --out"
             )
     return saved, todo
+
+
+def _remedy(error: OSError) -> str:
+    """What to do about a saved run that cannot be written, by its cause."""
+    if error.errno in (errno.ENOSPC, errno.EDQUOT):
+        return "free some space"
+    if error.errno in (errno.EISDIR, errno.ENOTDIR, errno.EEXIST):
+        return "move what is in the way"
+    if error.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        return "make the folder writable"
+    return "fix that"
 
 
 def run_batch(
@@ -299,7 +320,9 @@ def run_batch(
     runs = Path(folder) / "runs"
     runs.mkdir(parents=True, exist_ok=True)
     jobs = list(jobs)
+    t_read = time.perf_counter()
     saved, todo = _saved_runs(jobs, runs, recompute)
+    read_s = time.perf_counter() - t_read
     total, done = len(jobs), len(saved)
     if progress:
         progress(0, total, reused=done)
@@ -318,7 +341,7 @@ def run_batch(
                 except OSError as error:
                     raise UserError(
                         f"cannot write {path} ({error.strerror or error}): {done} of {total} "
-                        "runs are saved; free the space and run the same command to resume"
+                        f"runs are saved; {_remedy(error)} and run the same command to resume"
                     ) from None
                 saved[job.filename] = record
                 done += 1
@@ -336,4 +359,4 @@ def run_batch(
         ) from None
     compute_s = time.perf_counter() - t0 if todo else 0.0
     records = [saved[job.filename] for job in jobs]
-    return BatchOutcome(records, total - len(todo), len(todo), compute_s)
+    return BatchOutcome(records, total - len(todo), len(todo), compute_s, read_s)
