@@ -54,6 +54,7 @@ __all__ = [
     "render_truth",
     "replacing",
     "results_folder",
+    "signals_held",
     "write_csv_atomic",
     "write_json_atomic",
     "write_text_atomic",
@@ -279,7 +280,7 @@ class _Lock:
 
 
 @contextmanager
-def _signals_held() -> Iterator[None]:
+def signals_held() -> Iterator[None]:
     """Hold Ctrl-C (and SIGTERM, SIGHUP) off for the block; deliver them when it ends."""
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -454,7 +455,7 @@ def results_folder(out: str | Path, command: str) -> Iterator[ResultsFolder]:
             said = str(stop) if isinstance(stop, Interrupted) else "interrupted"
             raise Interrupted(f"{said}; {_kept(path, command, earlier, created)}") from None
         try:
-            with _signals_held():
+            with signals_held():
                 folder._commit()
                 done = True
         except KeyboardInterrupt:
@@ -465,7 +466,7 @@ def results_folder(out: str | Path, command: str) -> Iterator[ResultsFolder]:
                 "command's results, whole"
             ) from None
     finally:
-        with _signals_held():
+        with signals_held():
             if not done:
                 if staging is not None:
                     shutil.rmtree(staging, ignore_errors=True)

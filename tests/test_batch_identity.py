@@ -104,6 +104,29 @@ def test_changed_inputs_are_refused_or_recomputed(tmp_path, capsys):
     assert main(args) == 0  # and the folder now holds the new inputs' runs
 
 
+def test_an_interrupted_recompute_says_which_saved_runs_are_replaced(tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from binsim_loop.errors import Interrupted
+
+    jobs = [BatchJob(str(FIG3), FAST, s, "t") for s in (1, 2, 3)]
+    with ThreadPoolExecutor(1) as pool:
+        run_batch(jobs, tmp_path, pool)
+    before = {p.name: p.read_text() for p in (tmp_path / "runs").iterdir()}
+    changed = [BatchJob(str(FIG3), (*FAST, "planner.itd_noise_us=300"), s, "t") for s in (1, 2, 3)]
+
+    def stop_after_one(done, total, reused=0):
+        if done == 1:
+            raise KeyboardInterrupt
+
+    message = r"1 of 3 runs are saved .* \(1 of them replace saved runs of other inputs; 2 such"
+    with pytest.raises(Interrupted, match=message), ThreadPoolExecutor(1) as pool:
+        run_batch(changed, tmp_path, pool, stop_after_one, recompute=True)
+    after = {p.name: p.read_text() for p in (tmp_path / "runs").iterdir()}
+    assert sorted(after) == sorted(before)  # nothing removed up front
+    assert sum(after[name] != before[name] for name in before) == 1
+
+
 def test_compare_with_a_changed_set_is_refused(tmp_path, capsys):
     out = tmp_path / "cmp"
     args = ["compare", str(FIG3), "--strategies", "static", "--runs", "2", "--out", str(out)]

@@ -13,7 +13,8 @@ resumes where it stopped, losing nothing and recomputing no finished run.
 the SHA-256 of the files it reads, the job, the package version) and compared with the saved
 run's: a saved run is reused only when they are equal. A folder holding runs of other inputs
 stops the batch with one line naming the first key that differs (`StaleRuns`), unless asked
-to recompute them. A saved run that does not parse or fails its checksum is recomputed, with a
+to recompute them: each is then replaced when its new run is saved (an interrupted batch says
+how many are replaced so far). A saved run that does not parse or fails its checksum is recomputed, with a
 note.
 
 **No state between runs.** A worker keeps a `Memo` of what runs share (the HRIRs, the cue
@@ -35,7 +36,7 @@ from pathlib import Path
 
 from binsim_loop.errors import Interrupted, UserError
 from binsim_loop.notices import note
-from binsim_loop.outputs import write_text_atomic
+from binsim_loop.outputs import signals_held, write_text_atomic
 from binsim_loop.simulation.memo import Memo
 from binsim_loop.simulation.records import RecordError, RunRecord, load_saved, saved_document
 
@@ -260,8 +261,7 @@ def _saved_runs(
         )
         if difference is None:
             saved[job.filename] = record
-        elif recompute:
-            path.unlink()
+        elif recompute:  # replaced when its new run is saved
             todo.append(job)
         else:
             raise StaleRuns(
@@ -324,6 +324,8 @@ def run_batch(
     saved, todo = _saved_runs(jobs, runs, recompute)
     read_s = time.perf_counter() - t_read
     total, done = len(jobs), len(saved)
+    stale = {job.filename for job in todo if (runs / job.filename).is_file()}
+    written: set[str] = set()
     if progress:
         progress(0, total, reused=done)
     t0 = time.perf_counter()
@@ -336,8 +338,11 @@ def run_batch(
                 job = todo[futures[future]]
                 record = future.result()
                 path = runs / job.filename
+                document = saved_document(record)
                 try:
-                    write_text_atomic(path, saved_document(record))
+                    with signals_held():  # the file and its count together
+                        write_text_atomic(path, document)
+                        written.add(job.filename)
                 except OSError as error:
                     raise UserError(
                         f"cannot write {path} ({error.strerror or error}): {done} of {total} "
@@ -351,10 +356,17 @@ def run_batch(
         # the executor cancels what has not started (cancelling futures here as well races
         # with a process pool's own bookkeeping)
         _stop_now(executor)
-        # counted on disk: Ctrl-C may land between a run's file and ``done += 1``
-        done = sum((runs / job.filename).is_file() for job in jobs)
+        done = total - len(todo) + len(written)
+        replaced = ""
+        if stale:
+            kept = len(stale - written)
+            replaced = (
+                f" ({len(stale & written)} of them replace saved runs of other inputs; "
+                f"{kept} such run{'s' if kept != 1 else ''} not recomputed yet "
+                f"{'are' if kept != 1 else 'is'} still there)"
+            )
         raise Interrupted(
-            f"interrupted: {done} of {total} runs are saved in {runs}; "
+            f"interrupted: {done} of {total} runs are saved in {runs}{replaced}; "
             "run the same command to resume"
         ) from None
     compute_s = time.perf_counter() - t0 if todo else 0.0
