@@ -27,7 +27,10 @@ import numpy as np
 from binsim_loop.errors import ScenarioError, one_line
 
 __all__ = [
+    "ITD_MODELS",
+    "MAX_HORIZON",
     "Scenario",
+    "check_value",
     "default_hrir_path",
     "shipped_scenario",
     "load_scenario",
@@ -81,6 +84,16 @@ MAX_PATH_BYTES, MAX_NAME_BYTES = 4096, 255
 MIN_BANDWIDTH_HZ = 100.0
 #: Deepest nesting of lists and tables in a scenario file or a --set value.
 MAX_NESTING = 8
+#: Longest text value (``name``, ``room.materials``), characters: titles and logs show them.
+MAX_TEXT_CHARS = 200
+#: Longest horizon N of the planner (``planner.horizon``, ``binsim-loop plan --horizon``).
+MAX_HORIZON = 12
+#: The models h of eq. (2) (``planner.itd_model``, ``binsim-loop plan --itd-model``).
+ITD_MODELS = ("woodworth", "fitted_woodworth", "sine")
+#: Largest goal weight lambda, nats per metre (``planner.goal_weight``, ``sweep``).
+MAX_GOAL_WEIGHT = 1000.0
+#: Nearest a source, a prior's mean or a planned belief may be to the head's centre, m.
+MIN_SOURCE_DISTANCE_M = 0.1
 
 
 def image_source_count(max_order: int) -> int:
@@ -103,14 +116,67 @@ SHOWN_CHARS = 80
 
 
 def shown(value: Any) -> str:
-    """``repr(value)``, cut to `SHOWN_CHARS` and nested lists to 6 levels: one short line."""
-    import reprlib
+    """``value`` as TOML writes it (``true``, ``"abc"``, ``[1, 2]``), cut to one short line.
 
-    short = reprlib.Repr()
-    short.maxlevel, short.maxstring, short.maxother = 6, SHOWN_CHARS, SHOWN_CHARS
-    short.maxlist = short.maxtuple = short.maxdict = 8
-    text = short.repr(value)
+    Strings are cut to `SHOWN_CHARS`, lists and tables to 8 items and 6 levels, before they
+    are spelt out, so a value of a million characters costs no more than a short one.
+    """
+    text = _toml_text(value, 6)
     return text if len(text) <= SHOWN_CHARS else text[: SHOWN_CHARS - 3] + "..."
+
+
+def shown_argument(text: str) -> str:
+    """A command-line argument as typed, for a message: one line, cut to `SHOWN_CHARS`."""
+    text = one_line(text)
+    return text if len(text) <= SHOWN_CHARS else text[: SHOWN_CHARS - 3] + "..."
+
+
+def _toml_text(value: Any, levels: int) -> str:
+    """TOML's spelling of a parsed value, bounded in length and depth."""
+    import datetime
+    import json
+
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        if value.bit_length() > 200:
+            return f"an integer of about {int(value.bit_length() * math.log10(2))} digits"
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        cut = value[: SHOWN_CHARS + 1]
+        return json.dumps(cut, ensure_ascii=False)[: None if cut == value else -1] + (
+            "..." if cut != value else ""
+        )
+    if isinstance(value, datetime.date | datetime.time):
+        return value.isoformat()
+    if isinstance(value, list | tuple):
+        if levels <= 0:
+            return "[...]"
+        items = [_toml_text(v, levels - 1) for v in value[:8]]
+        return "[" + ", ".join(items + (["..."] if len(value) > 8 else [])) + "]"
+    if isinstance(value, dict):
+        if levels <= 0:
+            return "{...}"
+        items = [
+            f"{_toml_key(k)} = {_toml_text(v, levels - 1)}" for k, v in list(value.items())[:8]
+        ]
+        return "{" + ", ".join(items + (["..."] if len(value) > 8 else [])) + "}"
+    if value is None:
+        return "nothing"
+    return repr(value)[:SHOWN_CHARS]
+
+
+def _toml_key(key: Any) -> str:
+    key = str(key)[:SHOWN_CHARS]
+    if key and all(c.isascii() and (c.isalnum() or c in "_-") for c in key):
+        return key
+    return _toml_text(key, 0)
 
 
 def _fail(key: str, what: str, value: Any) -> None:
@@ -155,11 +221,11 @@ def _integer(lo=-(2**62), hi=2**62):
 
 def _choice(*options):
     def check(value, key):
-        if value not in options:
-            _fail(key, "must be one of " + ", ".join(repr(o) for o in options), value)
+        if not isinstance(value, str) or value not in options:
+            _fail(key, "must be one of " + ", ".join(_toml_text(o, 0) for o in options), value)
         return value
 
-    check.allowed = ", ".join(f"`{o}`" for o in options)
+    check.allowed = ", ".join(f"`{_toml_text(o, 0)}`" for o in options)
     return check
 
 
@@ -172,6 +238,10 @@ def _boolean(value, key):
 def _text(value, key):
     if not isinstance(value, str):
         _fail(key, "must be a string", value)
+    if len(value) > MAX_TEXT_CHARS:
+        raise ScenarioError(f"{key}: must be at most {MAX_TEXT_CHARS} characters, got {len(value)}")
+    if any(ord(c) < 32 or ord(c) == 127 for c in value):
+        _fail(key, "must not hold control characters (newline, tab, ...)", value)
     return value
 
 
@@ -273,7 +343,8 @@ def _optional_path(value, key):
     """A file name as written (resolved and checked against the disk in `check_file`)."""
     if value is None:
         return None
-    _text(value, key)
+    if not isinstance(value, str):
+        _fail(key, "must be a string", value)
     if not value:
         _fail(key, "must name a file", value)
     if "\0" in value:
@@ -313,9 +384,14 @@ def path_text(path: str | Path) -> str:
 
 
 def file_problem(path: str | Path, kind: str = "") -> tuple[Path | None, str | None]:
-    """``(resolved, None)`` for a readable regular file, else ``(None, what is wrong)``."""
+    """``(resolved, None)`` for a readable regular file, else ``(None, what is wrong)``.
+
+    ``kind`` names the file in the message: ``"SOFA "``, ``"audio "``, ``"scenario "`` or ``""``.
+    """
     import errno
     import stat
+
+    article = "an" if kind[:1].lower() in ("a", "e", "i", "o", "u") else "a"
 
     try:
         resolved = Path(path).resolve(strict=True)
@@ -329,7 +405,7 @@ def file_problem(path: str | Path, kind: str = "") -> tuple[Path | None, str | N
             return None, "a loop of symbolic links"
         return None, f"cannot be read ({getattr(error, 'strerror', None) or error})"
     if stat.S_ISDIR(st.st_mode):
-        return None, f"a folder, not a {kind}file"
+        return None, f"a folder, not {article} {kind}file"
     if not stat.S_ISREG(st.st_mode):
         return None, f"not a regular {kind}file"
     if not os.access(resolved, os.R_OK):
@@ -357,9 +433,12 @@ def _max_order(value, key):
 
 
 _boolean.allowed = "true or false"
-_text.allowed = "a string"
-_optional_text.allowed = "a string or omitted"
-_optional_path.allowed = "an existing readable file (no NUL or control characters) or omitted"
+_text.allowed = f"a string of at most {MAX_TEXT_CHARS} characters, no control characters"
+_optional_text.allowed = _text.allowed + " or omitted"
+_optional_path.allowed = (
+    f"an existing readable file (no NUL or control characters; at most {MAX_PATH_BYTES} bytes, "
+    f"{MAX_NAME_BYTES} per name) or omitted"
+)
 _covariance.allowed = "symmetric, eigenvalues in [1e-08, 1e+06]"
 _waypoints.allowed = (
     "rows of 4 finite numbers: t_s in [0, 7200] increasing, y and z in [-1000, 1000], "
@@ -499,7 +578,7 @@ class PlannerConfig:
         "nstep",
         _choice("nstep", "static", "random", "rotate_toward"),
     )
-    horizon: int = _key("N of the N-step planner", 3, _integer(1, 12))
+    horizon: int = _key("N of the N-step planner", 3, _integer(1, MAX_HORIZON))
     r_max: float = _key("largest translation per step", 0.1, _number(0, 10, lo_open=True), "m")
     phi_max_deg: float = _key(
         "largest rotation per step", 15.0, _number(0, 180, lo_open=True), "deg"
@@ -508,7 +587,7 @@ class PlannerConfig:
     itd_model: str = _key(
         "h of eq. (2): woodworth, fitted_woodworth or sine",
         "woodworth",
-        _choice("woodworth", "fitted_woodworth", "sine"),
+        _choice(*ITD_MODELS),
     )
     head_radius_m: float = _key("Woodworth head radius", 0.0875, _number(0.01, 0.5), "m")
     sound_speed: float = _key(
@@ -550,7 +629,7 @@ class PlannerConfig:
         "lambda: weight of the distance left to the goal after the N steps, against the "
         "expected entropy (0: localize only)",
         0.0,
-        _number(0, 1000),
+        _number(0, MAX_GOAL_WEIGHT),
         "nats/m",
     )
     goal_tolerance_m: float = _key(
@@ -855,8 +934,24 @@ def _check_together(s: Scenario) -> None:
     if s.head.waypoints:
         start = np.array(s.head.waypoints[0][1:3])
     distance = math.hypot(*(np.array(s.source.position) - start))
-    if distance < 0.1:
-        raise ScenarioError("source.position: the source is inside the head (closer than 0.1 m)")
+    if distance < MIN_SOURCE_DISTANCE_M:
+        raise ScenarioError(
+            f"source.position: the source is inside the head (closer than "
+            f"{MIN_SOURCE_DISTANCE_M:g} m)"
+        )
+    if s.prior.kind == "gaussian" and math.hypot(*s.prior.mean) < MIN_SOURCE_DISTANCE_M:
+        raise ScenarioError(
+            f"prior.mean: the belief's mean is inside the head (closer than "
+            f"{MIN_SOURCE_DISTANCE_M:g} m to its centre, the origin of F_0), got "
+            f"{shown(list(s.prior.mean))}"
+        )
+    if s.source.file is not None and s.source.signal != "file":
+        from binsim_loop.notices import note
+
+        note(
+            f'source.file is not played: source.signal = "{s.source.signal}" (set '
+            'source.signal = "file" to play it)'
+        )
     if distance > MAX_DISTANCE_M:
         raise ScenarioError(
             f"source.position: {distance:.4g} m from the head's start, more than "
@@ -983,16 +1078,18 @@ def parse_override(text: str) -> tuple[list[str], Any]:
         The parsed value.
     """
     if "=" not in text:
-        raise ScenarioError(f"--set {shown(text)}: expected key=value")
+        raise ScenarioError(f"--set {shown_argument(text)}: expected key=value")
     key, raw = (part.strip() for part in text.split("=", 1))
     if not key or any(not part for part in key.split(".")):
-        raise ScenarioError(f"--set {shown(text)}: expected key=value")
+        raise ScenarioError(f"--set {shown_argument(text)}: expected key=value")
     parts = key.split(".")
     if len(parts) > MAX_NESTING:
-        raise ScenarioError(f"--set {shown(text)}: the key is nested more than {MAX_NESTING} deep")
+        raise ScenarioError(
+            f"--set {shown_argument(text)}: the key is nested more than {MAX_NESTING} deep"
+        )
     if _nesting(raw) > MAX_NESTING:
         raise ScenarioError(
-            f"--set {shown(text)}: the value is nested more than {MAX_NESTING} deep"
+            f"--set {shown_argument(text)}: the value is nested more than {MAX_NESTING} deep"
         )
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
@@ -1073,23 +1170,87 @@ def load_scenario(path: str | Path, overrides: list[str] = ()) -> Scenario:
         for part in keys[:-1]:
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
-                raise ScenarioError(f"--set {shown(text)}: {part} is not a section")
+                raise ScenarioError(f"--set {shown_argument(text)}: {part} is not a section")
         node[keys[-1]] = value
     try:
         return scenario_from_dict(data, base=path.parent, default_name=path.stem).replace(path=path)
     except ScenarioError as error:
-        raise ScenarioError(f"{path}: {error}") from None
+        raise blame(str(error), path, overrides) from None
+
+
+def blame(message: str, path: str | Path | None, overrides: list[str] = ()) -> ScenarioError:
+    """A `ScenarioError` that names where the faulty value came from.
+
+    A message about a key that a ``--set`` gave (``planner.horizon: must be ...``, ``unknown
+    key planer``) starts with that ``--set`` argument, which the user typed (``--set
+    planner.horizon=0: planner.horizon: must be ...``); any other with the scenario file.
+
+    Parameters
+    ----------
+    message : str
+        ``KEY: what is wrong`` or ``unknown key KEY ...``, without a file prefix.
+    path : str or Path or None
+        The scenario file.
+    overrides : list of str
+        The ``--set`` arguments, in the order given (the last one of a key wins).
+
+    Returns
+    -------
+    ScenarioError
+    """
+    unknown = message.split()[2] if message.startswith("unknown key ") else None
+    for text in reversed(list(overrides)):
+        key = text.split("=", 1)[0].strip()
+        if unknown is not None and (key == unknown or key.startswith(unknown + ".")):
+            return ScenarioError(f"--set {shown_argument(text)}: {message}")
+        if message.startswith(key + ": ") or ("." not in key and message.startswith(key + ".")):
+            return ScenarioError(f"--set {shown_argument(text)}: {message}")
+    return ScenarioError(f"{path_text(path)}: {message}" if path else message)
+
+
+def check_value(key: str, value: Any, name: str | None = None) -> Any:
+    """``value`` checked as scenario key ``key`` is (its type and range), e.g. for an option.
+
+    Parameters
+    ----------
+    key : str
+        A dotted key of the reference table, e.g. ``planner.r_max``.
+    value
+    name : str, optional
+        What the message names (default ``key``), e.g. ``--r-max``.
+
+    Returns
+    -------
+    The normalised value.
+
+    Raises
+    ------
+    ScenarioError
+        ``NAME: must be ..., got VALUE``.
+    """
+    section, _, field_name = key.partition(".")
+    fields = {f.name: f for f in dataclasses.fields(SECTIONS[section])}
+    return fields[field_name].metadata["check"](value, name or key)
+
+
+def reblame(error: ScenarioError, path: str | Path | None, overrides: list[str]) -> ScenarioError:
+    """`blame` for an error a later check raised with the file's prefix (``PATH: KEY: ...``)."""
+    message, prefix = str(error), f"{path}: "
+    if path is None or not message.startswith(prefix):
+        return error
+    return blame(message[len(prefix) :], path, overrides)
 
 
 def reference_markdown() -> str:
     """Every scenario key with its default, unit and meaning, as a Markdown table."""
     lines = ["| key | default | unit | allowed | meaning |", "|---|---|---|---|---|"]
     for key, (doc, default, check, unit) in TOP_LEVEL.items():
-        lines.append(f"| `{key}` | `{default}` | {unit} | {check.allowed} | {doc} |")
+        text = "—" if default is None else f"`{_toml_text(default, 6)}`"
+        lines.append(f"| `{key}` | {text} | {unit} | {check.allowed} | {doc} |")
     for name, cls in SECTIONS.items():
         for f in dataclasses.fields(cls):
             default = _plain(f.default)
-            text = "—" if default is None else f"`{default}`"
+            text = "—" if default is None else f"`{_toml_text(default, 6)}`"
             unit, allowed = f.metadata["unit"], f.metadata["check"].allowed
             lines.append(
                 f"| `{name}.{f.name}` | {text} | {unit} | {allowed} | {f.metadata['doc']} |"

@@ -87,17 +87,32 @@ FUZZ_FOUND = [
 ]
 
 
+def via_set(overrides: list[str], pattern: str) -> str:
+    """``pattern`` (``KEY: what``) as the message says it of a value given by ``--set``.
+
+    The message starts with the ``--set KEY=VALUE`` argument the user typed, not the file.
+    """
+    import re
+
+    pattern = re.sub(r"^\w+\\\.toml: ", "", pattern)
+    for override in overrides:
+        key = override.split("=", 1)[0]
+        pattern = pattern.replace(re.escape(key) + ": ", re.escape(f"--set {override}: {key}: "))
+    return pattern
+
+
 @pytest.mark.parametrize(("override", "message"), FUZZ_FOUND)
 @pytest.mark.parametrize("command", ["run", "render"])
 def test_out_of_range_numbers_are_refused_naming_the_key(
     capsys, tmp_path, command, override, message
 ):
-    sets = [arg for o in override.split(";") for arg in ("--set", o)]
+    overrides = override.split(";")
+    sets = [arg for o in overrides for arg in ("--set", o)]
     refused(
         capsys,
         tmp_path,
         [command, FIG2, *sets, *(["--quiet"] if command == "run" else [])],
-        message,
+        via_set(overrides, message),
     )
 
 
@@ -107,7 +122,10 @@ def test_a_band_too_narrow_for_the_cue_frames_is_refused_before_the_calibration(
         capsys,
         tmp_path,
         ["run", FIG2, "--set", "source.bandwidth_hz=100", "--quiet"],
-        r"paper_fig2\.toml: source\.bandwidth_hz: the band 950-1050 Hz holds fewer than 3 bins",
+        via_set(
+            ["source.bandwidth_hz=100"],
+            r"source\.bandwidth_hz: the band 950-1050 Hz holds fewer than 3 bins",
+        ),
     )
 
 
@@ -117,7 +135,7 @@ def test_a_far_source_is_refused_when_a_render_would_not_hear_it(capsys, tmp_pat
         capsys,
         tmp_path,
         ["render", FIG2, "--set", "source.position=[0.0,700.0]", "--set", "head.duration_s=1"],
-        r"paper_fig2\.toml: source\.position: its sound takes 2\.04 s to reach the head",
+        via_set(["source.position=[0.0,700.0]"], r"source\.position: its sound takes 2\.04 s"),
     )
 
 
@@ -169,7 +187,7 @@ def odd_paths(tmp_path_factory):
     (d / "loop").symlink_to(d / "loop")
     return {
         "missing": (str(d / "missing.sofa"), r"missing\.sofa: no such (SOFA|audio) file"),
-        "folder": (str(d / "adir"), r"adir: a folder, not a (SOFA|audio) file"),
+        "folder": (str(d / "adir"), r"adir: a folder, not an? (SOFA|audio) file"),
         "symlink loop": (str(d / "loop"), r"loop: a loop of symbolic links"),
         "NUL": (str(d / "a") + "\0b", r"must not hold a NUL character"),
         "long": (str(d / ("x" * 5000)), r"is too long \(at most 4096 bytes, 255 per name\)"),
@@ -190,7 +208,7 @@ def test_odd_paths_are_refused_naming_the_key(capsys, tmp_path, odd_paths, key, 
     if key == "source.file":
         argv += ["--set", 'source.signal="file"']
     key_pattern = key.replace(".", r"\.")
-    refused(capsys, tmp_path, argv, rf"paper_fig2\.toml: {key_pattern}: .*{message}")
+    refused(capsys, tmp_path, argv, rf"--set {key_pattern}=.*: {key_pattern}: .*{message}")
 
 
 @pytest.mark.parametrize("which", ["missing", "folder", "symlink loop", "NUL", "long", "newline"])
@@ -236,7 +254,7 @@ def test_outside_the_room_is_refused_at_once_naming_the_key(
 ):
     """It took 20 s, left an empty --out, dropped the file prefix and blamed source.position."""
     argv = [command, OFFICE, "--set", override] + (["--quiet"] if command == "run" else [])
-    refused(capsys, tmp_path, argv, message)
+    refused(capsys, tmp_path, argv, via_set([override], message))
 
 
 @pytest.mark.parametrize(
@@ -253,13 +271,14 @@ def test_a_room_made_by_set_is_checked_before_any_work(capsys, tmp_path, command
     """``--set room.ear_height_m=0.6`` on a free-field scenario makes a room without walls."""
     argv = [command, FIG2, *(a for s in sets for a in ("--set", s))]
     argv += ["--quiet"] if command == "run" else ["--set", "head.duration_s=0.3"]
-    refused(capsys, tmp_path, argv, message)
+    refused(capsys, tmp_path, argv, via_set(sets, message))
 
 
 def test_a_render_leaving_the_room_is_refused_naming_head_waypoints(capsys, tmp_path):
     """A run does not follow the waypoints (they are not checked for it); a render does."""
-    argv = ["render", OFFICE, "--set", "head.waypoints=[[0,0,0,0],[1,0,9,0]]"]
-    refused(capsys, tmp_path, argv, r"room_office\.toml: head\.waypoints: the head at t = 1 s")
+    waypoints = "head.waypoints=[[0,0,0,0],[1,0,9,0]]"
+    argv = ["render", OFFICE, "--set", waypoints]
+    refused(capsys, tmp_path, argv, via_set([waypoints], r"head\.waypoints: the head at t = 1 s"))
 
 
 def test_the_image_source_count_is_the_lattice_octahedron():

@@ -14,7 +14,7 @@ from binsim_loop.outputs import (
     write_text_atomic,
 )
 from binsim_loop.progress import ProgressBar
-from binsim_loop.scenario import load_scenario
+from binsim_loop.scenario import MAX_HORIZON, load_scenario, shown_argument
 from binsim_loop.simulation.batch import BatchJob, run_batch
 from binsim_loop.simulation.stats import comparison_markdown, comparison_rows, strategy_overrides
 
@@ -61,13 +61,22 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--strategies: {error}") from None
     if not strategies:
         raise UserError("--strategies: name at least one strategy")
+    for spec in strategies:  # the horizon's bound is planner.horizon's
+        name, _, horizon = spec.partition(":")
+        if name == "nstep" and int(horizon) > MAX_HORIZON:
+            raise UserError(
+                f"--strategies: {spec}: the horizon must be at most {MAX_HORIZON} "
+                "(as planner.horizon)"
+            )
     scenario = load_scenario(args.scenario, args.set)
     if args.conditions == "auto":
         conditions = ["anechoic"] + (["room"] if scenario.room is not None else [])
     elif args.conditions in ("anechoic", "room"):
         conditions = [args.conditions]
     else:
-        raise UserError(f"--conditions: 'auto', 'anechoic' or 'room', got {args.conditions!r}")
+        raise UserError(
+            f"--conditions: auto, anechoic or room, got {shown_argument(args.conditions)}"
+        )
     if "room" in conditions and scenario.room is None:
         raise UserError(f"--conditions room: {args.scenario} has no [room] section")
     path = str(Path(args.scenario).resolve())

@@ -10,7 +10,7 @@ from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments,
 from binsim_loop.errors import UserError
 from binsim_loop.outputs import results_folder, write_csv_atomic, write_json_atomic
 from binsim_loop.progress import ProgressBar
-from binsim_loop.scenario import load_scenario, shipped_scenario
+from binsim_loop.scenario import load_scenario, shipped_scenario, shown_argument
 from binsim_loop.simulation.batch import run_batch
 from binsim_loop.simulation.figures import (
     FIG2_HORIZONS,
@@ -130,7 +130,7 @@ def _run_and_draw(args, executor, out) -> None:
 
     rewards = _rewards(args.rewards)
     if args.fig3_truth not in ("prior", "source"):
-        raise UserError(f"--fig3-truth: 'prior' or 'source', got {args.fig3_truth!r}")
+        raise UserError(f"--fig3-truth: prior or source, got {shown_argument(args.fig3_truth)}")
     # what this call did: the runs it computed and how long that took, the runs it read from
     # disk (saved by an earlier call) and how long that took
     timings = {}
@@ -230,5 +230,7 @@ def _said(timing: dict) -> str:
 def _rewards(text: str) -> tuple[str, ...]:
     rewards = tuple(dict.fromkeys(r.strip() for r in text.split(",") if r.strip()))
     if not rewards or any(r not in FIG3_REWARDS for r in rewards):
-        raise UserError(f"--rewards: a comma-separated list of paper, filter; got {text!r}")
+        raise UserError(
+            f"--rewards: a comma-separated list of paper, filter; got {shown_argument(text)}"
+        )
     return rewards

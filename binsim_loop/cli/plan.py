@@ -17,11 +17,22 @@ from typing import Any
 import numpy as np
 
 from binsim_loop.cues.itd_model import DEFAULT_HEAD_RADIUS_M, DEFAULT_SOUND_SPEED, ItdModel
-from binsim_loop.errors import UserError
+from binsim_loop.errors import ScenarioError, UserError
 from binsim_loop.estimation.ukf import UnscentedParams, entropy
+from binsim_loop.geometry import motion
+from binsim_loop.planning.keepout import KeepOut
 from binsim_loop.planning.measurement import MeasurementModel
 from binsim_loop.planning.planner import ControlLimits, admissible, plan_controls
 from binsim_loop.planning.rewards import REWARDS, value_and_gradient
+from binsim_loop.scenario import (
+    ITD_MODELS,
+    MAX_DISTANCE_M,
+    MAX_HORIZON,
+    MAX_PRIOR_VARIANCE_M2,
+    MIN_PRIOR_VARIANCE_M2,
+    MIN_SOURCE_DISTANCE_M,
+    check_value,
+)
 
 __all__ = ["add_parser", "run"]
 
@@ -54,7 +65,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         metavar=("PYY", "PYZ", "PZZ"),
         help="belief covariance entries, m²",
     )
-    parser.add_argument("--horizon", type=int, required=True, metavar="N", help="N >= 1")
+    parser.add_argument(
+        "--horizon",
+        type=int,
+        required=True,
+        metavar="N",
+        help=f"1 <= N <= {MAX_HORIZON} (as planner.horizon)",
+    )
     parser.add_argument(
         "--controls",
         metavar="JSON",
@@ -71,9 +88,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--itd-model",
-        choices=["woodworth", "sine"],
+        choices=ITD_MODELS,
         default="woodworth",
-        help="h̄ of eq. (2) (default woodworth)",
+        help="h̄ of eq. (2), as planner.itd_model: woodworth (--head-radius-m), "
+        "fitted_woodworth (the radius fitted to the MIT KEMAR set) or sine (default woodworth)",
     )
     parser.add_argument(
         "--sine-coefficients",
@@ -112,6 +130,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         default=15.0,
         help="largest rotation per step, deg (default %(default)s)",
     )
+    parser.add_argument(
+        "--min-source-distance-m",
+        type=float,
+        default=0.3,
+        help="keep the head this far from the belief's mean at every step, m (as "
+        "planner.min_source_distance_m, but at least 0.1: a plan with the source inside the "
+        "head is meaningless; default %(default)s)",
+    )
     parser.add_argument("--ut-alpha", type=float, default=1.0, help="default %(default)s")
     parser.add_argument("--ut-beta", type=float, default=2.0, help="default %(default)s")
     parser.add_argument("--ut-kappa", type=float, default=0.0, help="default %(default)s")
@@ -125,17 +151,39 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return parser
 
 
-def _positive(args: argparse.Namespace, name: str) -> float:
+#: Options checked as the scenario keys of the same name are (type and range).
+SCENARIO_KEYS = {
+    "--r-max": "planner.r_max",
+    "--phi-max-deg": "planner.phi_max_deg",
+    "--itd-noise-us": "planner.itd_noise_us",
+    "--head-radius-m": "planner.head_radius_m",
+    "--sound-speed": "planner.sound_speed",
+    "--ut-alpha": "planner.ut_alpha",
+    "--ut-beta": "planner.ut_beta",
+    "--ut-kappa": "planner.ut_kappa",
+    "--min-source-distance-m": "planner.min_source_distance_m",
+}
+
+
+def _option(args: argparse.Namespace, name: str) -> float:
+    """The value of option ``name``, checked as its scenario key (`SCENARIO_KEYS`) is."""
     value = getattr(args, name.lstrip("-").replace("-", "_"))
-    if not np.isfinite(value) or value <= 0:
-        raise UserError(f"{name}: must be a positive number, got {value:g}")
-    return float(value)
+    try:
+        return float(check_value(SCENARIO_KEYS[name], value, name))
+    except ScenarioError as error:
+        raise UserError(str(error)) from None
 
 
 def _belief(args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray]:
     mean = np.asarray(args.mean, dtype=float)
-    if not np.all(np.isfinite(mean)):
-        raise UserError(f"--mean: must be finite, got {args.mean}")
+    shown = " ".join(f"{v:g}" for v in args.mean)
+    if not np.all(np.isfinite(mean)) or np.max(np.abs(mean)) > MAX_DISTANCE_M:
+        raise UserError(f"--mean {shown}: must be finite numbers within {MAX_DISTANCE_M:g} m")
+    if np.hypot(*mean) < MIN_SOURCE_DISTANCE_M:
+        raise UserError(
+            f"--mean {shown}: the belief's mean is inside the head (closer than "
+            f"{MIN_SOURCE_DISTANCE_M:g} m to its centre); the source must be outside it"
+        )
     pyy, pyz, pzz = args.cov
     cov = np.array([[pyy, pyz], [pyz, pzz]], dtype=float)
     if not np.all(np.isfinite(cov)) or pyy <= 0 or pyy * pzz - pyz * pyz <= 0:
@@ -143,45 +191,49 @@ def _belief(args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray]:
             f"--cov: {pyy:g} {pyz:g} {pzz:g} is not positive definite "
             "(need PYY > 0 and PYY·PZZ > PYZ²)"
         )
+    variances = np.linalg.eigvalsh(cov)
+    if variances.min() < MIN_PRIOR_VARIANCE_M2 or variances.max() > MAX_PRIOR_VARIANCE_M2:
+        raise UserError(
+            f"--cov: {pyy:g} {pyz:g} {pzz:g}: its variances (eigenvalues) must lie between "
+            f"{MIN_PRIOR_VARIANCE_M2:g} and {MAX_PRIOR_VARIANCE_M2:g} m² (as prior.cov)"
+        )
     return mean, cov
 
 
 def _itd_model(args: argparse.Namespace) -> ItdModel:
+    sound_speed = _option(args, "--sound-speed")
     if args.itd_model == "woodworth":
-        return ItdModel.woodworth(
-            _positive(args, "--head-radius-m"), _positive(args, "--sound-speed")
-        )
+        return ItdModel.woodworth(_option(args, "--head-radius-m"), sound_speed)
+    if args.itd_model == "fitted_woodworth":
+        return ItdModel.woodworth(_kemar_calibration(sound_speed).woodworth_radius_m, sound_speed)
     if args.sine_coefficients is not None:
         coefficients = np.asarray(args.sine_coefficients, dtype=float)
         if not np.all(np.isfinite(coefficients)):
             raise UserError("--sine-coefficients: must be finite numbers (s)")
         return ItdModel.sine(coefficients)
-    return ItdModel.sine(_kemar_sine_coefficients(_positive(args, "--sound-speed")))
+    return ItdModel.sine(np.asarray(_kemar_calibration(sound_speed).sine_coefficients, float))
 
 
-def _kemar_sine_coefficients(sound_speed: float) -> np.ndarray:
-    """b_1, b_3, b_5 (s) fitted to the default KEMAR set's calibrated ITDs (`cues.calibrate`)."""
+def _kemar_calibration(sound_speed: float):
+    """The cue calibration of the default KEMAR set (`cues.calibrate`): its fitted ITD models."""
     try:
         from binsim_loop.audio.sofa_io import load_hrir_set
         from binsim_loop.cues import calibrate
         from binsim_loop.scenario import default_hrir_path
     except ImportError as error:  # pragma: no cover - depends on the installed modules
         raise UserError(
-            "--itd-model sine: give --sine-coefficients B1 B3 B5 (s); the KEMAR "
-            f"calibration is unavailable ({error})"
+            "--itd-model: the fitted models need the KEMAR calibration, which is unavailable "
+            f"({error}); use woodworth, or sine with --sine-coefficients B1 B3 B5 (s)"
         ) from None
-    model = calibrate(
+    return calibrate(
         load_hrir_set(default_hrir_path()), sound_speed=sound_speed, sharpness_snr_db=None
     )
-    return np.asarray(model.sine_coefficients, dtype=float)
 
 
 def _unscented_params(args: argparse.Namespace, horizon: int) -> UnscentedParams:
-    params = UnscentedParams(args.ut_alpha, args.ut_beta, args.ut_kappa)
-    if not all(np.isfinite([args.ut_alpha, args.ut_beta, args.ut_kappa])):
-        raise UserError("--ut-alpha/--ut-beta/--ut-kappa: must be finite")
-    if args.ut_alpha <= 0:
-        raise UserError(f"--ut-alpha: must be positive, got {args.ut_alpha:g}")
+    params = UnscentedParams(
+        _option(args, "--ut-alpha"), _option(args, "--ut-beta"), _option(args, "--ut-kappa")
+    )
     for n in range(1, max(horizon - 1, 2) + 1):  # the dimensions of every UT inside J_N
         if n + params.lam(n) <= 0:
             raise UserError(
@@ -191,7 +243,9 @@ def _unscented_params(args: argparse.Namespace, horizon: int) -> UnscentedParams
     return params
 
 
-def _parse_controls(text: str, horizon: int, r_max: float, phi_max_deg: float) -> np.ndarray:
+def _parse_controls(
+    text: str, horizon: int, r_max: float, phi_max_deg: float, mean: np.ndarray
+) -> np.ndarray:
     """``[[T_y_m, T_z_m, phi_deg], ...]`` → controls (N, 3) in m, m, rad; checked."""
     try:
         value = json.loads(text)
@@ -209,6 +263,14 @@ def _parse_controls(text: str, horizon: int, r_max: float, phi_max_deg: float) -
     if not np.all(np.isfinite(controls)):
         raise UserError("--controls: must be finite numbers")
     controls[:, 2] = np.deg2rad(controls[:, 2])
+    source = np.asarray(mean, dtype=float)
+    for step, u in enumerate(controls):  # eq. (3): the mean seen from each new pose
+        source = motion(source, u)
+        if np.hypot(*source) < MIN_SOURCE_DISTANCE_M:
+            raise UserError(
+                f"--controls: step {step} brings the head within {MIN_SOURCE_DISTANCE_M:g} m of "
+                "the belief's mean (into the source)"
+            )
     phi_max = np.deg2rad(phi_max_deg)
     for step, u in enumerate(controls):
         if not admissible(u, r_max, phi_max, ADMISSIBLE_TOL):
@@ -236,26 +298,37 @@ def _gradient_per_degree(gradient: np.ndarray) -> list[list[float]]:
 def run(args: argparse.Namespace) -> int:
     """Plan (or evaluate) and print the result."""
     t0 = time.perf_counter()
-    if args.horizon < 1:
-        raise UserError(f"--horizon: must be >= 1, got {args.horizon}")
+    if not 1 <= args.horizon <= MAX_HORIZON:
+        raise UserError(
+            f"--horizon: must be an integer >= 1 and <= {MAX_HORIZON} (as planner.horizon), "
+            f"got {args.horizon}"
+        )
     mean, cov = _belief(args)
-    r_max = _positive(args, "--r-max")
-    phi_max_deg = _positive(args, "--phi-max-deg")
-    itd_noise_s = _positive(args, "--itd-noise-us") * 1e-6
+    r_max = _option(args, "--r-max")
+    phi_max_deg = _option(args, "--phi-max-deg")
+    itd_noise_s = _option(args, "--itd-noise-us") * 1e-6
     params = _unscented_params(args, args.horizon)
     model = _itd_model(args)
+    keep_distance = _option(args, "--min-source-distance-m")
+    if keep_distance < MIN_SOURCE_DISTANCE_M:
+        raise UserError(
+            f"--min-source-distance-m: must be at least {MIN_SOURCE_DISTANCE_M:g} m (the "
+            f"head's own size: the planner would drive the head into the source), got "
+            f"{keep_distance:g}"
+        )
+    keep_out = KeepOut(mean, keep_distance)
 
     measurement = MeasurementModel.from_noise_std(model, itd_noise_s)
     result: dict[str, Any] = {
         "horizon": args.horizon,
         "mean": mean.tolist(),
         "cov": cov.tolist(),
-        "itd_model": model.name,
+        "itd_model": args.itd_model,
         "reward": args.reward,
     }
     sqrt_cov = np.linalg.cholesky(cov)
     if args.controls is not None:
-        controls = _parse_controls(args.controls, args.horizon, r_max, phi_max_deg)
+        controls = _parse_controls(args.controls, args.horizon, r_max, phi_max_deg, mean)
         j, gradient = value_and_gradient(controls, mean, sqrt_cov, measurement, params, args.reward)
         result.update(
             controls=_to_user_units(controls),
@@ -271,7 +344,7 @@ def run(args: argparse.Namespace) -> int:
             cov,
             args.horizon,
             measurement,
-            ControlLimits(r_max, float(np.deg2rad(phi_max_deg))),
+            ControlLimits(r_max, float(np.deg2rad(phi_max_deg)), keep_out=keep_out),
             params,
             reward=args.reward,
             seed=args.seed,

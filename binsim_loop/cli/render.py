@@ -6,10 +6,11 @@ import argparse
 
 from binsim_loop.audio.wav import write_binaural_stream
 from binsim_loop.cli.options import add_scenario_arguments
+from binsim_loop.errors import ScenarioError
 from binsim_loop.notices import note
 from binsim_loop.outputs import render_truth, results_folder, write_json_atomic
 from binsim_loop.progress import ProgressBar
-from binsim_loop.scenario import load_scenario
+from binsim_loop.scenario import load_scenario, reblame
 from binsim_loop.simulation.scene import check_render, scenario_shoebox
 from binsim_loop.simulation.streaming import render_stream
 
@@ -44,7 +45,10 @@ def run(args: argparse.Namespace) -> int:
 
         require_video()
     scenario = load_scenario(args.scenario, args.set)
-    check_render(scenario)  # before the --out folder is made
+    try:
+        check_render(scenario)  # before the --out folder is made
+    except ScenarioError as error:
+        raise reblame(error, scenario.path, args.set) from None
     with results_folder(args.out, "render") as out:
         stream = render_stream(scenario)
         wav = out / "binaural.wav"

@@ -9,7 +9,7 @@ import numpy as np
 
 from binsim_loop.audio.wav import PEAK_LEVEL, write_binaural_wav
 from binsim_loop.cli.options import add_scenario_arguments
-from binsim_loop.errors import UserError
+from binsim_loop.errors import ScenarioError, UserError
 from binsim_loop.notices import note
 from binsim_loop.outputs import (
     pose_track_json,
@@ -19,7 +19,7 @@ from binsim_loop.outputs import (
     write_json_atomic,
 )
 from binsim_loop.progress import ProgressBar
-from binsim_loop.scenario import load_scenario
+from binsim_loop.scenario import load_scenario, reblame
 from binsim_loop.simulation.scene import check_run, run_scenario, scenario_shoebox
 
 __all__ = ["add_parser", "run", "run_wav_gain"]
@@ -117,7 +117,10 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(
             '--video: model mode has no sound to put in a video; use run.measurement = "audio"'
         )
-    check_run(scenario)  # before the --out folder is made
+    try:
+        check_run(scenario)  # before the --out folder is made
+    except ScenarioError as error:
+        raise reblame(error, scenario.path, args.set) from None
     # the outputs are written aside and replace the folder's earlier ones as a set at the end
     with results_folder(args.out, "run") as out:
         bar = ProgressBar(f"{scenario.name}", enabled=not args.quiet)

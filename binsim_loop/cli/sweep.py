@@ -19,7 +19,7 @@ from binsim_loop.outputs import (
     write_text_atomic,
 )
 from binsim_loop.progress import ProgressBar
-from binsim_loop.scenario import load_scenario
+from binsim_loop.scenario import MAX_GOAL_WEIGHT, load_scenario, shown_argument
 from binsim_loop.simulation.batch import BatchJob, run_batch
 from binsim_loop.simulation.stats import goal_sweep_markdown, goal_sweep_rows
 
@@ -55,10 +55,13 @@ def _weights(text: str) -> list[float]:
         weights = [float(w) for w in text.split(",") if w.strip()]
     except ValueError:
         raise UserError(
-            f"--goal-weights: a comma-separated list of numbers, got {text!r}"
+            f"--goal-weights: a comma-separated list of numbers, got {shown_argument(text)}"
         ) from None
-    if not weights or any(not 0 <= w < 1e6 for w in weights):
-        raise UserError(f"--goal-weights: numbers in [0, 1e6), got {text!r}")
+    if not weights or any(not 0 <= w <= MAX_GOAL_WEIGHT for w in weights):
+        raise UserError(
+            f"--goal-weights: numbers from 0 to {MAX_GOAL_WEIGHT:g} nats/m (as "
+            f"planner.goal_weight), got {shown_argument(text)}"
+        )
     return sorted(set(weights))
 
 
