@@ -79,8 +79,19 @@ def test_writes_csv_and_plots(turning_recording, kemar_sofa, tmp_path, extractor
     assert status == 0
     assert "render.json" in capsys.readouterr().out
     rows = read_rows(out / "cues.csv")
-    assert list(rows[0]) == ["t_s", "itd_us", "best_azimuth_deg", "mirror_azimuth_deg"]
+    assert list(rows[0]) == [
+        "t_s",
+        "itd_us",
+        "best_azimuth_deg",
+        "mirror_azimuth_deg",
+        "confidence",
+        "true_azimuth_deg",
+        "true_itd_us",
+        "itd_error_us",
+    ]
     assert len(rows) == 150  # 3 s of 20 ms frames: one row per frame
+    confidence = np.array([float(r["confidence"]) for r in rows])
+    assert np.all((confidence >= 0) & (confidence <= 1)) and np.median(confidence) > 0.8
     t = np.array([float(r["t_s"]) for r in rows])
     np.testing.assert_allclose(t[:2], [0.01, 0.03])
     # still head (frames whose whole 0.25 s window lies in the first second): θ = -45°; the
@@ -185,6 +196,14 @@ def test_default_hrir_and_the_truth_of_a_render(tmp_path, kemar, capsys):
     expected = cues.calibrate(kemar, sharpness_snr_db=None).itd(truth)
     assert info["hrir"].endswith("mit_kemar_normal_pinna.sofa")
     assert np.median(np.abs(itd - expected)) * 1e6 < ITD_TOL_US
+    # the columns of what itd.png draws: the truth, its calibrated ITD and the error (0.01 us
+    # and 0.01 deg: the CSV's rounding)
+    column = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+    np.testing.assert_allclose(column["true_azimuth_deg"], np.rad2deg(truth), atol=0.006)
+    np.testing.assert_allclose(column["true_itd_us"], expected * 1e6, atol=0.006)
+    np.testing.assert_allclose(
+        column["itd_error_us"], column["itd_us"] - column["true_itd_us"], atol=0.011
+    )
 
 
 @pytest.mark.parametrize(

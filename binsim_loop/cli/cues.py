@@ -8,7 +8,11 @@ Writes into DIR:
   frame's GCC-PHAT ITD, µs, positive when the right ear leads), ``best_azimuth_deg`` and
   ``mirror_azimuth_deg`` (θ in degrees, positive to the right: the global maximum of the
   pseudo-likelihood of the ``--window-s`` window centred on the frame, and the highest local
-  maximum on the other side of the interaural axis, empty when there is none);
+  maximum on the other side of the interaural axis, empty when there is none),
+  ``confidence`` (the normalised correlation of the ears at the frame's ITD, 0-1), and with a
+  ``render.json``: ``true_azimuth_deg``, ``true_itd_us`` (the calibrated ITD of the true
+  azimuth) and ``itd_error_us`` (``itd_us - true_itd_us``), empty without one: what
+  ``itd.png`` draws;
 - ``itd.png``: the frame ITDs over time, coloured by confidence;
 - ``likelihood.png``: the pseudo-likelihood as an image, time × azimuth.
 
@@ -211,15 +215,52 @@ def _check_options(args: argparse.Namespace, fs: float) -> None:
         )
 
 
-def _csv_text(times_s, itd_s, best, mirror) -> str:
-    """The ``cues.csv`` document."""
+#: The columns of cues.csv: everything itd.png and likelihood.png draw, frame by frame.
+CSV_COLUMNS = (
+    "t_s",
+    "itd_us",
+    "best_azimuth_deg",
+    "mirror_azimuth_deg",
+    "confidence",
+    "true_azimuth_deg",
+    "true_itd_us",
+    "itd_error_us",
+)
+
+
+def _csv_text(times_s, itd_s, best, mirror, confidence, truth=None, true_itd_s=None) -> str:
+    """The ``cues.csv`` document: one row per frame (`CSV_COLUMNS`; empty cells: none).
+
+    Parameters
+    ----------
+    times_s, itd_s, best, mirror, confidence : ndarray, shape (n_frames,)
+        s, s, rad, rad (NaN: no mirror mode), 0-1.
+    truth, true_itd_s : ndarray, shape (n_frames,), optional
+        The true azimuth (rad) from render.json and its calibrated ITD (s).
+    """
     out = io.StringIO()
-    out.write("t_s,itd_us,best_azimuth_deg,mirror_azimuth_deg\n")
-    for t, itd, b, m in zip(
-        times_s, itd_s * 1e6, np.rad2deg(best), np.rad2deg(mirror), strict=True
+    out.write(",".join(CSV_COLUMNS) + "\n")
+    n = len(times_s)
+    truth = np.full(n, np.nan) if truth is None else np.asarray(truth, dtype=float)
+    true_itd = np.full(n, np.nan) if true_itd_s is None else np.asarray(true_itd_s, dtype=float)
+
+    def cell(value: float, digits: int) -> str:
+        return "" if np.isnan(value) else f"{value:.{digits}f}"
+
+    for t, itd, b, m, c, a, ti in zip(
+        times_s,
+        itd_s * 1e6,
+        np.rad2deg(best),
+        np.rad2deg(mirror),
+        confidence,
+        np.rad2deg(truth),
+        true_itd * 1e6,
+        strict=True,
     ):
-        mirror_text = "" if np.isnan(m) else f"{m:.2f}"
-        out.write(f"{t:.4f},{itd:.2f},{b:.2f},{mirror_text}\n")
+        out.write(
+            f"{t:.4f},{itd:.2f},{b:.2f},{cell(m, 2)},{c:.4f},{cell(a, 2)},{cell(ti, 2)},"
+            f"{cell(itd - ti, 2)}\n"
+        )
     return out.getvalue()
 
 
@@ -261,9 +302,11 @@ def run(args: argparse.Namespace) -> int:
     best, mirror = cues.front_back_peaks(model.grid, likelihood)
     truth = None if truth_source is None else true_azimuth(*truth_source, times)
 
+    true_itd_s = None if truth is None else model.itd(truth)
     with results_folder(args.out, "cues") as out:
-        write_text_atomic(out / "cues.csv", _csv_text(times, itd_s, best, mirror))
-        ax = plot_itd(times, itd_s, confidence, None if truth is None else model.itd(truth))
+        text = _csv_text(times, itd_s, best, mirror, confidence, truth, true_itd_s)
+        write_text_atomic(out / "cues.csv", text)
+        ax = plot_itd(times, itd_s, confidence, true_itd_s)
         ax.set_title(f"{wav.name}: GCC-PHAT ITD per {args.frame_s * 1e3:g} ms frame")
         save_figure(ax, out / "itd.png", dpi=120)
         ax = plot_likelihood(times, model.grid, likelihood, truth)
