@@ -1,6 +1,7 @@
 """Speed of the cue extractor: ITD and 1° pseudo-likelihoods of 60 s of KEMAR-rendered audio.
 
-Run: ``PYTHONPATH=. python benchmarks/cues.py`` (one core: set OMP_NUM_THREADS=1 etc.).
+Run: ``python benchmarks/cues.py [--seconds 60] [--repeats 3]`` (one core: it sets
+OMP_NUM_THREADS=1 etc.).
 Target: ≥ 50× real time for the frame ITDs plus both pseudo-likelihoods.
 """
 
@@ -11,6 +12,7 @@ import os
 for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(var, "1")
 
+import argparse  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -33,13 +35,13 @@ def best_of(function, repeats=3):
     return min(times), result
 
 
-def main():
+def main(duration_s: float = DURATION_S, repeats: int = 3):
     hrir_set = load_hrir_set(ROOT / "hrir" / "mit_kemar_normal_pinna.sofa")
     start = time.perf_counter()
     model = cues.calibrate(hrir_set)
     calibration_s = time.perf_counter() - start
     rng = np.random.default_rng(0)
-    ears = cues.simulate_window(hrir_set, np.deg2rad(30), int(DURATION_S * hrir_set.fs), 20.0, rng)
+    ears = cues.simulate_window(hrir_set, np.deg2rad(30), int(duration_s * hrir_set.fs), 20.0, rng)
     n_window = int(WINDOW_S * model.fs)
     windows = [ears[:, i : i + n_window] for i in range(0, ears.shape[1] - n_window + 1, n_window)]
 
@@ -64,12 +66,12 @@ def main():
         ),
     }
     print(f"calibration (incl. Monte Carlo sharpness): {calibration_s:.2f} s")
-    print(f"{DURATION_S:g} s of audio at {model.fs:g} Hz, {len(windows)} windows of {WINDOW_S} s")
+    print(f"{duration_s:g} s of audio at {model.fs:g} Hz, {len(windows)} windows of {WINDOW_S} s")
     elapsed = {}
     for name, function in cases.items():
-        seconds, _ = best_of(function)
+        seconds, _ = best_of(function, repeats)
         elapsed[name] = seconds
-        print(f"  {name:52s} {seconds * 1e3:8.1f} ms  {DURATION_S / seconds:8.0f}× real time")
+        print(f"  {name:52s} {seconds * 1e3:8.1f} ms  {duration_s / seconds:8.0f}× real time")
     total = (
         elapsed["frame ITD (GCC-PHAT, 20 ms frames)"]
         + elapsed["gcc likelihood + mixture summary per window"]
@@ -77,7 +79,7 @@ def main():
     )
     print(
         f"ITD + both likelihoods with mixture summaries: {total * 1e3:.1f} ms, "
-        f"{DURATION_S / total:.0f}× real time (target ≥ 50×)"
+        f"{duration_s / total:.0f}× real time (target ≥ 50×)"
     )
     one = windows[0]
     seconds, _ = best_of(
@@ -87,4 +89,8 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=DURATION_S, help="audio to analyse, s")
+    parser.add_argument("--repeats", type=int, default=3, help="timed calls of each case")
+    args = parser.parse_args()
+    main(args.seconds, args.repeats)

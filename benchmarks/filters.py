@@ -1,4 +1,4 @@
-"""Filter timings: ``python benchmarks/filters.py``.
+"""Filter timings: ``python benchmarks/filters.py [--repeat 2000]``.
 
 One square-root UKF step (predict with Q, then an ITD update), and one Gaussian-mixture srUKF
 step (predict every component, Gaussian-sum update with the azimuth modes of a listen, prune,
@@ -7,6 +7,7 @@ merge, cap) at the component counts a `listen` prior starts with and settles to;
 
 from __future__ import annotations
 
+import argparse
 import os
 import time
 
@@ -15,9 +16,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from binsim_loop import gmukf  # noqa: E402
 from binsim_loop.cues import AzimuthMixture  # noqa: E402
 from binsim_loop.cues.itd_model import ItdModel  # noqa: E402
+from binsim_loop.estimation import gmukf  # noqa: E402
 from binsim_loop.estimation.gmukf import MixtureSettings  # noqa: E402
 from binsim_loop.estimation.ukf import DEFAULT_PARAMS, predict, update  # noqa: E402
 
@@ -31,7 +32,7 @@ def median_us(fn, repeat=2000):
     return 1e6 * float(np.median(times))
 
 
-def bench_srukf():
+def bench_srukf(repeat=2000):
     model = ItdModel.woodworth()
     mean = np.array([1.06, 1.06])
     sqrt_cov = np.linalg.cholesky(np.array([[0.126, 0.124], [0.124, 0.126]]))
@@ -43,15 +44,15 @@ def bench_srukf():
         m, s = predict(mean, sqrt_cov, u, sqrt_q)
         return update(m, s, -3e-4, model.of_position, r)
 
-    t_step = median_us(step)
-    t_pred = median_us(lambda: predict(mean, sqrt_cov, u, sqrt_q))
-    t_upd = median_us(lambda: update(mean, sqrt_cov, -3e-4, model.of_position, r))
+    t_step = median_us(step, repeat)
+    t_pred = median_us(lambda: predict(mean, sqrt_cov, u, sqrt_q), repeat)
+    t_upd = median_us(lambda: update(mean, sqrt_cov, -3e-4, model.of_position, r), repeat)
     print(
         f"srUKF predict+update: {t_step:.1f} µs  (predict {t_pred:.1f} µs, update {t_upd:.1f} µs)"
     )
 
 
-def bench_gaussian_mixture():
+def bench_gaussian_mixture(repeat=500):
     settings = MixtureSettings()
     sqrt_q = 0.005 * np.eye(2)
     u = np.array([0.0, 0.0, np.deg2rad(15)])
@@ -73,7 +74,7 @@ def bench_gaussian_mixture():
             lambda m=mixture: gmukf.update(
                 gmukf.predict(m, u, sqrt_q, DEFAULT_PARAMS), later, settings
             ),
-            repeat=500,
+            repeat=repeat,
         )
         print(
             f"GMsrUKF step, {len(mixture)} components x {len(later.means)} modes ({name}): "
@@ -82,5 +83,8 @@ def bench_gaussian_mixture():
 
 
 if __name__ == "__main__":
-    bench_srukf()
-    bench_gaussian_mixture()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=2000, help="timed calls of each srUKF step")
+    args = parser.parse_args()
+    bench_srukf(args.repeat)
+    bench_gaussian_mixture(max(1, args.repeat // 4))

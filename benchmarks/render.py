@@ -1,7 +1,7 @@
 """Speed of the moving-head renderer: 60 s at 44.1 kHz, in free field and in a room.
 
 Usage: ``python benchmarks/render.py [--seconds 60] [--repeats 5] [--skip-free-field]
-[--long 3600]``.
+[--long 3600]``; ``--seconds 0.5 --repeats 1 --long 1`` is the tests' tiny size.
 
 Streamed (issue 12): ``scenarios/render_circle.toml`` rendered as ``binsim-loop render`` does
 it, block by block into a WAV (`render_stream` + `write_binaural_stream`), for ``--long``
@@ -136,7 +136,7 @@ def room(renderer, x, d, repeats) -> None:
     rings = load_hrir_rings(default_hrir_path())
     t0 = time.perf_counter()
     model = room_model(
-        OFFICE,
+        OFFICE.shoebox(renderer.sound_speed),  # the room numerics take a plain SI Shoebox
         np.array([1.5, 1.5]),
         hrir_set,
         renderer.sound_speed,
@@ -163,10 +163,10 @@ def room(renderer, x, d, repeats) -> None:
         best, median = best_time(fn, repeats)
         print(f"{name:42s} {best * 1e3:8.0f} {median * 1e3:10.0f} {d / best:12.1f}")
     n_exact = int(min(d, 10.0) * hrir_set.fs)  # the exact path is slow: time 10 s of it
+    label = f"image sources, exact path ({n_exact / hrir_set.fs:g} s)"
     best, median = best_time(lambda: renderer.render(x[:n_exact], model.sources, track), 1)
     print(
-        f"{'image sources, exact path (10 s)':42s} {best * 1e3:8.0f} {median * 1e3:10.0f} "
-        f"{n_exact / hrir_set.fs / best:12.1f}"
+        f"{label:42s} {best * 1e3:8.0f} {median * 1e3:10.0f} {n_exact / hrir_set.fs / best:12.1f}"
     )
 
 

@@ -157,3 +157,76 @@ def test_likelihood_truth_outlined_and_legend_outside():
     lines = [line for line in ax.get_lines() if line.get_label() == "true azimuth"]
     assert len(lines) == 1 and lines[0].get_path_effects()
     assert _legend_outside(ax)
+
+
+def test_trajectory_ellipses_are_coloured_by_step_with_a_colour_bar():
+    from matplotlib import colormaps
+    from matplotlib.patches import Ellipse
+
+    record = make_record(steps=20)
+    ax = plot_trajectory(record, ellipses_every=5)
+    ellipses = [p for p in ax.patches if isinstance(p, Ellipse)][1:]  # after the initial one
+    expected = [colormaps["viridis"](k / 20) for k in (5, 10, 15, 20)]
+    assert [tuple(_rgba(e.get_edgecolor())) for e in ellipses] == [
+        tuple(_rgba(c)) for c in expected
+    ]
+    bars = [a for a in ax.figure.axes if a is not ax]
+    assert len(bars) == 1 and "step k" in bars[0].get_ylabel()
+
+
+def test_fig2a_zooms_onto_the_source_and_the_final_ellipses():
+    # 30 steps: final ellipses about 4 mm across
+    records = [make_record(steps=30, seed=n, final_error=0.002) for n in (1, 2, 3, 5)]
+    source = np.array([1.5, 1.5])
+    ax = plot_fig2a(records, (1, 2, 3, 5), source)
+    (inset,) = ax.child_axes
+    (z0, z1), (y0, y1) = inset.get_xlim(), inset.get_ylim()
+    assert z0 < source[1] < z1 and y0 < source[0] < y1
+    # millimetres, not the map's metres: the final estimates 2 mm off are inside, well apart
+    assert 0.004 < z1 - z0 < 0.05
+    assert any(line.get_marker() == "*" for line in inset.get_lines())
+
+
+def test_coinciding_comparison_lines_stay_visible():
+    same = [make_record(seed=s) for s in range(3)]
+    grouped = {("anechoic", "static"): same, ("anechoic", "rotate_toward"): same}
+    ax2 = plot_comparison(grouped).figure.axes[1]
+    lines = [line for line in ax2.get_lines() if line.get_label().startswith(("static", "rot"))]
+    np.testing.assert_array_equal(lines[0].get_ydata(), lines[1].get_ydata())
+    # the upper line's markers do not cover the lower one's
+    shown = [set(np.asarray(line.get_xdata())[_marked(line)]) for line in lines]
+    assert shown[0] and shown[1] and not shown[0] & shown[1]
+    assert {line.get_marker() for line in lines} >= {"o", "s"}
+
+
+def _marked(line):
+    start, step = line.get_markevery()
+    return slice(start, None, step)
+
+
+def test_montecarlo_legend_has_one_entry_per_band():
+    ax1 = plot_batch([make_record(seed=s) for s in range(5)], title="t")
+    labels = [t.get_text() for t in ax1.get_legend().get_texts()]
+    assert labels == ["median", "25-75 % of the runs", "5-95 % of the runs"]
+
+
+def test_sweep_shows_never_reached_as_such_and_a_title_from_the_data():
+    from binsim_loop.plotting.goal import plot_goal_sweep
+
+    columns = ["goal_weight", "reached_rate", "steps_to_goal_median", "final_error_m_median"]
+    columns += ["final_entropy_nats_mean", "run_steps"]
+    rows = [
+        [0.0, 0.0, float("nan"), 0.006, -6.1, 40],
+        [2.0, 1.0, 33.0, 0.065, -3.3, 40],
+        [4.0, 1.0, 32.0, 0.124, -3.2, 40],
+    ]
+    ax1 = plot_goal_sweep(columns, rows, "g")
+    ax2 = ax1.figure.axes[1]
+    _drawn(ax1)
+    for ax in (ax1, ax2):
+        labels = [t.get_text() for t in ax.get_xticklabels()]
+        assert labels[-1] == "never\nreached"
+        (never,) = [line for line in ax.get_lines() if line.get_marker() == "x"]
+        assert ax.get_xticks()[-1] == never.get_xdata()[0]  # the mark stands at that label
+        assert all(float(x) < never.get_xdata()[0] - 1 for x in labels[:-1])
+    assert ax2.get_title() == "mean final entropy -6.10 nats at λ = 0, -3.20 at λ = 4"

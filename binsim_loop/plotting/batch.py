@@ -11,7 +11,7 @@ __all__ = ["plot_batch", "plot_comparison", "plot_entropy_band", "save_figure"]
 
 
 def plot_entropy_band(records, ax=None, label=None, color=None):
-    """Median entropy over time with its 25-75 % and 5-95 % bands.
+    """Median entropy over time with its 25-75 % and 5-95 % bands, each its own legend entry.
 
     Parameters
     ----------
@@ -28,9 +28,13 @@ def plot_entropy_band(records, ax=None, label=None, color=None):
     h = np.array([r.entropy for r in records])
     t = records[0].t_s
     q05, q25, q50, q75, q95 = np.quantile(h, [0.05, 0.25, 0.5, 0.75, 0.95], axis=0)
-    line = ax.plot(t, q50, color=color, label=label)[0]
-    ax.fill_between(t, q25, q75, color=line.get_color(), alpha=0.3, lw=0)
-    ax.fill_between(t, q05, q95, color=line.get_color(), alpha=0.12, lw=0)
+    line = ax.plot(t, q50, color=color, label=f"{label}: median" if label else "median")[0]
+    ax.fill_between(
+        t, q25, q75, color=line.get_color(), alpha=0.3, lw=0, label="25-75 % of the runs"
+    )
+    ax.fill_between(
+        t, q05, q95, color=line.get_color(), alpha=0.12, lw=0, label="5-95 % of the runs"
+    )
     ax.set_xlabel("time (s)")
     ax.set_ylabel("entropy (nats)")
     ax.grid(True, alpha=0.3)
@@ -46,7 +50,7 @@ def plot_batch(records, title=""):
         The first panel (its figure holds both).
     """
     ax1, ax2 = new_axes((10, 4), ncols=2)
-    plot_entropy_band(records, ax=ax1, label="median, 25-75 %, 5-95 %")
+    plot_entropy_band(records, ax=ax1)
     ax1.legend(fontsize=8)
     ax1.set_title(f"{title}: entropy over {len(records)} runs")
     err = np.array([r.final_error_m for r in records]) * 100
@@ -98,17 +102,26 @@ def plot_comparison(grouped: dict):
     ax1.set_yscale("log")
     ax1.grid(True, axis="y", alpha=0.3)
     ax1.set_title("final error (boxes 25-75 %, whiskers 5-95 %, dots: runs)")
-    for (condition, strategy), recs in grouped.items():
+    # lines that coincide (two strategies that never move, say) stay visible: each line has
+    # markers, staggered along it, so a line drawn over another still shows the other's
+    n_lines = len(grouped)
+    markers = ("o", "s", "^", "v", "D", "P", "X", "*")
+    for i, ((condition, strategy), recs) in enumerate(grouped.items()):
         h = np.array([r.entropy for r in recs])
+        every = max(n_lines, len(recs[0].t_s) // 8)
         ax2.plot(
             recs[0].t_s,
             h.mean(axis=0),
             ls=style[condition],
             color=color[strategy],
+            marker=markers[i % len(markers)],
+            ms=4.5,
+            mfc="none",
+            markevery=(int(i * every / n_lines) % every, every),
             label=f"{strategy} ({condition})",
         )
     ax2.set_xlabel("time (s)")
     ax2.set_ylabel("mean entropy (nats)")
     ax2.grid(True, alpha=0.3)
-    ax2.legend(fontsize=7)
+    ax2.legend(fontsize=7, title="markers staggered: coinciding lines show both", title_fontsize=7)
     return ax1

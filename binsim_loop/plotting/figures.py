@@ -35,9 +35,10 @@ def plot_fig2a(records, horizons, source_world, ax=None):
     """
     if ax is None:
         ax = new_axes((8, 5.5))
-    handles, labels = [], []
+    handles, labels, colors = [], [], []
     for n, rec in zip(horizons, records, strict=True):
         color = draw_path(ax, rec.pose, marker="", heading_m=0.05)
+        colors.append(color)
         ax.add_patch(world_axes_ellipse(rec.estimate_world[-1], rec.cov_world[-1], ec=color, lw=1))
         handles.append(head_handle(color, dot=False))
         labels.append(f"N = {n} step{'s' if n > 1 else ''}")
@@ -58,7 +59,51 @@ def plot_fig2a(records, horizons, source_world, ax=None):
     ax.grid(True, alpha=0.3)
     legend_outside(ax, handles, labels, title="heading marks: the head's front")
     ax.set_title("Fig. 2a: head trajectories")
+    _zoom_on_source(ax, records, colors, np.asarray(source_world, dtype=float))
     return ax
+
+
+def _zoom_on_source(ax, records, colors, source_world: np.ndarray):
+    """An inset, in the map's emptiest corner, that zooms onto the source and the final beliefs.
+
+    The final 99 % ellipses are millimetres wide: on the map they all sit on the star.
+    """
+    from binsim_loop.plotting.run import CHI2_99
+
+    ends = np.array([rec.estimate_world[-1] for rec in records])
+    reach = [
+        np.linalg.norm(end - source_world)
+        + np.sqrt(CHI2_99 * np.linalg.eigvalsh(rec.cov_world[-1])[-1])
+        for end, rec in zip(ends, records, strict=True)
+    ]
+    half = max(1.3 * max(reach), 2e-3)  # m
+    # the corner of the map farthest from every path
+    poses = np.concatenate([rec.pose[:, :2] for rec in records])
+    (z0, z1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    corners = {
+        (0.62, 0.04): (z1, y0),
+        (0.04, 0.04): (z0, y0),
+        (0.62, 0.6): (z1, y1),
+        (0.04, 0.6): (z0, y1),
+    }
+    where = max(
+        corners,
+        key=lambda c: np.min(np.hypot(poses[:, 1] - corners[c][0], poses[:, 0] - corners[c][1])),
+    )
+    inset = ax.inset_axes([*where, 0.34, 0.34])
+    for rec, color in zip(records, colors, strict=True):
+        inset.add_patch(
+            world_axes_ellipse(rec.estimate_world[-1], rec.cov_world[-1], ec=color, lw=1.2)
+        )
+        inset.plot(rec.estimate_world[-1][1], rec.estimate_world[-1][0], "+", color=color, ms=6)
+    inset.plot(source_world[1], source_world[0], "k*", ms=11)
+    inset.set_xlim(source_world[1] - half, source_world[1] + half)
+    inset.set_ylim(source_world[0] - half, source_world[0] + half)
+    inset.set_aspect("equal")
+    inset.tick_params(labelsize=6)
+    inset.set_title(f"zoom: ±{half * 1e3:.0f} mm, + final estimates", fontsize=7)
+    ax.indicate_inset_zoom(inset, edgecolor="0.4")
+    return inset
 
 
 def plot_fig2b(records, horizons, ax=None):

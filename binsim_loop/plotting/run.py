@@ -164,7 +164,8 @@ def plot_trajectory(
         The path's legend entry (default: "head path: a dot per step, its heading").
     color : optional
     ellipses_every : int
-        Draw the belief's ellipse every this many steps (0: none but the initial one).
+        Draw the belief's ellipse every this many steps (0: none but the initial one), each in
+        the colour of its step (a colour bar, left of the map, reads it).
     initial_ellipse : bool
     heading_every : int
     legend : bool
@@ -185,13 +186,29 @@ def plot_trajectory(
         handles.append(ellipse_handle(**style))
         labels.append("initial belief (99 %)")
     steps = range(ellipses_every, len(record.t_s), ellipses_every) if ellipses_every else ()
-    style = {"ec": color, "lw": 0.8, "alpha": 0.8}
-    for k in steps:
-        ax.add_patch(world_axes_ellipse(record.estimate_world[k], record.cov_world[k], **style))
     if len(steps):
-        handles.append(ellipse_handle(**style))
+        # each ellipse in the colour of its step, read on the colour bar
+        from matplotlib import colormaps
+        from matplotlib.cm import ScalarMappable
+        from matplotlib.colors import Normalize
+
+        last = len(record.t_s) - 1
+        shade = ScalarMappable(Normalize(0, last), colormaps["viridis"])
+        for k in steps:
+            ax.add_patch(
+                world_axes_ellipse(
+                    record.estimate_world[k], record.cov_world[k], ec=shade.to_rgba(k), lw=1.0
+                )
+            )
+        bar = ax.figure.colorbar(shade, ax=ax, location="left", shrink=0.8, pad=0.02)
+        bar.set_label("step k of a belief's ellipse")
+        bar.set_ticks(list(steps) if len(steps) <= 12 else bar.get_ticks())
+        handles.append(ellipse_handle(ec=shade.to_rgba(last / 2), lw=1.0))
         dt = record.t_s[1] - record.t_s[0]
-        labels.append(f"belief (99 %) every {ellipses_every} steps ({ellipses_every * dt:g} s)")
+        labels.append(
+            f"belief (99 %) every {ellipses_every} steps\n({ellipses_every * dt:g} s), "
+            "coloured by step"
+        )
     source = record.source_world
     handles.append(ax.plot(source[1], source[0], "k*", ms=12)[0])
     labels.append("source (truth)")
