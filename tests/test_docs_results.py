@@ -54,3 +54,34 @@ def test_the_quick_sections_agree_with_the_docs(tmp_path):
                 f"{path.name}, section {name}: the docs say\n{quoted}\nthe code gives\n{text}\n"
                 f"(python tools/update_results.py {name} rewrites it)"
             )
+
+
+README = (ROOT / "README.md").read_text(encoding="utf-8")
+
+
+def test_the_readme_names_every_output_file_and_shipped_scenario():
+    from binsim_loop.outputs import MARKER, OUTPUTS
+
+    section = README[README.index("## Output files") :]
+    section = section[: section.index("\n## ", 4)]
+    for command, names in OUTPUTS.items():
+        row = next(line for line in section.splitlines() if line.startswith(f"| `{command}` |"))
+        for name in names:
+            stem, suffix = name.rsplit(".", 1) if "." in name else (name, "")
+            assert f"`{name}`" in row or f"`{name}/`" in row or f"`{stem}.png`/`.{suffix}`" in row
+    assert f"`{MARKER}`" in section and "`compare.json`" in section and "`sweep.json`" in section
+    shipped = README[README.index("Shipped: ") :].split("\n\n")[0]
+    for path in (ROOT / "scenarios").glob("*.toml"):
+        assert f"`{path.name}`" in shipped, path.name
+
+
+def test_the_readme_contents_link_to_its_headings():
+    import re
+
+    def anchor(heading: str) -> str:  # GitHub's: lower case, punctuation dropped, - for spaces
+        return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+    headings = {anchor(h) for h in re.findall(r"^#+ (.+)$", README, flags=re.M)}
+    links = re.findall(r"\]\(#([^)]+)\)", README)
+    assert len(links) >= 10 and set(links) <= headings, set(links) - headings
+    assert "PyAV" in README[: README.index("python -m pytest tests")]
