@@ -60,6 +60,20 @@ def num(value: float, digits: int = 2, sign: bool = False) -> str:
     return text.replace("-", "−")
 
 
+def wrap(text: str, first: str = "", rest: str = "") -> str:
+    """A paragraph folded at 96 columns (lines start with ``first``, then ``rest``)."""
+    import textwrap
+
+    return textwrap.fill(
+        text,
+        width=96,
+        initial_indent=first,
+        subsequent_indent=rest,
+        break_long_words=False,
+        break_on_hyphens=False,
+    )
+
+
 def span(low: float, high: float, digits: int = 2) -> str:
     """``low–high``, or one number when they round alike."""
     a, b = num(low, digits), num(high, digits)
@@ -180,11 +194,13 @@ def fig2(work: Path) -> str:
     trend = "longer horizons end lower" if ordered else "the horizons do not end in order"
     nearest = min(approach, key=approach.get)
     mm = [1000 * e for e in errors]
-    return (
-        f"- Fig. 2: every horizon finds the source (final errors of {num(min(mm), 1)}–"
+    return wrap(
+        f"Fig. 2: every horizon finds the source (final errors of {num(min(mm), 1)}–"
         f"{num(max(mm), 1)} mm); the entropy falls from {num(start)} nats to {entropies}: "
         f"{trend}, and N = {nearest} ends nearest the source ({num(approach[nearest])} m from "
-        f"it, {num(float(np.hypot(*source)))} m at the start)."
+        f"it, {num(float(np.hypot(*source)))} m at the start).",
+        "- ",
+        "  ",
     )
 
 
@@ -252,7 +268,7 @@ def fig3(work: Path) -> str:
     )
     receding = pairs[("filter - paper", "N2")]
     prose = (
-        f"  **With the paper's reward the open-loop N = 7 plan ends {place}**"
+        f"**With the paper's reward the open-loop N = 7 plan ends {place}**"
         + (", unlike the paper's Fig. 3, and it is not a bug of ours" if place != "lowest" else "")
         + f": the plan's own prediction J_7 = {num(pred['paper'][-1])} nats is {num(gap, 1)} "
         f"nats below what it reaches, and prefix by prefix the prediction drifts away (J_1 … "
@@ -278,11 +294,11 @@ def fig3(work: Path) -> str:
         "At k = 1 every run has the same entropy (the first control does not depend on z)."
     )
     head = (
-        f"- Fig. 3, the source drawn from the prior, {runs} paired seeds (the same sources and "
+        f"Fig. 3, the source drawn from the prior, {runs} paired seeds (the same sources and "
         "noise for every horizon). Mean entropy at k = 7, and the paired differences with 95 % "
         "CIs:"
     )
-    return "\n".join([head, "", table, "", prose])
+    return "\n".join([wrap(head, "- ", "  "), "", table, "", wrap(prose, "  ", "  ")])
 
 
 def office(work: Path) -> str:
@@ -393,7 +409,7 @@ def sweep(work: Path) -> str:
         + f" The median final error goes from {cm(errors[0])} cm to {cm(errors[-1])} cm as λ "
         f"goes from {min(table):g} to {max(table):g} nats/m.",
     ]
-    return "\n".join(text)
+    return text[0] + "\n\n" + wrap(text[2])
 
 
 def _batch(work: Path, name: str, scenario: Path, runs: int, *sets: str, first_seed=None):
@@ -428,7 +444,7 @@ def walls(work: Path) -> str:
         if known["front_back_success_rate"] == 1
         else (f"front and back right in {known['front_back_success_rate'] * 100:.0f} % of the runs")
     )
-    return (
+    return wrap(
         f"With the planner knowing the walls {known['steps_cut_total']} of the {steps} steps "
         f"are cut, against {blind_s['steps_cut_total']} of {steps} when it is blind to them "
         "(it keeps asking to move through the wall and the loop shortens the step). Knowing "
@@ -462,7 +478,7 @@ def narrow_band(work: Path) -> str:
     o3, _ = _batch(work, "o3", wall, 20, *band, "room.tail=false")
     o1_tail, _ = _batch(work, "o1_tail", wall, 20, *band, "room.max_order=1")
     cut = known["steps_cut_total"] + blind_s["steps_cut_total"]
-    return (
+    return wrap(
         f"**A limitation: a narrow band in a room.** With the default 0.5–1.5 kHz noise (`--set "
         "source.center_hz=1000 --set source.bandwidth_hz=1000`) the planned head "
         f"{'loses' if known['final_error_m_median'] > blind_s['final_error_m_median'] else 'wins'}: "
