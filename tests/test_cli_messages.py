@@ -175,3 +175,22 @@ def test_plan_and_scenarios_share_the_itd_models_and_the_horizon_bound(capsys):
         f"--horizon: must be an integer >= 1 and <= {MAX_HORIZON} (as planner.horizon), got 13",
     )
     one_error(capsys, [*PLAN, "--mean", "1", "1", "--horizon", "1", "--r-max", "20"], "--r-max")
+
+
+@pytest.mark.filterwarnings("default::RuntimeWarning")  # as a user's Python shows them
+def test_a_warning_that_slips_through_is_one_note_line(capsys, monkeypatch):
+    import warnings
+
+    import binsim_loop.cli.plan as plan
+
+    belief = plan._belief
+
+    def warns(args):
+        warnings.warn("overflow encountered in square", RuntimeWarning, stacklevel=1)
+        return belief(args)
+
+    monkeypatch.setattr(plan, "_belief", warns)
+    assert main([*PLAN, "--mean", "1", "1", "--horizon", "1", "--json"]) == 0
+    err = capsys.readouterr().err
+    assert err.startswith("binsim-loop plan: note: RuntimeWarning: overflow encountered in square")
+    assert err.count("\n") == 1

@@ -25,6 +25,8 @@ import logging
 import platform
 import sys
 import traceback
+import warnings
+from pathlib import Path
 
 from binsim_loop._version import __version__
 from binsim_loop.errors import Interrupted, UserError, one_line
@@ -101,7 +103,11 @@ def _main(argv: list[str] | None) -> int:
     args = _parse(parser, argv)
     handler = _show_notes(args.command)
     try:
-        status = int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            # a Python warning (numpy's, matplotlib's) that reaches a user is shown as a note,
+            # one line, once; the test suite turns every warning into an error instead
+            warnings.showwarning = _warning_as_note
+            status = int(args.func(args) or 0)
     except BaseException as failure:  # noqa: BLE001 - the one funnel; SystemExit re-raised
         if isinstance(failure, SystemExit):
             raise
@@ -137,6 +143,13 @@ def _subparser(parser: argparse.ArgumentParser, command: str) -> argparse.Argume
         if isinstance(action, argparse._SubParsersAction):
             return action.choices[command]
     raise KeyError(command)  # pragma: no cover - every command has a subparser
+
+
+def _warning_as_note(message, category, filename, lineno, file=None, line=None) -> None:
+    """`warnings.showwarning` for the command line: ``note: Category: message (file.py:12)``."""
+    from binsim_loop.notices import note
+
+    note(f"{category.__name__}: {message} ({Path(filename).name}:{lineno})")
 
 
 def _report(command: str, failure: BaseException) -> int:
