@@ -19,11 +19,14 @@ lines a command may print: ``binsim-loop COMMAND: note: …``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import errno
 import importlib
 import logging
 import platform
+import signal
 import sys
+import threading
 import traceback
 import warnings
 from pathlib import Path
@@ -91,14 +94,44 @@ class _OneLineParser(argparse.ArgumentParser):
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status (2: the user's mistake; 1: a bug)."""
+    with _ctrl_c_seen() as seen:
+        try:
+            return _main(argv, seen)
+        except KeyboardInterrupt:  # before a command started (while its modules were imported)
+            print("binsim-loop: interrupted", file=sys.stderr)
+            return 130
+        except Exception:
+            if not seen:
+                raise
+            # Ctrl-C while a module was imported, which an extension turned into another error
+            # (numpy's import says "PyCapsule_Import could not import module ...")
+            print("binsim-loop: interrupted", file=sys.stderr)
+            return 130
+
+
+@contextlib.contextmanager
+def _ctrl_c_seen():
+    """A list that holds SIGINT once Ctrl-C was pressed (Python's KeyboardInterrupt kept)."""
+    seen: list[int] = []
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+    ):
+        yield seen
+        return
+
+    def interrupted(signum, frame):
+        seen.append(signum)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, interrupted)
     try:
-        return _main(argv)
-    except KeyboardInterrupt:  # before a command started (while its modules were imported)
-        print("binsim-loop: interrupted", file=sys.stderr)
-        return 130
+        yield seen
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
-def _main(argv: list[str] | None) -> int:
+def _main(argv: list[str] | None, seen: list[int] = ()) -> int:
     parser = build_parser()
     args = _parse(parser, argv)
     handler = _show_notes(args.command)
@@ -111,6 +144,8 @@ def _main(argv: list[str] | None) -> int:
     except BaseException as failure:  # noqa: BLE001 - the one funnel; SystemExit re-raised
         if isinstance(failure, SystemExit):
             raise
+        if seen and not isinstance(failure, UserError | Interrupted):
+            failure = KeyboardInterrupt()  # what Ctrl-C broke is no bug to report
         status = _report(args.command, failure)
     finally:
         LOGGER.removeHandler(handler)
