@@ -445,8 +445,13 @@ def walls(work: Path) -> str:
         else (f"front and back right in {known['front_back_success_rate'] * 100:.0f} % of the runs")
     )
     return wrap(
-        f"With the planner knowing the walls {known['steps_cut_total']} of the {steps} steps "
-        f"are cut, against {blind_s['steps_cut_total']} of {steps} when it is blind to them "
+        "With the planner knowing the walls "
+        + (
+            f"no step of the {steps} is cut"
+            if known["steps_cut_total"] == 0
+            else f"{known['steps_cut_total']} of the {steps} steps are cut"
+        )
+        + f", against {blind_s['steps_cut_total']} of {steps} when it is blind to them "
         "(it keeps asking to move through the wall and the loop shortens the step). Knowing "
         f"the walls, the head walks {path(known_runs)} m (median) and localizes "
         f"{'far better' if known['final_error_m_median'] < blind_s['final_error_m_median'] else 'no better'}: "
