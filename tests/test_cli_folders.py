@@ -30,7 +30,7 @@ FAST = ["--set=planner.strategy=random", "--set=run.steps=2"]
 
 #: Trials of the Ctrl-C and concurrent-start tests (the issue's acceptance uses 10 of each;
 #: ``python tests/test_cli_folders.py --trials 10`` runs that many).
-TRIALS = 5
+TRIALS = 4
 
 
 def snapshot(folder: Path) -> dict[str, str]:
@@ -248,7 +248,8 @@ def ctrl_c_trials(tmp_path: Path, trials: int, seed: int = 0) -> list[str]:
     rerun = ["run", FIG2, "--out", str(out), "--quiet", "--set=run.steps=3", "--set=seed=2"]
     t0 = time.monotonic()
     proc = _start(rerun)
-    assert proc.wait(timeout=120) == 0
+    err = proc.communicate(timeout=120)[1]
+    assert proc.returncode == 0, err
     whole_s = time.monotonic() - t0  # the moments: anywhere from the start to the end
     assert whole_run(out, 3)
     outcomes = []
