@@ -426,6 +426,11 @@ def results_folder(out: str | Path, command: str) -> Iterator[ResultsFolder]:
     try:
         created = _make_folder(path)
     except OSError as error:
+        in_the_way = next((p for p in path.parents if os.path.lexists(p) and not p.is_dir()), None)
+        if in_the_way is not None:
+            raise UserError(
+                f"--out {_shown(path)}: {_shown(in_the_way)} is a file, not a folder"
+            ) from None
         raise UserError(
             f"--out {_shown(path)}: cannot create the folder ({error.strerror or error})"
         ) from None

@@ -194,3 +194,50 @@ def test_a_warning_that_slips_through_is_one_note_line(capsys, monkeypatch):
     err = capsys.readouterr().err
     assert err.startswith("binsim-loop plan: note: RuntimeWarning: overflow encountered in square")
     assert err.count("\n") == 1
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        ([*PLAN, "--mean", "1", "1", "--horizon", "1", "--seed", "-1"], "--seed: must be"),
+        (
+            [*PLAN, "--mean", "1", "1", "--horizon", "1", "--itd-model", "sine"]
+            + ["--sine-coefficients", "1e300", "0", "0"],
+            "--sine-coefficients: must be finite numbers within",
+        ),
+        (
+            [*PLAN, "--mean", "1", "1", "--horizon", "2", "--controls", "[" * 5000 + "]" * 5000],
+            "--controls: lists nested too deeply",
+        ),
+        (["montecarlo", FIG3, "--runs", "1000000000", "--out", "o"], "--runs: must be from 1"),
+        (["montecarlo", FIG3, "--jobs", "100000", "--out", "o"], "--jobs: must be from 1"),
+    ],
+)
+def test_odd_options_are_one_line_naming_the_option(capsys, argv, expected):
+    one_error(capsys, argv, expected)
+
+
+@pytest.mark.parametrize(
+    ("options", "expected"),
+    [
+        (["--window-s", "1e300"], "--window-s 1e+300: must be from --frame-s"),
+        (["--frame-s", "1e300"], "--frame-s 1e+300: must be from 0.004 s"),
+        (["--bandwidth-hz", "1e-300"], "--bandwidth-hz: must be a number >= 100"),
+    ],
+)
+def test_odd_cues_options_name_themselves(capsys, tmp_path, options, expected):
+    import numpy as np
+    import soundfile
+
+    wav = tmp_path / "a.wav"
+    soundfile.write(str(wav), np.random.default_rng(0).normal(0, 0.1, (4410, 2)), 44100)
+    one_error(capsys, ["cues", str(wav), "--out", str(tmp_path / "o"), *options], expected)
+
+
+def test_an_out_folder_under_a_file_names_the_file(capsys, tmp_path):
+    (tmp_path / "notes.md").write_text("x\n")
+    one_error(
+        capsys,
+        ["run", FIG3, "--out", str(tmp_path / "notes.md" / "run"), *FAST],
+        f"{tmp_path / 'notes.md'} is a file, not a folder",
+    )

@@ -200,12 +200,29 @@ def true_azimuth(source_position: np.ndarray, track, times_s: np.ndarray) -> np.
     return azimuth(head[:, 0], head[:, 1])
 
 
+#: Longest pseudo-likelihood window, s (as run.listen_s).
+MAX_WINDOW_S = 60.0
+
+
 def _check_options(args: argparse.Namespace, fs: float) -> None:
     """One line per bad option, before any work is done."""
-    if not (np.isfinite(args.frame_s) and args.frame_s >= 0.004):
-        raise UserError(f"--frame-s {args.frame_s:g}: must be at least 0.004 s (4 × the 1 ms lag)")
-    if not (np.isfinite(args.window_s) and args.window_s >= args.frame_s):
-        raise UserError(f"--window-s {args.window_s:g}: must be at least --frame-s")
+    from binsim_loop.errors import ScenarioError
+    from binsim_loop.scenario import check_value
+
+    if not (np.isfinite(args.frame_s) and 0.004 <= args.frame_s <= 1.0):
+        raise UserError(
+            f"--frame-s {args.frame_s:g}: must be from 0.004 s (4 × the 1 ms lag) to 1 s"
+        )
+    if not (np.isfinite(args.window_s) and args.frame_s <= args.window_s <= MAX_WINDOW_S):
+        raise UserError(
+            f"--window-s {args.window_s:g}: must be from --frame-s ({args.frame_s:g} s) to "
+            f"{MAX_WINDOW_S:g} s"
+        )
+    try:  # as the scenario keys of the source's band
+        check_value("source.center_hz", args.center_hz, "--center-hz")
+        check_value("source.bandwidth_hz", args.bandwidth_hz, "--bandwidth-hz")
+    except ScenarioError as error:
+        raise UserError(str(error)) from None
     low = args.center_hz - args.bandwidth_hz / 2
     high = args.center_hz + args.bandwidth_hz / 2
     if not (args.bandwidth_hz > 0 and low > 0 and high < fs / 2):

@@ -11,6 +11,9 @@ from binsim_loop.simulation.batch import dask_executor, local_executor
 
 __all__ = ["add_batch_arguments", "add_scenario_arguments", "batch_executor", "out_folder"]
 
+#: Most runs a batch command is asked for (per configuration), and most local processes.
+MAX_RUNS, MAX_JOBS = 100_000, 256
+
 
 def add_scenario_arguments(parser: argparse.ArgumentParser, scenario: bool = True) -> None:
     """``SCENARIO``, ``--out DIR`` and ``--set KEY=VALUE`` (repeatable)."""
@@ -68,8 +71,8 @@ def add_batch_arguments(parser: argparse.ArgumentParser, runs: int, runs_help: s
 
 def batch_executor(args: argparse.Namespace):
     """Check ``--runs``/``--jobs`` and return the executor's context manager."""
-    if args.runs < 1:
-        raise UserError(f"--runs: must be at least 1, got {args.runs}")
-    if args.jobs < 1:
-        raise UserError(f"--jobs: must be at least 1, got {args.jobs}")
+    if not 1 <= args.runs <= MAX_RUNS:
+        raise UserError(f"--runs: must be from 1 to {MAX_RUNS}, got {args.runs}")
+    if not 1 <= args.jobs <= MAX_JOBS:
+        raise UserError(f"--jobs: must be from 1 to {MAX_JOBS} local processes, got {args.jobs}")
     return dask_executor(args.scheduler) if args.scheduler else local_executor(args.jobs)

@@ -38,6 +38,8 @@ __all__ = ["add_parser", "run"]
 
 #: Admissibility slack for given controls (the planner's own tests use the same 1e-9).
 ADMISSIBLE_TOL = 1e-9
+#: Largest |b_m| of ``--sine-coefficients``, s (ten times any head's ITD).
+MAX_SINE_S = 0.01
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -208,8 +210,12 @@ def _itd_model(args: argparse.Namespace) -> ItdModel:
         return ItdModel.woodworth(_kemar_calibration(sound_speed).woodworth_radius_m, sound_speed)
     if args.sine_coefficients is not None:
         coefficients = np.asarray(args.sine_coefficients, dtype=float)
-        if not np.all(np.isfinite(coefficients)):
-            raise UserError("--sine-coefficients: must be finite numbers (s)")
+        if not np.all(np.isfinite(coefficients)) or np.max(np.abs(coefficients)) > MAX_SINE_S:
+            raise UserError(
+                "--sine-coefficients: must be finite numbers within ±"
+                f"{MAX_SINE_S:g} s (a head's ITDs are below 1 ms), got "
+                + " ".join(f"{v:g}" for v in args.sine_coefficients)
+            )
         return ItdModel.sine(coefficients)
     return ItdModel.sine(np.asarray(_kemar_calibration(sound_speed).sine_coefficients, float))
 
@@ -247,10 +253,16 @@ def _parse_controls(
     text: str, horizon: int, r_max: float, phi_max_deg: float, mean: np.ndarray
 ) -> np.ndarray:
     """``[[T_y_m, T_z_m, phi_deg], ...]`` → controls (N, 3) in m, m, rad; checked."""
+    if len(text) > 100_000:
+        raise UserError(f"--controls: {len(text)} characters; {horizon} controls need far fewer")
     try:
         value = json.loads(text)
     except json.JSONDecodeError as error:
         raise UserError(f"--controls: not valid JSON ({error.msg} at char {error.pos})") from None
+    except RecursionError:
+        raise UserError(
+            "--controls: lists nested too deeply; give [[T_y_m, T_z_m, phi_deg], ...]"
+        ) from None
     try:
         controls = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -303,6 +315,8 @@ def run(args: argparse.Namespace) -> int:
             f"--horizon: must be an integer >= 1 and <= {MAX_HORIZON} (as planner.horizon), "
             f"got {args.horizon}"
         )
+    if not 0 <= args.seed < 2**63:
+        raise UserError(f"--seed: must be an integer >= 0 and < 2^63, got {args.seed}")
     mean, cov = _belief(args)
     r_max = _option(args, "--r-max")
     phi_max_deg = _option(args, "--phi-max-deg")
