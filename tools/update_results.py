@@ -482,7 +482,7 @@ def narrow_band(work: Path) -> str:
     first_blind, _ = _batch(work, "o1_blind", wall, 20, *band, *o1, blind)
     o3, _ = _batch(work, "o3", wall, 20, *band, "room.tail=false")
     o1_tail, _ = _batch(work, "o1_tail", wall, 20, *band, "room.max_order=1")
-    cut = known["steps_cut_total"] + blind_s["steps_cut_total"]
+    cut = known["steps_cut_total"]  # of the head that knows the walls
     return wrap(
         f"**A limitation: a narrow band in a room.** With the default 0.5–1.5 kHz noise (`--set "
         "source.center_hz=1000 --set source.bandwidth_hz=1000`) the planned head "
@@ -490,7 +490,7 @@ def narrow_band(work: Path) -> str:
         f"{cm(known['final_error_m_median'])} cm (90 % below {cm(known['final_error_m_q90'])} "
         f"cm) knowing the walls against {cm(blind_s['final_error_m_median'])} cm "
         f"({cm(blind_s['final_error_m_q90'])} cm) blind, "
-        + ("still no step cut." if cut == 0 else f"{cut} steps cut.")
+        + ("still no step cut." if cut == 0 else f"{cut} of its steps cut.")
         + " With the narrow band, first-order reflections only and no late tail (`--set "
         "room.max_order=1 --set room.tail=false`) the planned head is at "
         f"{cm(first['final_error_m_median'])} cm against {cm(first_blind['final_error_m_median'])} "
