@@ -115,11 +115,18 @@ def plot_fig2b(records, horizons, ax=None):
     """
     if ax is None:
         ax = new_axes((6.5, 4))
-    for n, rec in zip(horizons, records, strict=True):
+    markers = ("o", "s", "^", "D", "v", "P")
+    for i, (n, rec) in enumerate(zip(horizons, records, strict=True)):
+        every = max(len(records), len(rec.t_s) // 8)
         ax.plot(
             rec.t_s,
             rec.entropy,
             lw=1.5,
+            marker=markers[i % len(markers)],
+            ms=4,
+            mfc="none",
+            # staggered, so that where the curves coincide (the first steps) each still shows
+            markevery=(int(i * every / len(records)) % every, every),
             label=f"active movement {n} step{'s' if n > 1 else ''}",
         )
     ax.set_xlabel("time (s)")
