@@ -241,3 +241,10 @@ def test_an_out_folder_under_a_file_names_the_file(capsys, tmp_path):
         ["run", FIG3, "--out", str(tmp_path / "notes.md" / "run"), *FAST],
         f"{tmp_path / 'notes.md'} is a file, not a folder",
     )
+
+
+def test_a_long_name_is_cut_in_the_titles(tmp_path):
+    from binsim_loop.plotting.base import TITLE_NAME_CHARS, title_text
+
+    assert title_text("x" * 200) == "x" * (TITLE_NAME_CHARS - 1) + "…"
+    assert title_text("a\nb") == "a b" and title_text("paper-fig2") == "paper-fig2"

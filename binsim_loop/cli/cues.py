@@ -286,7 +286,7 @@ def run(args: argparse.Namespace) -> int:
     from binsim_loop import cues
     from binsim_loop.audio.sofa_io import load_hrir_set
     from binsim_loop.outputs import results_folder, write_text_atomic
-    from binsim_loop.plotting.base import save_figure
+    from binsim_loop.plotting.base import save_figure, title_text
     from binsim_loop.plotting.cues import plot_itd, plot_likelihood
     from binsim_loop.scenario import default_hrir_path
 
@@ -324,10 +324,12 @@ def run(args: argparse.Namespace) -> int:
         text = _csv_text(times, itd_s, best, mirror, confidence, truth, true_itd_s)
         write_text_atomic(out / "cues.csv", text)
         ax = plot_itd(times, itd_s, confidence, true_itd_s)
-        ax.set_title(f"{wav.name}: GCC-PHAT ITD per {args.frame_s * 1e3:g} ms frame")
+        ax.set_title(f"{title_text(wav.name)}: GCC-PHAT ITD per {args.frame_s * 1e3:g} ms frame")
         save_figure(ax, out / "itd.png", dpi=120)
         ax = plot_likelihood(times, model.grid, likelihood, truth)
-        ax.set_title(f"{wav.name}: {args.extractor} pseudo-likelihood, {args.window_s:g} s windows")
+        ax.set_title(
+            f"{title_text(wav.name)}: {args.extractor} pseudo-likelihood, {args.window_s:g} s windows"
+        )
         save_figure(ax, out / "likelihood.png", dpi=120)
     print(
         f"wrote {out.path / 'cues.csv'} ({len(times)} frames), itd.png and likelihood.png"

@@ -34,6 +34,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Run the batch and write its statistics."""
+    from binsim_loop.plotting.base import title_text
     from binsim_loop.plotting.batch import plot_batch, save_figure
 
     executor = batch_executor(args)  # checks --runs and --jobs first
@@ -48,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         write_csv_atomic(out / "entropy_per_step.csv", *entropy_quantiles(records))
         stats = summary_statistics(records)
         write_json_atomic(out / "summary.json", {**stats, "scenario": scenario.to_dict()})
-        save_figure(plot_batch(records, title=scenario.name), out / "montecarlo.png")
+        save_figure(plot_batch(records, title=title_text(scenario.name)), out / "montecarlo.png")
     if not args.quiet:
         print(
             f"{scenario.name}: {stats['runs']} runs; final error median "

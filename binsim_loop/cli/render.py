@@ -41,6 +41,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     """Render and write the WAV and its description."""
     if args.video:
+        from binsim_loop.plotting.base import title_text
         from binsim_loop.plotting.video import require_video, room_walls, write_video
 
         require_video()
@@ -74,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
                 gain,
                 scenario.source.position,
                 walls=room_walls(scenario_shoebox(scenario)),
-                title=f"{scenario.name}: the scripted head motion, heard",
+                title=f"{title_text(scenario.name)}: the scripted head motion, heard",
                 progress=ProgressBar("run.mp4"),
             )
     seconds = stats.n_frames / stream.fs

@@ -18,6 +18,7 @@ from binsim_loop.outputs import (
     write_csv_atomic,
     write_json_atomic,
 )
+from binsim_loop.plotting.base import title_text
 from binsim_loop.progress import ProgressBar
 from binsim_loop.scenario import load_scenario, reblame
 from binsim_loop.simulation.scene import check_run, run_scenario, scenario_shoebox
@@ -99,7 +100,7 @@ def _video_title(scenario) -> str:
     strategy = f"{p.strategy} (N = {p.horizon})" if p.strategy == "nstep" else p.strategy
     move = max(r.dt - r.listen_s, 0.0)
     return (
-        f"{scenario.name}: {strategy} strategy, {r.steps} steps of {r.dt:g} s "
+        f"{title_text(scenario.name)}: {strategy} strategy, {r.steps} steps of {r.dt:g} s "
         f"(move {move:g} s, then listen {r.listen_s:g} s)"
     )
 
@@ -148,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
             write_json_atomic(out / "render.json", truth)
         write_csv_atomic(out / "steps.csv", record.step_columns, record.step_rows())
         ax = plot_trajectory(record)
-        ax.set_title(f"{scenario.name}: the run seen from above")
+        ax.set_title(f"{title_text(scenario.name)}: the run seen from above")
         save_figure(ax, out / "trajectory.png")
         lead = (
             scenario.planner.horizon * scenario.run.dt
@@ -159,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
             record, label="filtered belief (the planner's Gaussian)", expected_lead_s=lead
         )
         ax.legend(loc="best", fontsize=8)
-        ax.set_title(f"{scenario.name}: entropy of the belief")
+        ax.set_title(f"{title_text(scenario.name)}: entropy of the belief")
         save_figure(ax, out / "entropy.png")
         if args.video:
             video = write_video(

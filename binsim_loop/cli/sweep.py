@@ -67,6 +67,7 @@ def _weights(text: str) -> list[float]:
 
 def run(args: argparse.Namespace) -> int:
     """Run every (weight, seed) and tabulate the trade-off."""
+    from binsim_loop.plotting.base import title_text
     from binsim_loop.plotting.goal import plot_goal_sweep, save_figure
 
     executor = batch_executor(args)  # checks --runs and --jobs first
@@ -100,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
         write_csv_atomic(out / "sweep.csv", columns, rows)
         markdown = goal_sweep_markdown(columns, rows, f"{scenario.name}: {args.runs} seeds per λ")
         write_text_atomic(out / "sweep.md", markdown)
-        save_figure(plot_goal_sweep(columns, rows, scenario.name), out / "sweep.png")
+        save_figure(plot_goal_sweep(columns, rows, title_text(scenario.name)), out / "sweep.png")
         write_json_atomic(
             out / "sweep.json",
             {"goal_weights": weights, "runs": args.runs, "scenario": scenario.to_dict()},

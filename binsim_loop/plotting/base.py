@@ -9,7 +9,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["new_axes", "save_figure"]
+__all__ = ["new_axes", "save_figure", "title_text"]
+
+#: Most characters of a name (a scenario's, a file's) in a title: the rest is cut.
+TITLE_NAME_CHARS = 32
+
+
+def title_text(name: str, chars: int = TITLE_NAME_CHARS) -> str:
+    """``name`` for a title: one line, cut to ``chars`` characters with an ellipsis."""
+    text = " ".join(str(name).split())
+    return text if len(text) <= chars else text[: chars - 1] + "…"
 
 
 def new_axes(figsize: tuple[float, float], ncols: int = 1, nrows: int = 1, **kwargs):
