@@ -325,13 +325,6 @@ class ResultsFolder:
     def __str__(self) -> str:
         return str(self.path)
 
-    @property
-    def runs(self) -> Path:
-        """The batch's store of saved runs, ``path/runs`` (written in place)."""
-        if RUNS not in OUTPUTS[self.command]:
-            raise ValueError(f"binsim-loop {self.command} saves no runs")
-        return self.path / RUNS
-
     def _commit(self) -> None:
         """Move the staged outputs into place and remove the earlier ones not rewritten."""
         _, previous, _ = _what_wrote(self.path)
