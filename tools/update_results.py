@@ -372,44 +372,41 @@ def sweep(work: Path) -> str:
     errors = [float(table[w]["final_error_m_median"]) for w in sorted(table)]
     some = [w for w in table if 0 < float(table[w]["reached_rate"]) < 1]
     never = [w for w in table if float(table[w]["reached_rate"]) == 0]
-    text = [
-        "\n".join(lines),
-        "",
-        f"In `goal_office.toml` the goal is {num(distance, 2)} m from the head's start, so "
+    sentences = [
+        f"In `goal_office.toml` the goal is {num(distance, 2)} m from the head's start: "
         f"{fewest} steps of {p.r_max:g} m are the fewest that come within "
         f"`planner.goal_tolerance_m` = {p.goal_tolerance_m:g} m of it."
-        + (
-            " "
-            + "; ".join(
-                f"with λ = {w:g} every seed reaches it, in {float(table[w]['steps_to_goal_median']):.0f} "
-                f"steps (median), {words_count(fastest[w])} of {len(by_weight[w])} in {fewest}"
-                for w in sorted(everyone)
-            )
-            + "."
-            if everyone
-            else ""
-        )
-        + (
-            " "
-            + "; ".join(
-                f"λ = {w:g} reaches it in {round(float(table[w]['reached_rate']) * len(by_weight[w]))} "
-                f"of {len(by_weight[w])} seeds within the {scenario.run.steps} steps"
-                for w in sorted(some)
-            )
-            + "."
-            if some
-            else ""
-        )
-        + (
-            f" Without the goal term (λ = {', '.join(f'{w:g}' for w in never)}) the head never "
-            "goes."
-            if never
-            else ""
-        )
-        + f" The median final error goes from {cm(errors[0])} cm to {cm(errors[-1])} cm as λ "
-        f"goes from {min(table):g} to {max(table):g} nats/m.",
     ]
-    return text[0] + "\n\n" + wrap(text[2])
+    for w in sorted(everyone):
+        sentences.append(
+            f"With λ = {w:g} every seed reaches it, in "
+            f"{float(table[w]['steps_to_goal_median']):.0f} steps (median; "
+            + (
+                f"none in {fewest})."
+                if fastest[w] == 0
+                else f"{words_count(fastest[w])} of {len(by_weight[w])} seeds in {fewest})."
+            )
+        )
+    for w in sorted(some):
+        reached = round(float(table[w]["reached_rate"]) * len(by_weight[w]))
+        sentences.append(
+            f"With λ = {w:g} {words_count(reached)} of {len(by_weight[w])} seeds "
+            f"{'reaches' if reached == 1 else 'reach'} it within "
+            f"the {scenario.run.steps} steps."
+        )
+    for w in sorted(never):
+        stays = float(
+            np.median([np.hypot(*(r.pose[-1, :2] - r.source_world)) for r in by_weight[w]])
+        )
+        sentences.append(
+            f"With λ = {w:g} the head never goes: it stays by the source, {num(stays)} m from it "
+            f"(median; `planner.min_source_distance_m` = {p.min_source_distance_m:g} m)."
+        )
+    sentences.append(
+        f"The median final error goes from {cm(errors[0])} cm at λ = {min(table):g} to "
+        f"{cm(errors[-1])} cm at λ = {max(table):g} nats/m."
+    )
+    return "\n".join(lines) + "\n\n" + wrap(" ".join(sentences))
 
 
 def _batch(work: Path, name: str, scenario: Path, runs: int, *sets: str, first_seed=None):
