@@ -194,6 +194,18 @@ def _refusal(folder: Path, command: str) -> str | None:
     """Why ``command`` may not write into ``folder`` (another command's results), or None."""
     if not folder.is_dir():
         return None
+    for name in OUTPUTS[command]:  # what is in the way is refused before any work
+        where = folder / name
+        if name == RUNS and os.path.lexists(where) and not where.is_dir():
+            return (
+                f"--out {_shown(folder)}: {name} is a file where the batch keeps its saved runs; "
+                "move it away or choose another folder"
+            )
+        if name != RUNS and where.is_dir():
+            return (
+                f"--out {_shown(folder)}: {name} is a folder where binsim-loop {command} writes "
+                "a file; move it away or choose another folder"
+            )
     other, outputs, _ = _what_wrote(folder)
     mine = set(OUTPUTS[command])
     if other is not None and other != command:

@@ -182,6 +182,18 @@ def test_a_folder_where_a_saved_run_goes_is_named_not_a_full_disk(tmp_path, caps
     assert err.count("\n") == 1
 
 
+def test_a_folder_where_an_output_file_goes_is_refused_before_any_work(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["run", FIG3, "--out", str(out), "--quiet", *FAST]) == 0
+    (out / "entropy.png").unlink()
+    (out / "entropy.png").mkdir()
+    before = snapshot(out)
+    assert main(["run", FIG3, "--out", str(out), "--quiet", *FAST]) == 2
+    err = capsys.readouterr().err
+    assert "entropy.png is a folder where binsim-loop run writes a file" in err, err
+    assert snapshot(out) == before and (out / "entropy.png").is_dir()
+
+
 # --------------------------------------------------------------------------- processes
 def _start(argv: list[str]) -> subprocess.Popen:
     """``binsim-loop ARGV`` in its own process group, as a terminal starts it."""
