@@ -80,7 +80,7 @@ def plot_comparison(grouped: dict):
     matplotlib Axes
         The first panel.
     """
-    ax1, ax2 = new_axes((11, 4.2), ncols=2)
+    ax1, ax2 = new_axes((12.5, 4.2), ncols=2)
     strategies = list(dict.fromkeys(strategy for _, strategy in grouped))
     conditions = list(dict.fromkeys(condition for condition, _ in grouped))
     color = {strategy: f"C{i % 10}" for i, strategy in enumerate(strategies)}
@@ -123,5 +123,11 @@ def plot_comparison(grouped: dict):
     ax2.set_xlabel("time (s)")
     ax2.set_ylabel("mean entropy (nats)")
     ax2.grid(True, alpha=0.3)
-    ax2.legend(fontsize=7, title="markers staggered: coinciding lines show both", title_fontsize=7)
+    ax2.legend(  # beside the panel, where it covers no line
+        fontsize=7,
+        title="markers staggered:\ncoinciding lines show both",
+        title_fontsize=7,
+        loc="upper left",
+        bbox_to_anchor=(1.02, 1.0),
+    )
     return ax1
