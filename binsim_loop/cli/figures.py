@@ -194,7 +194,7 @@ def _run_and_draw(args, executor, out) -> None:
     )
     if not args.quiet:
         lines = [
-            f"Fig. 2: {_said(timings['fig2'])}. Fig. 3 ({args.runs} runs per horizon and "
+            f"Fig. 2: {_said(timings['fig2'])}. Fig. 3 ({_runs(args.runs)} per horizon and "
             f"reward): {_said(timings['fig3'])}. Figures in {out.path}; {protocol}. Mean "
             "entropy at k = 7:"
         ]
@@ -221,10 +221,14 @@ def _timing(batch) -> dict:
 
 def _said(timing: dict) -> str:
     """``4 runs computed in 5.2 s, 0 read from disk`` (this call's work)."""
-    computed = f"{timing['runs_computed']} runs computed in {timing['compute_s']:.1f} s"
+    computed = f"{_runs(timing['runs_computed'])} computed in {timing['compute_s']:.1f} s"
     if not timing["runs_read"]:
         return f"{computed}, none read from disk"
     return f"{computed}, {timing['runs_read']} read from disk in {timing['read_s']:.1f} s"
+
+
+def _runs(n: int) -> str:
+    return f"{n} run{'' if n == 1 else 's'}"
 
 
 def _rewards(text: str) -> tuple[str, ...]:
