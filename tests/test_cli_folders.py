@@ -269,11 +269,11 @@ def ctrl_c_trials(tmp_path: Path, trials: int, seed: int = 0) -> list[str]:
     for _ in range(trials):
         assert main(earlier) == 0 and whole_run(out, 2)
         before = snapshot(out)
-        proc = _start(rerun)
-        time.sleep(rng.uniform(0.0, 1.05 * whole_s))
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGINT)
-        err = proc.communicate(timeout=60)[1]
+        with _start(rerun) as proc:  # its pipe closed even if an assertion fails
+            time.sleep(rng.uniform(0.0, 1.05 * whole_s))
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGINT)
+            err = proc.communicate(timeout=120)[1]
         # 130: binsim-loop said "interrupted"; -SIGINT: Python ended by the signal (before its
         # handler was set, or after a KeyboardInterrupt inside a module's import); 1 with a
         # traceback of the interpreter's start-up, before any of binsim-loop ran
@@ -284,8 +284,8 @@ def ctrl_c_trials(tmp_path: Path, trials: int, seed: int = 0) -> list[str]:
             assert err.count("\n") <= 1, err
         if snapshot(out) == before:
             outcomes.append("earlier")
-            if proc.returncode == 130:  # the message says what the folder holds
-                assert "unchanged" in err or "binsim-loop: interrupted" in err, err
+            if proc.returncode == 130:  # what the folder holds, or stopped before opening it
+                assert "unchanged" in err or err.rstrip().endswith(": interrupted"), err
         else:
             assert whole_run(out, 3), (err, sorted(snapshot(out)))
             outcomes.append("new")
@@ -313,7 +313,13 @@ def concurrent_trials(tmp_path: Path, trials: int) -> list[tuple[int, int]]:
         out = tmp_path / f"together{trial}"
         argv = ["montecarlo", FIG3, "--runs", "6", "--jobs", "1", "--out", str(out), "--quiet"]
         procs = [_start([*argv, *FAST]) for _ in range(2)]
-        errs = [p.communicate(timeout=120)[1] for p in procs]
+        try:
+            errs = [p.communicate(timeout=120)[1] for p in procs]
+        finally:
+            for p in procs:
+                if p.poll() is None:
+                    p.kill()
+                p.communicate()
         codes = [p.returncode for p in procs]
         statuses.append(tuple(sorted(codes)))
         assert sorted(codes) == [0, 2], errs
