@@ -2,7 +2,7 @@
 
 Usage::
 
-    python tools/update_results.py                 # every section (about 40 min on 2 cores)
+    python tools/update_results.py                 # every section (about 1 h on 2 busy cores)
     python tools/update_results.py fig2 cues       # only these sections
     python tools/update_results.py --quick         # the quick sections (what the test re-runs)
     python tools/update_results.py --check fig2    # rewrite nothing; exit 1 where the docs differ
@@ -520,10 +520,12 @@ SECTIONS = {
     "cues": Section(cues_example, True, "render render_circle.toml, then cues (15 s)"),
     "fig2": Section(fig2, True, "figures --runs 1: Fig. 2's four audio runs (15 s)"),
     "fig3": Section(fig3, False, "figures --runs 1000: 6000 model runs (3 min)"),
-    "office": Section(office, False, "compare room_office.toml, 4 strategies x 20 x 2 (6 min)"),
-    "sweep": Section(sweep, False, "sweep goal_office.toml, 4 weights x 20 seeds (10 min)"),
-    "walls": Section(walls, False, "6 montecarlo batches of room_office_wall.toml (7 min)"),
-    "narrow_band": Section(narrow_band, False, "6 more, with the 0.5-1.5 kHz band (7 min)"),
+    "office": Section(
+        office, False, "compare room_office.toml, 4 strategies x 20 seeds x 2 rooms (12 min)"
+    ),
+    "sweep": Section(sweep, False, "sweep goal_office.toml, 4 weights x 20 seeds (25 min)"),
+    "walls": Section(walls, False, "6 montecarlo batches of room_office_wall.toml (9 min)"),
+    "narrow_band": Section(narrow_band, False, "6 more, with the 0.5-1.5 kHz band (9 min)"),
 }
 
 
