@@ -10,21 +10,25 @@ Each subcommand module has ``add_parser(subparsers)``, which registers its parse
   status 130, as a shell expects;
 - anything else is a bug: its traceback, then one line asking for a report, and exit status 1.
 
-An ``--out`` folder that the failed command created and left empty (but for its lock) is
-removed, so a refused command leaves nothing behind. Notes (`binsim_loop.notices`) are the other
+Each command writes its ``--out`` folder through `binsim_loop.outputs.results_folder`: held
+while it writes, its outputs replaced as a set, and a folder it created removed again if it
+fails before saving anything, so a refused command leaves nothing behind. Notes (`binsim_loop.notices`) are the other
 lines a command may print: ``binsim-loop COMMAND: note: …``.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import errno
 import importlib
 import logging
-import os
 import platform
+import signal
 import sys
+import threading
 import traceback
+import warnings
 from pathlib import Path
 
 from binsim_loop._version import __version__
@@ -90,30 +94,97 @@ class _OneLineParser(argparse.ArgumentParser):
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status (2: the user's mistake; 1: a bug)."""
+    with _ctrl_c_seen() as seen:
+        try:
+            return _main(argv, seen)
+        except KeyboardInterrupt:  # before a command started (while its modules were imported)
+            print("binsim-loop: interrupted", file=sys.stderr)
+            return 130
+        except Exception:
+            if not seen:
+                raise
+            # Ctrl-C while a module was imported, which an extension turned into another error
+            # (numpy's import says "PyCapsule_Import could not import module ...")
+            print("binsim-loop: interrupted", file=sys.stderr)
+            return 130
+
+
+@contextlib.contextmanager
+def _ctrl_c_seen():
+    """A list that holds SIGINT once Ctrl-C was pressed (Python's KeyboardInterrupt kept)."""
+    seen: list[int] = []
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+    ):
+        yield seen
+        return
+
+    def interrupted(signum, frame):
+        seen.append(signum)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, interrupted)
     try:
-        return _main(argv)
-    except KeyboardInterrupt:  # before a command started (while its modules were imported)
-        print("binsim-loop: interrupted", file=sys.stderr)
-        return 130
+        yield seen
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
-def _main(argv: list[str] | None) -> int:
+def _main(argv: list[str] | None, seen: list[int] = ()) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = _parse(parser, argv)
     handler = _show_notes(args.command)
-    created = _folder_to_create(getattr(args, "out", None))
     try:
-        status = int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            # a Python warning (numpy's, matplotlib's) that reaches a user is shown as a note,
+            # one line, once; the test suite turns every warning into an error instead
+            warnings.showwarning = _warning_as_note
+            status = int(args.func(args) or 0)
     except BaseException as failure:  # noqa: BLE001 - the one funnel; SystemExit re-raised
         if isinstance(failure, SystemExit):
             raise
+        if seen and not isinstance(failure, UserError | Interrupted):
+            failure = KeyboardInterrupt()  # what Ctrl-C broke is no bug to report
         status = _report(args.command, failure)
     finally:
         LOGGER.removeHandler(handler)
         LOGGER.propagate = True
-    if status != 0 and created is not None:
-        _remove_if_left_empty(created)
     return status
+
+
+def _parse(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
+    """Parse the command line; an option the subcommand does not know points to its help.
+
+    (argparse's own ``parse_args`` reports unknown options from the top-level parser, which
+    sends the user to ``binsim-loop --help`` rather than to ``binsim-loop run --help``.)
+    """
+    args, extras = parser.parse_known_args(argv)
+    if extras:
+        import difflib
+
+        subparser = _subparser(parser, args.command)
+        known = [s for action in subparser._actions for s in action.option_strings]
+        unknown = extras[0].split("=", 1)[0]
+        close = difflib.get_close_matches(unknown, known, n=1) if unknown.startswith("-") else []
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        subparser.error(f"unrecognized arguments: {' '.join(extras)}{hint}")
+    return args
+
+
+def _subparser(parser: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
+    """The parser of subcommand ``command``."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return action.choices[command]
+    raise KeyError(command)  # pragma: no cover - every command has a subparser
+
+
+def _warning_as_note(message, category, filename, lineno, file=None, line=None) -> None:
+    """`warnings.showwarning` for the command line: ``note: Category: message (file.py:12)``."""
+    from binsim_loop.notices import note
+
+    note(f"{category.__name__}: {message} ({Path(filename).name}:{lineno})")
 
 
 def _report(command: str, failure: BaseException) -> int:
@@ -157,43 +228,6 @@ def _os_error(error: OSError) -> str:
         return f"disk quota exceeded (writing{where or ' the outputs'})"
     reason = error.strerror or type(error).__name__
     return f"{name}: {reason}" if name else f"{reason} ({error})"
-
-
-def _folder_to_create(out: str | None) -> Path | None:
-    """The outermost folder of ``--out`` that does not exist yet (the command will create it)."""
-    if not out:
-        return None
-    try:
-        path = Path(out).absolute()
-        if os.path.lexists(path):
-            return None
-        while not os.path.lexists(path.parent):
-            path = path.parent
-        return path
-    except (OSError, ValueError):
-        return None
-
-
-#: What a command leaves in its --out folder before it has written any output.
-_BOOKKEEPING = {".lock", ".write-test"}
-
-
-def _remove_if_left_empty(folder: Path) -> None:
-    """Remove ``folder`` (created by the failed command) if it holds only bookkeeping files."""
-    try:
-        if not folder.is_dir() or folder.is_symlink():
-            return
-        tree = list(os.walk(folder, topdown=False))
-        if any(set(files) - _BOOKKEEPING for _, _, files in tree):
-            return
-        for root, dirs, files in tree:
-            for name in files:
-                os.unlink(os.path.join(root, name))
-            for name in dirs:
-                os.rmdir(os.path.join(root, name))
-        os.rmdir(folder)
-    except OSError:
-        pass
 
 
 if __name__ == "__main__":

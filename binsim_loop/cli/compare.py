@@ -8,14 +8,13 @@ from pathlib import Path
 from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments, batch_executor
 from binsim_loop.errors import UserError
 from binsim_loop.outputs import (
-    folder_lock,
-    output_dir,
+    results_folder,
     write_csv_atomic,
     write_json_atomic,
     write_text_atomic,
 )
 from binsim_loop.progress import ProgressBar
-from binsim_loop.scenario import load_scenario
+from binsim_loop.scenario import MAX_HORIZON, load_scenario, shown_argument
 from binsim_loop.simulation.batch import BatchJob, run_batch
 from binsim_loop.simulation.stats import comparison_markdown, comparison_rows, strategy_overrides
 
@@ -62,13 +61,22 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--strategies: {error}") from None
     if not strategies:
         raise UserError("--strategies: name at least one strategy")
+    for spec in strategies:  # the horizon's bound is planner.horizon's
+        name, _, horizon = spec.partition(":")
+        if name == "nstep" and int(horizon) > MAX_HORIZON:
+            raise UserError(
+                f"--strategies: {spec}: the horizon must be at most {MAX_HORIZON} "
+                "(as planner.horizon)"
+            )
     scenario = load_scenario(args.scenario, args.set)
     if args.conditions == "auto":
         conditions = ["anechoic"] + (["room"] if scenario.room is not None else [])
     elif args.conditions in ("anechoic", "room"):
         conditions = [args.conditions]
     else:
-        raise UserError(f"--conditions: 'auto', 'anechoic' or 'room', got {args.conditions!r}")
+        raise UserError(
+            f"--conditions: auto, anechoic or room, got {shown_argument(args.conditions)}"
+        )
     if "room" in conditions and scenario.room is None:
         raise UserError(f"--conditions room: {args.scenario} has no [room] section")
     path = str(Path(args.scenario).resolve())
@@ -85,11 +93,10 @@ def run(args: argparse.Namespace) -> int:
         group[0].load()
     # seed by seed across the configurations, so that the time estimate averages over them
     jobs = [job for i in range(args.runs) for job in (group[i] for group in groups.values())]
-    out = output_dir(args.out)
-    with folder_lock(out):
+    with results_folder(args.out, "compare") as out:
         with executor as pool:
             bar = ProgressBar(f"compare {scenario.name}", enabled=not args.quiet)
-            records = run_batch(jobs, out, pool, bar, recompute=args.recompute).records
+            records = run_batch(jobs, out.path, pool, bar, recompute=args.recompute).records
         by_job = dict(zip([j.filename for j in jobs], records, strict=True))
         grouped = {key: [by_job[j.filename] for j in group] for key, group in groups.items()}
         columns, rows = comparison_rows(grouped)

@@ -8,10 +8,13 @@ Writes into DIR:
   frame's GCC-PHAT ITD, µs, positive when the right ear leads), ``best_azimuth_deg`` and
   ``mirror_azimuth_deg`` (θ in degrees, positive to the right: the global maximum of the
   pseudo-likelihood of the ``--window-s`` window centred on the frame, and the highest local
-  maximum on the other side of the interaural axis, empty when there is none) and ``heard``
-  (1 when the frame hears a source: its band energy above the sensor noise's 1 % false-alarm
-  point and within 20 dB of the loudest frame of the second before, the test the closed loop
-  makes, `binsim_loop.cues.presence`; else 0);
+  maximum on the other side of the interaural axis, empty when there is none),
+  ``confidence`` (the normalised correlation of the ears at the frame's ITD, 0-1), and with a
+  ``render.json``: ``true_azimuth_deg``, ``true_itd_us`` (the calibrated ITD of the true
+  azimuth) and ``itd_error_us`` (``itd_us - true_itd_us``), empty without one: what
+  ``itd.png`` draws; and ``heard`` (1 when the frame hears a source: its band energy above
+  the sensor noise's 1 % false-alarm point and within 20 dB of the loudest frame of the second
+  before, the test the closed loop makes, `binsim_loop.cues.presence`; else 0);
 - ``itd.png``: the frame ITDs over time (hollow grey where the frame heard no source), with
   their confidence;
 - ``likelihood.png``: the pseudo-likelihood as an image, time × azimuth.
@@ -164,9 +167,12 @@ def read_binaural_wav(path: str | Path) -> tuple[np.ndarray, float]:
     """
     import soundfile
 
+    from binsim_loop.scenario import file_problem, path_text
+
     path = Path(path)
-    if not path.is_file():
-        raise AudioFileError(f"{path}: no such audio file")
+    _, problem = file_problem(path, "audio ")
+    if problem:  # missing, a folder, unreadable
+        raise AudioFileError(f"{path_text(path)}: {problem}")
     try:
         data, fs = soundfile.read(str(path), dtype="float64", always_2d=True)
     except Exception as error:  # libsndfile's errors
@@ -254,12 +260,29 @@ def true_azimuth(source_position: np.ndarray, track, times_s: np.ndarray) -> np.
     return azimuth(head[:, 0], head[:, 1])
 
 
+#: Longest pseudo-likelihood window, s (as run.listen_s).
+MAX_WINDOW_S = 60.0
+
+
 def _check_options(args: argparse.Namespace, fs: float) -> None:
     """One line per bad option, before any work is done."""
-    if not (np.isfinite(args.frame_s) and args.frame_s >= 0.004):
-        raise UserError(f"--frame-s {args.frame_s:g}: must be at least 0.004 s (4 × the 1 ms lag)")
-    if not (np.isfinite(args.window_s) and args.window_s >= args.frame_s):
-        raise UserError(f"--window-s {args.window_s:g}: must be at least --frame-s")
+    from binsim_loop.errors import ScenarioError
+    from binsim_loop.scenario import check_value
+
+    if not (np.isfinite(args.frame_s) and 0.004 <= args.frame_s <= 1.0):
+        raise UserError(
+            f"--frame-s {args.frame_s:g}: must be from 0.004 s (4 × the 1 ms lag) to 1 s"
+        )
+    if not (np.isfinite(args.window_s) and args.frame_s <= args.window_s <= MAX_WINDOW_S):
+        raise UserError(
+            f"--window-s {args.window_s:g}: must be from --frame-s ({args.frame_s:g} s) to "
+            f"{MAX_WINDOW_S:g} s"
+        )
+    try:  # as the scenario keys of the source's band
+        check_value("source.center_hz", args.center_hz, "--center-hz")
+        check_value("source.bandwidth_hz", args.bandwidth_hz, "--bandwidth-hz")
+    except ScenarioError as error:
+        raise UserError(str(error)) from None
     low = args.center_hz - args.bandwidth_hz / 2
     high = args.center_hz + args.bandwidth_hz / 2
     if not (args.bandwidth_hz > 0 and low > 0 and high < fs / 2):
@@ -269,23 +292,56 @@ def _check_options(args: argparse.Namespace, fs: float) -> None:
         )
 
 
-def _replace_atomically(path: Path, write) -> None:
-    """Call ``write(tmp_path)``, then rename the temporary file to ``path``."""
-    from binsim_loop.outputs import replacing
+#: The columns of cues.csv: everything itd.png and likelihood.png draw, frame by frame.
+CSV_COLUMNS = (
+    "t_s",
+    "itd_us",
+    "best_azimuth_deg",
+    "mirror_azimuth_deg",
+    "confidence",
+    "true_azimuth_deg",
+    "true_itd_us",
+    "itd_error_us",
+    "heard",
+)
 
-    with replacing(path) as tmp:
-        write(tmp)
 
+def _csv_text(times_s, itd_s, best, mirror, confidence, heard, truth=None, true_itd_s=None) -> str:
+    """The ``cues.csv`` document: one row per frame (`CSV_COLUMNS`; empty cells: none).
 
-def _csv_text(times_s, itd_s, best, mirror, heard) -> str:
-    """The ``cues.csv`` document."""
+    Parameters
+    ----------
+    times_s, itd_s, best, mirror, confidence : ndarray, shape (n_frames,)
+        s, s, rad, rad (NaN: no mirror mode), 0-1.
+    heard : ndarray of bool, shape (n_frames,)
+        Which frames heard a source.
+    truth, true_itd_s : ndarray, shape (n_frames,), optional
+        The true azimuth (rad) from render.json and its calibrated ITD (s).
+    """
     out = io.StringIO()
-    out.write("t_s,itd_us,best_azimuth_deg,mirror_azimuth_deg,heard\n")
-    for t, itd, b, m, h in zip(
-        times_s, itd_s * 1e6, np.rad2deg(best), np.rad2deg(mirror), heard, strict=True
+    out.write(",".join(CSV_COLUMNS) + "\n")
+    n = len(times_s)
+    truth = np.full(n, np.nan) if truth is None else np.asarray(truth, dtype=float)
+    true_itd = np.full(n, np.nan) if true_itd_s is None else np.asarray(true_itd_s, dtype=float)
+
+    def cell(value: float, digits: int) -> str:
+        return "" if np.isnan(value) else f"{value:.{digits}f}"
+
+    for t, itd, b, m, c, a, ti, h in zip(
+        times_s,
+        itd_s * 1e6,
+        np.rad2deg(best),
+        np.rad2deg(mirror),
+        confidence,
+        np.rad2deg(truth),
+        true_itd * 1e6,
+        heard,
+        strict=True,
     ):
-        mirror_text = "" if np.isnan(m) else f"{m:.2f}"
-        out.write(f"{t:.4f},{itd:.2f},{b:.2f},{mirror_text},{int(h)}\n")
+        out.write(
+            f"{t:.4f},{itd:.2f},{b:.2f},{cell(m, 2)},{c:.4f},{cell(a, 2)},{cell(ti, 2)},"
+            f"{cell(itd - ti, 2)},{int(h)}\n"
+        )
     return out.getvalue()
 
 
@@ -294,7 +350,8 @@ def run(args: argparse.Namespace) -> int:
     from binsim_loop import cues
     from binsim_loop.audio.sofa_io import load_hrir_set
     from binsim_loop.cues.presence import heard_frames_track
-    from binsim_loop.outputs import output_dir
+    from binsim_loop.outputs import results_folder, write_text_atomic
+    from binsim_loop.plotting.base import save_figure, title_text
     from binsim_loop.plotting.cues import plot_itd, plot_likelihood
     from binsim_loop.scenario import default_hrir_path
 
@@ -333,21 +390,20 @@ def run(args: argparse.Namespace) -> int:
         spectra, noise_rms, model.presence_threshold, 10 ** (-GATE_DB / 10), memory
     )
 
-    out = output_dir(args.out)
-    text = _csv_text(times, itd_s, best, mirror, heard)
-    _replace_atomically(out / "cues.csv", lambda tmp: tmp.write_text(text, encoding="utf-8"))
-    ax = plot_itd(
-        times, itd_s, confidence, None if truth is None else model.itd(truth), heard=heard
-    )
-    ax.set_title(f"{wav.name}: GCC-PHAT ITD per {args.frame_s * 1e3:g} ms frame")
-    _replace_atomically(out / "itd.png", lambda tmp: ax.figure.savefig(tmp, format="png", dpi=120))
-    ax = plot_likelihood(times, model.grid, likelihood, truth)
-    ax.set_title(f"{wav.name}: {args.extractor} pseudo-likelihood, {args.window_s:g} s windows")
-    _replace_atomically(
-        out / "likelihood.png", lambda tmp: ax.figure.savefig(tmp, format="png", dpi=120)
-    )
+    true_itd_s = None if truth is None else model.itd(truth)
+    with results_folder(args.out, "cues") as out:
+        text = _csv_text(times, itd_s, best, mirror, confidence, heard, truth, true_itd_s)
+        write_text_atomic(out / "cues.csv", text)
+        ax = plot_itd(times, itd_s, confidence, true_itd_s, heard=heard)
+        ax.set_title(f"{title_text(wav.name)}: GCC-PHAT ITD per {args.frame_s * 1e3:g} ms frame")
+        save_figure(ax, out / "itd.png", dpi=120)
+        ax = plot_likelihood(times, model.grid, likelihood, truth)
+        ax.set_title(
+            f"{title_text(wav.name)}: {args.extractor} pseudo-likelihood, {args.window_s:g} s windows"
+        )
+        save_figure(ax, out / "likelihood.png", dpi=120)
     print(
-        f"wrote {out / 'cues.csv'} ({len(times)} frames, {int(np.sum(heard))} hearing a "
+        f"wrote {out.path / 'cues.csv'} ({len(times)} frames, {int(np.sum(heard))} hearing a "
         "source), itd.png and likelihood.png"
         + (" (true azimuth from render.json)" if truth is not None else "")
     )

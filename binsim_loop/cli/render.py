@@ -6,16 +6,11 @@ import argparse
 
 from binsim_loop.audio.wav import write_binaural_stream
 from binsim_loop.cli.options import add_scenario_arguments
+from binsim_loop.errors import ScenarioError
 from binsim_loop.notices import note
-from binsim_loop.outputs import (
-    clear_outputs,
-    folder_lock,
-    output_dir,
-    render_truth,
-    write_json_atomic,
-)
+from binsim_loop.outputs import render_truth, results_folder, write_json_atomic
 from binsim_loop.progress import ProgressBar
-from binsim_loop.scenario import load_scenario
+from binsim_loop.scenario import load_scenario, reblame
 from binsim_loop.simulation.scene import check_render, scenario_shoebox
 from binsim_loop.simulation.streaming import render_stream
 
@@ -46,21 +41,24 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     """Render and write the WAV and its description."""
     if args.video:
+        from binsim_loop.plotting.base import title_text
         from binsim_loop.plotting.video import require_video, room_walls, write_video
 
         require_video()
     scenario = load_scenario(args.scenario, args.set)
-    check_render(scenario)  # before the --out folder is made
-    out = output_dir(args.out)
-    writes = {"binaural.wav", "render.json"} | ({"run.mp4"} if args.video else set())
-    with folder_lock(out):
-        clear_outputs(out, writes)
+    try:
+        check_render(scenario)  # before the --out folder is made
+    except ScenarioError as error:
+        raise reblame(error, scenario.path, args.set) from None
+    with results_folder(args.out, "render") as out:
         stream = render_stream(scenario)
         wav = out / "binaural.wav"
         stats = write_binaural_stream(wav, stream.blocks(), stream.fs, stream.gain)
         gain = stats.gain
         if stats.clipped:
-            note(f"{wav}: {stats.clipped} samples clipped at full scale (peak {stats.peak:.2f})")
+            note(
+                f"{out.path / 'binaural.wav'}: {stats.clipped} samples clipped at full scale (peak {stats.peak:.2f})"
+            )
         truth = render_truth(
             scenario,
             stream.fs,
@@ -84,13 +82,13 @@ def run(args: argparse.Namespace) -> int:
                 scenario.source.position,
                 walls=room_walls(scenario_shoebox(scenario)),
                 activity=stream.activity,
-                title=f"{scenario.name}: the scripted head motion, heard",
+                title=f"{title_text(scenario.name)}: the scripted head motion, heard",
                 progress=ProgressBar("run.mp4"),
             )
     if stream.activity.never:
         note("source.activity = []: the source never plays; binaural.wav holds the sensor noise")
     seconds = stats.n_frames / stream.fs
-    print(f"wrote {out / 'binaural.wav'} ({seconds:.1f} s, gain {gain:.3g}) and render.json")
+    print(f"wrote {out.path / 'binaural.wav'} ({seconds:.1f} s, gain {gain:.3g}) and render.json")
     if args.video:
-        print(f"wrote {out / 'run.mp4'} ({video.frames} frames, made in {video.wall_s:.1f} s)")
+        print(f"wrote {out.path / 'run.mp4'} ({video.frames} frames, made in {video.wall_s:.1f} s)")
     return 0

@@ -9,19 +9,18 @@ import numpy as np
 
 from binsim_loop.audio.wav import PEAK_LEVEL, write_binaural_wav
 from binsim_loop.cli.options import add_scenario_arguments
-from binsim_loop.errors import UserError
+from binsim_loop.errors import ScenarioError, UserError
 from binsim_loop.notices import note
 from binsim_loop.outputs import (
-    clear_outputs,
-    folder_lock,
-    output_dir,
     pose_track_json,
     render_truth,
+    results_folder,
     write_csv_atomic,
     write_json_atomic,
 )
+from binsim_loop.plotting.base import title_text
 from binsim_loop.progress import ProgressBar
-from binsim_loop.scenario import load_scenario
+from binsim_loop.scenario import load_scenario, reblame
 from binsim_loop.simulation.scene import check_run, run_scenario, scenario_shoebox
 
 __all__ = ["add_parser", "run", "run_wav_gain"]
@@ -92,7 +91,7 @@ def _paragraph(summary: dict, scenario, steps: int, out) -> str:
         f"final estimate is {summary['final_error_m'] * 100:.1f} cm from the source, {side}. "
         f"{_heard(summary)}"
         f"Planning took {summary['planner_ms_median'] or 0:.0f} ms per step (median); the run "
-        f"{summary['wall_s']:.1f} s. Outputs in {out}."
+        f"{summary['wall_s']:.1f} s. Outputs in {out.path}."
     )
 
 
@@ -113,7 +112,7 @@ def _video_title(scenario) -> str:
     strategy = f"{p.strategy} (N = {p.horizon})" if p.strategy == "nstep" else p.strategy
     move = max(r.dt - r.listen_s, 0.0)
     return (
-        f"{scenario.name}: {strategy} strategy, {r.steps} steps of {r.dt:g} s "
+        f"{title_text(scenario.name)}: {strategy} strategy, {r.steps} steps of {r.dt:g} s "
         f"(move {move:g} s, then listen {r.listen_s:g} s)"
     )
 
@@ -131,15 +130,12 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(
             '--video: model mode has no sound to put in a video; use run.measurement = "audio"'
         )
-    check_run(scenario)  # before the --out folder is made
-    out = output_dir(args.out)
-    writes = {"steps.csv", "summary.json", "trajectory.png", "entropy.png"}
-    if audio:
-        writes |= {"binaural.wav", "render.json"}
-    if args.video:
-        writes |= {"run.mp4"}
-    with folder_lock(out):
-        clear_outputs(out, writes)
+    try:
+        check_run(scenario)  # before the --out folder is made
+    except ScenarioError as error:
+        raise reblame(error, scenario.path, args.set) from None
+    # the outputs are written aside and replace the folder's earlier ones as a set at the end
+    with results_folder(args.out, "run") as out:
         bar = ProgressBar(f"{scenario.name}", enabled=not args.quiet)
         t0 = time.perf_counter()
         result = run_scenario(scenario, progress=bar)
@@ -166,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
             write_json_atomic(out / "render.json", truth)
         write_csv_atomic(out / "steps.csv", record.step_columns, record.csv_rows())
         ax = plot_trajectory(record)
-        ax.set_title(f"{scenario.name}: the run seen from above")
+        ax.set_title(f"{title_text(scenario.name)}: the run seen from above")
         save_figure(ax, out / "trajectory.png")
         lead = (
             scenario.planner.horizon * scenario.run.dt
@@ -177,7 +173,7 @@ def run(args: argparse.Namespace) -> int:
             record, label="filtered belief (the planner's Gaussian)", expected_lead_s=lead
         )
         ax.legend(loc="best", fontsize=8)
-        ax.set_title(f"{scenario.name}: entropy of the belief")
+        ax.set_title(f"{title_text(scenario.name)}: entropy of the belief")
         save_figure(ax, out / "entropy.png")
         if args.video:
             video = write_video(
@@ -193,7 +189,7 @@ def run(args: argparse.Namespace) -> int:
                 activity=result.activity,
                 progress=ProgressBar("run.mp4", enabled=not args.quiet),
             )
-        write_json_atomic(out / "summary.json", summary)  # last: its presence marks a whole run
+        write_json_atomic(out / "summary.json", summary)
     if summary["heard_nothing"]:
         note(
             "nothing was heard: no listening window held the source, so the belief is the "

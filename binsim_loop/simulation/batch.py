@@ -13,7 +13,8 @@ resumes where it stopped, losing nothing and recomputing no finished run.
 the SHA-256 of the files it reads, the job, the package version) and compared with the saved
 run's: a saved run is reused only when they are equal. A folder holding runs of other inputs
 stops the batch with one line naming the first key that differs (`StaleRuns`), unless asked
-to recompute them. A saved run that does not parse or fails its checksum is recomputed, with a
+to recompute them: each is then replaced when its new run is saved (an interrupted batch says
+how many are replaced so far). A saved run that does not parse or fails its checksum is recomputed, with a
 note.
 
 **No state between runs.** A worker keeps a `Memo` of what runs share (the HRIRs, the cue
@@ -23,6 +24,7 @@ seed run alone, bit for bit, whatever the worker ran before.
 
 from __future__ import annotations
 
+import errno
 import os
 import threading
 import time
@@ -34,7 +36,7 @@ from pathlib import Path
 
 from binsim_loop.errors import Interrupted, UserError
 from binsim_loop.notices import note
-from binsim_loop.outputs import write_text_atomic
+from binsim_loop.outputs import signals_held, write_text_atomic
 from binsim_loop.simulation.memo import Memo
 from binsim_loop.simulation.records import RecordError, RunRecord, load_saved, saved_document
 
@@ -183,12 +185,16 @@ class BatchOutcome:
         Runs computed by this call.
     compute_s : float, s
         Wall-clock time this call spent computing (0 when every run was saved).
+    read_s : float, s
+        Wall-clock time this call spent checking the jobs' identities and reading the saved
+        runs from disk.
     """
 
     records: list[RunRecord]
     reused: int
     computed: int
     compute_s: float
+    read_s: float = 0.0
 
 
 def expected_identities(jobs: list[BatchJob]) -> dict[str, object]:
@@ -235,6 +241,11 @@ def _saved_runs(
     for job in jobs:
         path = runs / job.filename
         if not path.is_file():
+            if os.path.lexists(path):  # a folder or another file where the run is saved
+                raise UserError(
+                    f"{path}: {'a folder' if path.is_dir() else 'not a regular file'} where "
+                    "the batch saves a run; move it away and run the same command again"
+                )
             todo.append(job)
             continue
         try:
@@ -251,8 +262,7 @@ def _saved_runs(
         )
         if difference is None:
             saved[job.filename] = record
-        elif recompute:
-            path.unlink()
+        elif recompute:  # replaced when its new run is saved
             todo.append(job)
         else:
             raise StaleRuns(
@@ -261,6 +271,17 @@ def _saved_runs(
                 "use --recompute to replace them, or another --out"
             )
     return saved, todo
+
+
+def _remedy(error: OSError) -> str:
+    """What to do about a saved run that cannot be written, by its cause."""
+    if error.errno in (errno.ENOSPC, errno.EDQUOT):
+        return "free some space"
+    if error.errno in (errno.EISDIR, errno.ENOTDIR, errno.EEXIST):
+        return "move what is in the way"
+    if error.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        return "make the folder writable"
+    return "fix that"
 
 
 def run_batch(
@@ -300,8 +321,12 @@ def run_batch(
     runs = Path(folder) / "runs"
     runs.mkdir(parents=True, exist_ok=True)
     jobs = list(jobs)
+    t_read = time.perf_counter()
     saved, todo = _saved_runs(jobs, runs, recompute)
+    read_s = time.perf_counter() - t_read
     total, done = len(jobs), len(saved)
+    stale = {job.filename for job in todo if (runs / job.filename).is_file()}
+    written: set[str] = set()
     if progress:
         progress(0, total, reused=done)
     t0 = time.perf_counter()
@@ -314,12 +339,15 @@ def run_batch(
                 job = todo[futures[future]]
                 record = future.result()
                 path = runs / job.filename
+                document = saved_document(record)
                 try:
-                    write_text_atomic(path, saved_document(record))
+                    with signals_held():  # the file and its count together
+                        write_text_atomic(path, document)
+                        written.add(job.filename)
                 except OSError as error:
                     raise UserError(
                         f"cannot write {path} ({error.strerror or error}): {done} of {total} "
-                        "runs are saved; free the space and run the same command to resume"
+                        f"runs are saved; {_remedy(error)} and run the same command to resume"
                     ) from None
                 saved[job.filename] = record
                 done += 1
@@ -329,12 +357,19 @@ def run_batch(
         # the executor cancels what has not started (cancelling futures here as well races
         # with a process pool's own bookkeeping)
         _stop_now(executor)
-        # counted on disk: Ctrl-C may land between a run's file and ``done += 1``
-        done = sum((runs / job.filename).is_file() for job in jobs)
+        done = total - len(todo) + len(written)
+        replaced = ""
+        if stale:
+            kept = len(stale - written)
+            replaced = (
+                f" ({len(stale & written)} of them replace saved runs of other inputs; "
+                f"{kept} such run{'s' if kept != 1 else ''} not recomputed yet "
+                f"{'are' if kept != 1 else 'is'} still there)"
+            )
         raise Interrupted(
-            f"interrupted: {done} of {total} runs are saved in {runs}; "
+            f"interrupted: {done} of {total} runs are saved in {runs}{replaced}; "
             "run the same command to resume"
         ) from None
     compute_s = time.perf_counter() - t0 if todo else 0.0
     records = [saved[job.filename] for job in jobs]
-    return BatchOutcome(records, total - len(todo), len(todo), compute_s)
+    return BatchOutcome(records, total - len(todo), len(todo), compute_s, read_s)
