@@ -54,3 +54,21 @@ def test_own_strategy_against_nstep_in_a_batch(tmp_path, where):
     out = _run("own_strategy.py", "--seeds", "3", "--steps", "6", *where, cwd=tmp_path)
     medians = [float(v) for v in re.findall(r"median final error\s+([\d.]+) cm", out)]
     assert len(medians) == 2 and medians[1] < medians[0]  # planning beats sweeping
+
+
+@pytest.mark.slow
+def test_the_readmes_library_example_runs_as_written(tmp_path):
+    """The README's snippet, as a script: NStep localizes, the user's strategy runs 20 seeds."""
+    readme = (EXAMPLES.parent / "README.md").read_text(encoding="utf-8")
+    code = re.search(r"## The library.*?```python\n(.*?)```", readme, re.S).group(1)
+    script = tmp_path / "snippet.py"
+    script.write_text(
+        code + "\nprint(f'{record.final_error_m:.4f} {len(mine)} {mine[0].steps}')\n",
+        encoding="utf-8",
+    )
+    done = subprocess.run(
+        [sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode == 0, done.stderr
+    error_m, runs, steps = done.stdout.split()
+    assert float(error_m) < 0.05 and int(runs) == 20 and int(steps) == 10

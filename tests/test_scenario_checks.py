@@ -89,9 +89,10 @@ def test_reference_lists_every_key():
         assert f"`{key}`" in table
 
 
-def test_readme_reference_is_up_to_date():
-    """README.md carries reference_markdown() verbatim; regenerate it when a key changes."""
-    assert reference_markdown() in (ROOT / "README.md").read_text()
+def test_key_reference_is_up_to_date():
+    """docs/scenario-keys.md carries reference_markdown() verbatim; regenerate it when a key
+    changes (``python tools/update_readme_reference.py``)."""
+    assert reference_markdown() in (ROOT / "docs" / "scenario-keys.md").read_text()
 
 
 def test_every_strategy_name_builds_its_strategy():

@@ -1,14 +1,14 @@
-"""Rewrite the scenario-key table of README.md from `binsim_loop.scenario.reference_markdown`.
+"""Rewrite the scenario-key table of docs/scenario-keys.md from `reference_markdown`.
 
 Run after adding or changing a scenario key: ``python tools/update_readme_reference.py``
-(a test fails while the README's table is stale).
+(a test fails while the table is stale).
 """
 
 from pathlib import Path
 
 from binsim_loop.scenario import reference_markdown
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+README = Path(__file__).resolve().parents[1] / "docs" / "scenario-keys.md"
 HEADER = "| key | default | unit |"
 
 text = README.read_text()

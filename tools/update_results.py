@@ -496,6 +496,24 @@ def narrow_band(work: Path) -> str:
     )
 
 
+def pausing(work: Path) -> str:
+    """A source that pauses: 20 seeds per scene (`tools/pausing_source.py`), the table."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "pausing_source", ROOT / "tools" / "pausing_source.py"
+    )
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    results = {}
+    for i, (name, (scenario, overrides)) in enumerate(tool.scenes(work).items()):
+        out = work / f"pausing{i}"
+        cli("montecarlo", scenario, *[f"--set={o}" for o in overrides], "--runs", 20, "--out",
+            out, "--jobs", JOBS, "--quiet")  # fmt: skip
+        results[name] = tool.judge(out)
+    return tool.table(results)
+
+
 @dataclass(frozen=True)
 class Section:
     """A passage of the docs and the experiment behind it.
@@ -526,6 +544,7 @@ SECTIONS = {
     "sweep": Section(sweep, False, "sweep goal_office.toml, 4 weights x 20 seeds (25 min)"),
     "walls": Section(walls, False, "6 montecarlo batches of room_office_wall.toml (9 min)"),
     "narrow_band": Section(narrow_band, False, "6 more, with the 0.5-1.5 kHz band (9 min)"),
+    "pausing": Section(pausing, False, "montecarlo of 8 paused and steady scenes x 20 (25 min)"),
 }
 
 
