@@ -34,6 +34,7 @@ Examples
 (2, 3)
 """
 
+from binsim_loop._lazy import lazy_exports
 from binsim_loop._version import __version__
 
 #: Public name → the module that defines it (imported on first use, so that `binsim_loop.cli`
@@ -83,16 +84,4 @@ _EXPORTS = {
 
 __all__ = ["__version__", *sorted(_EXPORTS)]
 
-
-def __getattr__(name: str):
-    if name in _EXPORTS:
-        import importlib
-
-        value = getattr(importlib.import_module(_EXPORTS[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'binsim_loop' has no attribute {name!r}")
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = lazy_exports(__name__, globals(), _EXPORTS)

@@ -9,6 +9,8 @@
 - `activity`, `source`: when a source plays, and the recipes of what it plays.
 """
 
+from binsim_loop._lazy import lazy_exports
+
 #: Public name → the module that defines it (imported on first use).
 _EXPORTS = {
     "Activity": "binsim_loop.audio.activity",
@@ -29,16 +31,4 @@ _EXPORTS = {
 
 __all__ = sorted(_EXPORTS)
 
-
-def __getattr__(name: str):
-    if name in _EXPORTS:
-        import importlib
-
-        value = getattr(importlib.import_module(_EXPORTS[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = lazy_exports(__name__, globals(), _EXPORTS)

@@ -193,10 +193,15 @@ def heard_frames(
     ndarray of bool, shape (n_frames,)
     """
     energy = frame_energy(spectra)
+    before = 0.0 if history is None or len(history) == 0 else float(np.max(history))
+    loudest = np.maximum.accumulate(np.maximum(energy, before)) if len(energy) else energy
+    return _heard(energy, noise_rms, threshold, loudest, gate)
+
+
+def _heard(energy, noise_rms, threshold, loudest, gate) -> np.ndarray:
+    """The noise test, and the gate against ``loudest`` (each frame's reference) if any."""
     heard = energy > threshold * noise_rms**2
-    if gate > 0 and len(energy):
-        before = 0.0 if history is None or len(history) == 0 else float(np.max(history))
-        loudest = np.maximum.accumulate(np.maximum(energy, before))
+    if gate > 0:
         heard &= energy >= gate * loudest
     return heard
 
@@ -223,12 +228,12 @@ def heard_frames_track(
     from scipy.ndimage import maximum_filter1d
 
     energy = frame_energy(spectra)
-    heard = energy > threshold * noise_rms**2
+    loudest = energy
     if gate > 0 and len(energy):
         size = max(int(memory_frames), 1)
         loudest = maximum_filter1d(energy, size=size, origin=(size - 1) // 2, mode="nearest")
-        heard &= energy >= gate * np.maximum(loudest, energy)
-    return heard
+        loudest = np.maximum(loudest, energy)
+    return _heard(energy, noise_rms, threshold, loudest, gate)
 
 
 def noise_rms_from_quietest(

@@ -158,8 +158,40 @@ class SquareRootUKF:
         return replace(self, mean=mean, sqrt_cov=sqrt_cov)
 
 
+class _MixtureHandoff:
+    """What a belief held as a Gaussian mixture gives: its hand-off, and its prediction.
+
+    Needs the attributes ``mixture``, ``settings`` (`MixtureSettings`), ``q_std_m`` and
+    ``handoff``.
+    """
+
+    @property
+    def mean(self) -> np.ndarray:
+        """The hand-off Gaussian's mean, shape (2,), m."""
+        return self.gaussian().mean
+
+    @property
+    def cov(self) -> np.ndarray:
+        """The hand-off Gaussian's covariance, shape (2, 2), m²."""
+        return self.gaussian().cov
+
+    @property
+    def entropy(self) -> float:
+        """Of the hand-off Gaussian, eq. (4), nats."""
+        return float(ukf.gaussian_entropy(self.cov))
+
+    def gaussian(self) -> Gaussian:
+        """The hand-off (`gmukf.handoff`: the heaviest component, or the moment-matched whole)."""
+        return Gaussian(*gmukf.handoff(self.mixture, self.handoff))
+
+    def predict(self, u: np.ndarray):
+        """Every component through the head's motion ``u`` (eq. (3)) with Q."""
+        sqrt_q = None if self.q_std_m == 0 else self.q_std_m * np.eye(2)
+        return replace(self, mixture=gmukf.predict(self.mixture, u, sqrt_q, self.settings.params))
+
+
 @dataclass(frozen=True, eq=False)
-class GaussianMixtureUKF:
+class GaussianMixtureUKF(_MixtureHandoff):
     """A Gaussian mixture of srUKFs (`gmukf`): front/back hypotheses kept apart.
 
     Attributes
@@ -184,37 +216,13 @@ class GaussianMixtureUKF:
         """A one-component mixture ``N(mean, cov)`` (head frame), with the given settings."""
         return cls(gmukf.mixture_from_gaussian(mean, cov), **settings)
 
-    @property
-    def mean(self) -> np.ndarray:
-        """The hand-off Gaussian's mean, shape (2,), m."""
-        return self.gaussian().mean
-
-    @property
-    def cov(self) -> np.ndarray:
-        """The hand-off Gaussian's covariance, shape (2, 2), m²."""
-        return self.gaussian().cov
-
-    @property
-    def entropy(self) -> float:
-        """Of the hand-off Gaussian, eq. (4), nats."""
-        return float(ukf.gaussian_entropy(self.cov))
-
-    def gaussian(self) -> Gaussian:
-        """The hand-off (`gmukf.handoff`)."""
-        return Gaussian(*gmukf.handoff(self.mixture, self.handoff))
-
-    def predict(self, u: np.ndarray) -> GaussianMixtureUKF:
-        """Every component through the head's motion ``u`` (eq. (3)) with Q."""
-        sqrt_q = None if self.q_std_m == 0 else self.q_std_m * np.eye(2)
-        return replace(self, mixture=gmukf.predict(self.mixture, u, sqrt_q, self.settings.params))
-
     def update(self, listening) -> GaussianMixtureUKF:
         """With the azimuth mixture of a window that heard the source (``listening.modes``)."""
         return replace(self, mixture=gmukf.update(self.mixture, listening.modes, self.settings))
 
 
 @dataclass(frozen=True, eq=False)
-class ListenPrior:
+class ListenPrior(_MixtureHandoff):
     """A head that knows nothing yet: the belief built from the first window that hears.
 
     Until then it is uniform in azimuth over ``range_m`` (`gmukf.unheard_mixture`); the first
@@ -246,30 +254,6 @@ class ListenPrior:
         if self.mixture is None:
             unheard = gmukf.unheard_mixture(self.range_m, self.settings)
             object.__setattr__(self, "mixture", unheard)
-
-    @property
-    def mean(self) -> np.ndarray:
-        """The stand-in's hand-off mean, shape (2,), m."""
-        return self.gaussian().mean
-
-    @property
-    def cov(self) -> np.ndarray:
-        """The stand-in's hand-off covariance, shape (2, 2), m²."""
-        return self.gaussian().cov
-
-    @property
-    def entropy(self) -> float:
-        """Of the stand-in's hand-off Gaussian, nats."""
-        return float(ukf.gaussian_entropy(self.cov))
-
-    def gaussian(self) -> Gaussian:
-        """The stand-in's hand-off."""
-        return Gaussian(*gmukf.handoff(self.mixture, self.handoff))
-
-    def predict(self, u: np.ndarray) -> ListenPrior:
-        """The stand-in through the motion (it stays a listen prior)."""
-        sqrt_q = None if self.q_std_m == 0 else self.q_std_m * np.eye(2)
-        return replace(self, mixture=gmukf.predict(self.mixture, u, sqrt_q, self.settings.params))
 
     def update(self, listening) -> GaussianMixtureUKF:
         """The listen prior of the window's azimuth modes."""

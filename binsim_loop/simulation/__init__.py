@@ -11,6 +11,8 @@
 - `stats`, `figures`: statistics over runs, the paper's figures.
 """
 
+from binsim_loop._lazy import lazy_exports
+
 #: Public name → the module that defines it (imported on first use).
 _EXPORTS = {
     "AudioScene": "binsim_loop.simulation.scenes",
@@ -35,16 +37,4 @@ _EXPORTS = {
 
 __all__ = sorted(_EXPORTS)
 
-
-def __getattr__(name: str):
-    if name in _EXPORTS:
-        import importlib
-
-        value = getattr(importlib.import_module(_EXPORTS[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = lazy_exports(__name__, globals(), _EXPORTS)
