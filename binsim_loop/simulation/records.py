@@ -33,6 +33,7 @@ from binsim_loop.estimation import ukf
 from binsim_loop.geometry import azimuth, head_to_world, rotation, world_to_head, wrap_angle
 
 __all__ = [
+    "LISTENING_COLUMNS",
     "STEP_COLUMNS",
     "RecordError",
     "RunIdentity",
@@ -45,10 +46,8 @@ __all__ = [
 ]
 
 #: Columns of ``steps.csv``: the documented ones first, then the number of mixture components,
-#: the entropy of the Gaussian moment-matched to the whole mixture, whether the step's
-#: translation was shortened to keep the head off a wall, and of the listening window that led
-#: to the row's belief: the share of its frames that heard the source, whether it updated the
-#: belief, and the share during which the source's direct sound truly reached the head.
+#: the entropy of the Gaussian moment-matched to the whole mixture, and whether the step's
+#: translation was shortened to keep the head off a wall.
 STEP_COLUMNS = [
     "k",
     "t_s",
@@ -67,10 +66,12 @@ STEP_COLUMNS = [
     "components",
     "mixture_entropy_nats",
     "step_cut",
-    "heard_share",
-    "updated",
-    "playing_share",
 ]
+#: Columns of ``steps.csv`` after `STEP_COLUMNS` when a run's source paused or a window missed
+#: it (`RunRecord.reports_listening`): of the listening window that led to the row's belief,
+#: the share of its frames that heard the source, whether it updated the belief, and the share
+#: during which the source's direct sound truly reached the head.
+LISTENING_COLUMNS = ["heard_share", "updated", "playing_share"]
 
 #: Version of the saved schema (``runs/*.json``); a saved run of another version is recomputed.
 SCHEMA = 3
@@ -193,7 +194,7 @@ _ARRAYS = {
 
 
 #: The columns of ``steps.csv`` left blank where no listening window was analysed.
-_LISTENING_COLUMNS = ("heard_share", "playing_share")
+_LISTENING_BLANKS = ("heard_share", "playing_share")
 #: What a record built without its listening columns holds there: no window analysed.
 _LISTENING_DEFAULTS = {"heard_share": np.nan, "updated": False, "playing_share": np.nan}
 
@@ -396,40 +397,64 @@ class RunRecord:
 
     # -- views ----------------------------------------------------------------------------------
     @property
+    def reports_listening(self) -> bool:
+        """Whether a listening window missed the source.
+
+        Its source paused, or a frame or a window did not hear it: then ``steps.csv`` has the
+        `LISTENING_COLUMNS`.
+        """
+        analysed = np.isfinite(self.heard_share)
+        playing = self.playing_share[np.isfinite(self.playing_share)]
+        return bool(
+            np.any(self.heard_share[analysed] < 1)
+            or np.any(~self.updated[analysed])
+            or np.any(playing < 1)
+        )
+
+    @property
     def step_columns(self) -> list[str]:
-        """The columns of `step_rows`: `STEP_COLUMNS`, and the goal's distance with a goal."""
-        return STEP_COLUMNS + (["goal_distance_m"] if self.goal_world is not None else [])
+        """The columns of `step_rows`.
+
+        `STEP_COLUMNS`, the `LISTENING_COLUMNS` when the run reports on its listening
+        (`reports_listening`), and the goal's distance with a goal.
+        """
+        listening = LISTENING_COLUMNS if self.reports_listening else []
+        return (
+            STEP_COLUMNS + listening + (["goal_distance_m"] if self.goal_world is not None else [])
+        )
 
     def step_rows(self) -> list[list]:
         """The rows of ``steps.csv`` (`step_columns`), degrees at the edge (NaN: not defined)."""
         goal = self.goal_distance_m
+        listening = self.reports_listening
         rows = []
         for k in range(len(self.t_s)):
-            rows.append(
-                [
-                    k,
-                    float(self.t_s[k]),
-                    float(self.pose[k, 0]),
-                    float(self.pose[k, 1]),
-                    float(np.rad2deg(self.pose[k, 2])),
-                    float(self.control[k, 0]),
-                    float(self.control[k, 1]),
-                    float(np.rad2deg(self.control[k, 2])),
-                    float(self.estimate_world[k, 0]),
-                    float(self.estimate_world[k, 1]),
-                    float(self.entropy[k]),
-                    float(self.expected_entropy[k]),
-                    float(np.rad2deg(self.true_azimuth[k])),
-                    float(self.error_m[k]),
-                    int(self.components[k]),
-                    float(self.mixture_entropy[k]),
-                    int(self.step_cut[k]),
+            row = [
+                k,
+                float(self.t_s[k]),
+                float(self.pose[k, 0]),
+                float(self.pose[k, 1]),
+                float(np.rad2deg(self.pose[k, 2])),
+                float(self.control[k, 0]),
+                float(self.control[k, 1]),
+                float(np.rad2deg(self.control[k, 2])),
+                float(self.estimate_world[k, 0]),
+                float(self.estimate_world[k, 1]),
+                float(self.entropy[k]),
+                float(self.expected_entropy[k]),
+                float(np.rad2deg(self.true_azimuth[k])),
+                float(self.error_m[k]),
+                int(self.components[k]),
+                float(self.mixture_entropy[k]),
+                int(self.step_cut[k]),
+            ]
+            if listening:
+                row += [
                     float(self.heard_share[k]),
                     int(self.updated[k]),
                     float(self.playing_share[k]),
                 ]
-                + ([] if goal is None else [float(goal[k])])
-            )
+            rows.append(row + ([] if goal is None else [float(goal[k])]))
         return rows
 
     def csv_rows(self) -> list[list]:
@@ -438,7 +463,8 @@ class RunRecord:
         The listening columns are blank where no window was analysed; NaN stays only where a
         step has no next step.
         """
-        blank = [self.step_columns.index(c) for c in _LISTENING_COLUMNS]
+        columns = self.step_columns
+        blank = [columns.index(c) for c in _LISTENING_BLANKS if c in columns]
         rows = self.step_rows()
         for row in rows:
             for i in blank:
