@@ -104,8 +104,9 @@ def table(results: dict[str, dict]) -> str:
         n_s, s = r["silent"]
         n_p, p = r["playing"]
         silent = "—" if n_s == 0 else f"{100 * s:.1f} % of {n_s}"
+        playing = "—" if n_p == 0 else f"{100 * p:.1f} % of {n_p}"
         lines.append(
-            f"| {name} | {r['runs']} | {silent} | {100 * p:.1f} % of {n_p} | "
+            f"| {name} | {r['runs']} | {silent} | {playing} | "
             f"{r['median_error_cm']:.2f} cm | {100 * r['inside_95']:.0f} % | "
             f"{100 * r['front_back']:.0f} % |"
         )
