@@ -195,6 +195,10 @@ def simulate(
     window = {"likelihood": None, "heard_share": np.nan, "updated": False, "playing": np.nan}
     t = 0.0
     if getattr(belief, "listens_first", False):
+        if not hasattr(hearing, "listen_first"):
+            raise ValueError(
+                f"a {type(belief).__name__} listens first: it needs a scene that listens"
+            )
         listening, playing = hearing.listen_first(listen_s)
         if listening.updates:
             belief = belief.update(listening)
