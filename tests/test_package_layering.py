@@ -103,7 +103,8 @@ def private_imports():
             if module == "binsim_loop" or module.startswith("binsim_loop."):
                 path_name = path.relative_to(root).as_posix()
                 hidden = [p for p in module.split(".") if p.startswith("_")]
-                if hidden and not module.startswith("binsim_loop._version"):
+                # _version and _lazy are private to the package, made for its own modules
+                if hidden and module not in ("binsim_loop._version", "binsim_loop._lazy"):
                     out.append((path_name, module, ""))
                 for name in names:
                     if name.startswith("_") and not name.startswith("__"):
