@@ -23,12 +23,16 @@ from typing import Any
 
 import numpy as np
 
+from binsim_loop.constants import REWARD_NAMES, STRATEGY_NAMES
 from binsim_loop.errors import ScenarioError, one_line
 from binsim_loop.shipped import HRIR_FILE, shipped_hrir_path, shipped_scenario
 
 __all__ = [
     "HRIR_FILE",
+    "ITD_MODELS",
+    "MAX_HORIZON",
     "Scenario",
+    "check_value",
     "default_hrir_path",
     "shipped_hrir_path",
     "shipped_scenario",
@@ -56,9 +60,9 @@ MAX_HEADING_DEG = 1e5
 MAX_WAYPOINTS = 100_000
 #: Most on-intervals of source.activity.
 MAX_ACTIVITY_INTERVALS = 10_000
-#: Most control steps of a run (each keeps its belief, likelihood and plan: about 0.35 MB).
+#: Most control steps of a run (each keeps its belief, likelihood and plan in the record).
 MAX_STEPS = 2000
-#: Most image sources of a room (pyroomacoustics' order-12 office, 2625 images, took 70 s).
+#: Most image sources of a room (their cost grows as the order cubed; see `image_source_count`).
 MAX_IMAGE_SOURCES = 400
 #: Variances of the Gaussian prior, m^2.
 MIN_PRIOR_VARIANCE_M2, MAX_PRIOR_VARIANCE_M2 = 1e-8, 1e6
@@ -68,6 +72,16 @@ MAX_PATH_BYTES, MAX_NAME_BYTES = 4096, 255
 MIN_BANDWIDTH_HZ = 100.0
 #: Deepest nesting of lists and tables in a scenario file or a --set value.
 MAX_NESTING = 8
+#: Longest text value (``name``, ``room.materials``), characters: titles and logs show them.
+MAX_TEXT_CHARS = 200
+#: Longest horizon N of the planner (``planner.horizon``, ``binsim-loop plan --horizon``).
+MAX_HORIZON = 12
+#: The models h of eq. (2) (``planner.itd_model``, ``binsim-loop plan --itd-model``).
+ITD_MODELS = ("woodworth", "fitted_woodworth", "sine")
+#: Largest goal weight lambda, nats per metre (``planner.goal_weight``, ``sweep``).
+MAX_GOAL_WEIGHT = 1000.0
+#: Nearest a source, a prior's mean or a planned belief may be to the head's centre, m.
+MIN_SOURCE_DISTANCE_M = 0.1
 #: Most [[sources]] tables, and most sources a bank tracks.
 MAX_TRACKS = 8
 #: Longest name of a [[sources]] table, characters.
@@ -94,14 +108,67 @@ SHOWN_CHARS = 80
 
 
 def shown(value: Any) -> str:
-    """``repr(value)``, cut to `SHOWN_CHARS` and nested lists to 6 levels: one short line."""
-    import reprlib
+    """``value`` as TOML writes it (``true``, ``"abc"``, ``[1, 2]``), cut to one short line.
 
-    short = reprlib.Repr()
-    short.maxlevel, short.maxstring, short.maxother = 6, SHOWN_CHARS, SHOWN_CHARS
-    short.maxlist = short.maxtuple = short.maxdict = 8
-    text = short.repr(value)
+    Strings are cut to `SHOWN_CHARS`, lists and tables to 8 items and 6 levels, before they
+    are spelt out, so a value of a million characters costs no more than a short one.
+    """
+    text = _toml_text(value, 6)
     return text if len(text) <= SHOWN_CHARS else text[: SHOWN_CHARS - 3] + "..."
+
+
+def shown_argument(text: str) -> str:
+    """A command-line argument as typed, for a message: one line, cut to `SHOWN_CHARS`."""
+    text = one_line(text)
+    return text if len(text) <= SHOWN_CHARS else text[: SHOWN_CHARS - 3] + "..."
+
+
+def _toml_text(value: Any, levels: int) -> str:
+    """TOML's spelling of a parsed value, bounded in length and depth."""
+    import datetime
+    import json
+
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        if value.bit_length() > 200:
+            return f"an integer of about {int(value.bit_length() * math.log10(2))} digits"
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        cut = value[: SHOWN_CHARS + 1]
+        return json.dumps(cut, ensure_ascii=False)[: None if cut == value else -1] + (
+            "..." if cut != value else ""
+        )
+    if isinstance(value, datetime.date | datetime.time):
+        return value.isoformat()
+    if isinstance(value, list | tuple):
+        if levels <= 0:
+            return "[...]"
+        items = [_toml_text(v, levels - 1) for v in value[:8]]
+        return "[" + ", ".join(items + (["..."] if len(value) > 8 else [])) + "]"
+    if isinstance(value, dict):
+        if levels <= 0:
+            return "{...}"
+        items = [
+            f"{_toml_key(k)} = {_toml_text(v, levels - 1)}" for k, v in list(value.items())[:8]
+        ]
+        return "{" + ", ".join(items + (["..."] if len(value) > 8 else [])) + "}"
+    if value is None:
+        return "nothing"
+    return repr(value)[:SHOWN_CHARS]
+
+
+def _toml_key(key: Any) -> str:
+    key = str(key)[:SHOWN_CHARS]
+    if key and all(c.isascii() and (c.isalnum() or c in "_-") for c in key):
+        return key
+    return _toml_text(key, 0)
 
 
 def _fail(key: str, what: str, value: Any) -> None:
@@ -156,11 +223,11 @@ _count.allowed = f'integer >= 1, <= {MAX_TRACKS}, or "estimated" (or omitted)'
 
 def _choice(*options):
     def check(value, key):
-        if value not in options:
-            _fail(key, "must be one of " + ", ".join(repr(o) for o in options), value)
+        if not isinstance(value, str) or value not in options:
+            _fail(key, "must be one of " + ", ".join(_toml_text(o, 0) for o in options), value)
         return value
 
-    check.allowed = ", ".join(f"`{o}`" for o in options)
+    check.allowed = ", ".join(f"`{_toml_text(o, 0)}`" for o in options)
     return check
 
 
@@ -173,6 +240,10 @@ def _boolean(value, key):
 def _text(value, key):
     if not isinstance(value, str):
         _fail(key, "must be a string", value)
+    if len(value) > MAX_TEXT_CHARS:
+        raise ScenarioError(f"{key}: must be at most {MAX_TEXT_CHARS} characters, got {len(value)}")
+    if any(ord(c) < 32 or ord(c) == 127 for c in value):
+        _fail(key, "must not hold control characters (newline, tab, ...)", value)
     return value
 
 
@@ -271,10 +342,11 @@ def _optional_text(value, key):
 
 
 def _optional_path(value, key):
-    """A file name as written (resolved and checked against the disk in `_check_file`)."""
+    """A file name as written (resolved and checked against the disk in `check_file`)."""
     if value is None:
         return None
-    _text(value, key)
+    if not isinstance(value, str):
+        _fail(key, "must be a string", value)
     if not value:
         _fail(key, "must name a file", value)
     if "\0" in value:
@@ -299,7 +371,7 @@ def check_file(path: str | Path, key: str) -> Path:
     refused in one line: ``audio.hrir: /data/kemar.sofa: a folder, not a SOFA file``.
     """
     kind = _FILE_KINDS.get(key, "audio " if key.endswith("].file") else "")
-    resolved, problem = _file_problem(path, kind)
+    resolved, problem = file_problem(path, kind)
     if problem:
         raise ScenarioError(f"{key}: {path_text(path)}: {problem}")
     return resolved
@@ -314,10 +386,15 @@ def path_text(path: str | Path) -> str:
     return text if len(text) <= 200 else text[:100] + "..." + text[-60:]
 
 
-def _file_problem(path: str | Path, kind: str = "") -> tuple[Path | None, str | None]:
-    """``(resolved, None)`` for a readable regular file, else ``(None, what is wrong)``."""
+def file_problem(path: str | Path, kind: str = "") -> tuple[Path | None, str | None]:
+    """``(resolved, None)`` for a readable regular file, else ``(None, what is wrong)``.
+
+    ``kind`` names the file in the message: ``"SOFA "``, ``"audio "``, ``"scenario "`` or ``""``.
+    """
     import errno
     import stat
+
+    article = "an" if kind[:1].lower() in ("a", "e", "i", "o", "u") else "a"
 
     try:
         resolved = Path(path).resolve(strict=True)
@@ -331,7 +408,7 @@ def _file_problem(path: str | Path, kind: str = "") -> tuple[Path | None, str | 
             return None, "a loop of symbolic links"
         return None, f"cannot be read ({getattr(error, 'strerror', None) or error})"
     if stat.S_ISDIR(st.st_mode):
-        return None, f"a folder, not a {kind}file"
+        return None, f"a folder, not {article} {kind}file"
     if not stat.S_ISREG(st.st_mode):
         return None, f"not a regular {kind}file"
     if not os.access(resolved, os.R_OK):
@@ -384,9 +461,12 @@ def _activity(value, key):
 
 
 _boolean.allowed = "true or false"
-_text.allowed = "a string"
-_optional_text.allowed = "a string or omitted"
-_optional_path.allowed = "an existing readable file (no NUL or control characters) or omitted"
+_text.allowed = f"a string of at most {MAX_TEXT_CHARS} characters, no control characters"
+_optional_text.allowed = _text.allowed + " or omitted"
+_optional_path.allowed = (
+    f"an existing readable file (no NUL or control characters; at most {MAX_PATH_BYTES} bytes, "
+    f"{MAX_NAME_BYTES} per name) or omitted"
+)
 _covariance.allowed = "symmetric, eigenvalues in [1e-08, 1e+06]"
 _waypoints.allowed = (
     "rows of 4 finite numbers: t_s in [0, 7200] increasing, y and z in [-1000, 1000], "
@@ -655,9 +735,9 @@ class PlannerConfig:
     strategy: str = _key(
         "nstep, static, random or rotate_toward",
         "nstep",
-        _choice("nstep", "static", "random", "rotate_toward"),
+        _choice(*STRATEGY_NAMES),
     )
-    horizon: int = _key("N of the N-step planner", 3, _integer(1, 12))
+    horizon: int = _key("N of the N-step planner", 3, _integer(1, MAX_HORIZON))
     r_max: float = _key("largest translation per step", 0.1, _number(0, 10, lo_open=True), "m")
     phi_max_deg: float = _key(
         "largest rotation per step", 15.0, _number(0, 180, lo_open=True), "deg"
@@ -666,7 +746,7 @@ class PlannerConfig:
     itd_model: str = _key(
         "h of eq. (2): woodworth, fitted_woodworth or sine",
         "woodworth",
-        _choice("woodworth", "fitted_woodworth", "sine"),
+        _choice(*ITD_MODELS),
     )
     head_radius_m: float = _key("Woodworth head radius", 0.0875, _number(0.01, 0.5), "m")
     sound_speed: float = _key(
@@ -689,11 +769,11 @@ class PlannerConfig:
     reward: str = _key(
         '"paper": J_N of eqs. (8)-(9); "filter": the entropy the UKF will have after N steps',
         "paper",
-        _choice("paper", "filter"),
+        _choice(*REWARD_NAMES),
     )
     belief: str = _key(
         '"handoff": plan on the filter\'s hand-off Gaussian; "mixture": on the whole mixture '
-        "(the components' rewards weight-averaged; measured better on listen priors)",
+        "(the components' rewards weight-averaged)",
         "mixture",
         _choice("handoff", "mixture"),
     )
@@ -708,7 +788,7 @@ class PlannerConfig:
         "lambda: weight of the distance left to the goal after the N steps, against the "
         "expected entropy (0: localize only)",
         0.0,
-        _number(0, 1000),
+        _number(0, MAX_GOAL_WEIGHT),
         "nats/m",
     )
     goal_tolerance_m: float = _key(
@@ -830,7 +910,7 @@ class RoomConfig:
     )
     rt60_s: float | None = _key(
         "target reverberation time (inverse Sabine), at most 3 s (the tail's cost grows with "
-        "it: 3 s in the office take 45 s for two steps); omit to use materials",
+        "it); omit to use materials",
         None,
         _number(0.05, 3, optional=True),
         "s",
@@ -839,7 +919,7 @@ class RoomConfig:
         "pyroomacoustics material of every wall, when rt60_s is omitted", None, _optional_text
     )
     max_order: int = _key(
-        "image-source order (at most 6: 377 image sources; order 12 took 70 s)",
+        "image-source order (at most 6: 377 image sources)",
         3,
         _max_order,
     )
@@ -1124,8 +1204,24 @@ def _check_source(s: Scenario, src: SourceConfig, prefix: str) -> None:
     if s.head.waypoints:
         start = np.array(s.head.waypoints[0][1:3])
     distance = math.hypot(*(np.array(src.position) - start))
-    if distance < 0.1:
-        raise ScenarioError(f"{prefix}.position: the source is inside the head (closer than 0.1 m)")
+    if distance < MIN_SOURCE_DISTANCE_M:
+        raise ScenarioError(
+            f"{prefix}.position: the source is inside the head (closer than "
+            f"{MIN_SOURCE_DISTANCE_M:g} m)"
+        )
+    if s.prior.kind == "gaussian" and math.hypot(*s.prior.mean) < MIN_SOURCE_DISTANCE_M:
+        raise ScenarioError(
+            f"prior.mean: the belief's mean is inside the head (closer than "
+            f"{MIN_SOURCE_DISTANCE_M:g} m to its centre, the origin of F_0), got "
+            f"{shown(list(s.prior.mean))}"
+        )
+    if src.file is not None and src.signal != "file":
+        from binsim_loop.notices import note
+
+        note(
+            f'{prefix}.file is not played: {prefix}.signal = "{src.signal}" (set '
+            f'{prefix}.signal = "file" to play it)'
+        )
     if distance > MAX_DISTANCE_M:
         raise ScenarioError(
             f"{prefix}.position: {distance:.4g} m from the head's start, more than "
@@ -1272,16 +1368,18 @@ def parse_override(text: str) -> tuple[list[str], Any]:
         The parsed value.
     """
     if "=" not in text:
-        raise ScenarioError(f"--set {shown(text)}: expected key=value")
+        raise ScenarioError(f"--set {shown_argument(text)}: expected key=value")
     key, raw = (part.strip() for part in text.split("=", 1))
     if not key or any(not part for part in key.split(".")):
-        raise ScenarioError(f"--set {shown(text)}: expected key=value")
+        raise ScenarioError(f"--set {shown_argument(text)}: expected key=value")
     parts = key.split(".")
     if len(parts) > MAX_NESTING:
-        raise ScenarioError(f"--set {shown(text)}: the key is nested more than {MAX_NESTING} deep")
+        raise ScenarioError(
+            f"--set {shown_argument(text)}: the key is nested more than {MAX_NESTING} deep"
+        )
     if _nesting(raw) > MAX_NESTING:
         raise ScenarioError(
-            f"--set {shown(text)}: the value is nested more than {MAX_NESTING} deep"
+            f"--set {shown_argument(text)}: the value is nested more than {MAX_NESTING} deep"
         )
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
@@ -1337,7 +1435,7 @@ def load_scenario(path: str | Path, overrides: list[str] = ()) -> Scenario:
         One line: the file, the key and what is wrong.
     """
     path = Path(path)
-    _, problem = _file_problem(path, "scenario ")
+    _, problem = file_problem(path, "scenario ")
     if problem:
         raise ScenarioError(f"{path_text(path)}: {problem}")
     try:
@@ -1365,17 +1463,80 @@ def load_scenario(path: str | Path, overrides: list[str] = ()) -> Scenario:
                 continue
             node = node.setdefault(part, {})
             if not isinstance(node, dict) and not (part == "sources" and isinstance(node, list)):
-                raise ScenarioError(f"--set {shown(text)}: {part} is not a section")
+                raise ScenarioError(f"--set {shown_argument(text)}: {part} is not a section")
         if isinstance(node, list):
             raise ScenarioError(
-                f"--set {shown(text)}: name a [[sources]] table and its key "
+                f"--set {shown_argument(text)}: name a [[sources]] table and its key "
                 "(sources.NAME.KEY=VALUE)"
             )
         node[keys[-1]] = value
     try:
         return scenario_from_dict(data, base=path.parent, default_name=path.stem).replace(path=path)
     except ScenarioError as error:
-        raise ScenarioError(f"{path}: {error}") from None
+        raise blame(str(error), path, overrides) from None
+
+
+def blame(message: str, path: str | Path | None, overrides: list[str] = ()) -> ScenarioError:
+    """A `ScenarioError` that names where the faulty value came from.
+
+    A message about a key that a ``--set`` gave (``planner.horizon: must be ...``, ``unknown
+    key planer``) starts with that ``--set`` argument, which the user typed (``--set
+    planner.horizon=0: planner.horizon: must be ...``); any other with the scenario file.
+
+    Parameters
+    ----------
+    message : str
+        ``KEY: what is wrong`` or ``unknown key KEY ...``, without a file prefix.
+    path : str or Path or None
+        The scenario file.
+    overrides : list of str
+        The ``--set`` arguments, in the order given (the last one of a key wins).
+
+    Returns
+    -------
+    ScenarioError
+    """
+    unknown = message.split()[2] if message.startswith("unknown key ") else None
+    for text in reversed(list(overrides)):
+        key = text.split("=", 1)[0].strip()
+        if unknown is not None and (key == unknown or key.startswith(unknown + ".")):
+            return ScenarioError(f"--set {shown_argument(text)}: {message}")
+        if message.startswith(key + ": ") or ("." not in key and message.startswith(key + ".")):
+            return ScenarioError(f"--set {shown_argument(text)}: {message}")
+    return ScenarioError(f"{path_text(path)}: {message}" if path else message)
+
+
+def check_value(key: str, value: Any, name: str | None = None) -> Any:
+    """``value`` checked as scenario key ``key`` is (its type and range), e.g. for an option.
+
+    Parameters
+    ----------
+    key : str
+        A dotted key of the reference table, e.g. ``planner.r_max``.
+    value
+    name : str, optional
+        What the message names (default ``key``), e.g. ``--r-max``.
+
+    Returns
+    -------
+    The normalised value.
+
+    Raises
+    ------
+    ScenarioError
+        ``NAME: must be ..., got VALUE``.
+    """
+    section, _, field_name = key.partition(".")
+    fields = {f.name: f for f in dataclasses.fields(SECTIONS[section])}
+    return fields[field_name].metadata["check"](value, name or key)
+
+
+def reblame(error: ScenarioError, path: str | Path | None, overrides: list[str]) -> ScenarioError:
+    """`blame` for an error a later check raised with the file's prefix (``PATH: KEY: ...``)."""
+    message, prefix = str(error), f"{path}: "
+    if path is None or not message.startswith(prefix):
+        return error
+    return blame(message[len(prefix) :], path, overrides)
 
 
 def _table_named(tables: list, name: str, text: str) -> dict:
@@ -1383,18 +1544,19 @@ def _table_named(tables: list, name: str, text: str) -> dict:
     for table in tables:
         if isinstance(table, dict) and table.get("name") == name:
             return table
-    raise ScenarioError(f"--set {shown(text)}: no [[sources]] table is named {name!r}")
+    raise ScenarioError(f"--set {shown_argument(text)}: no [[sources]] table is named {name!r}")
 
 
 def reference_markdown() -> str:
     """Every scenario key with its default, unit and meaning, as a Markdown table."""
     lines = ["| key | default | unit | allowed | meaning |", "|---|---|---|---|---|"]
     for key, (doc, default, check, unit) in TOP_LEVEL.items():
-        lines.append(f"| `{key}` | `{default}` | {unit} | {check.allowed} | {doc} |")
+        text = "—" if default is None else f"`{_toml_text(default, 6)}`"
+        lines.append(f"| `{key}` | {text} | {unit} | {check.allowed} | {doc} |")
     for name, cls in SECTIONS.items():
         for f in dataclasses.fields(cls):
             default = _plain(f.default)
-            text = "—" if default is None else f"`{default}`"
+            text = "—" if default is None else f"`{_toml_text(default, 6)}`"
             unit, allowed = f.metadata["unit"], f.metadata["check"].allowed
             lines.append(
                 f"| `{name}.{f.name}` | {text} | {unit} | {allowed} | {f.metadata['doc']} |"

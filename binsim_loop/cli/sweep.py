@@ -13,14 +13,13 @@ from pathlib import Path
 from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments, batch_executor
 from binsim_loop.errors import UserError
 from binsim_loop.outputs import (
-    folder_lock,
-    output_dir,
+    results_folder,
     write_csv_atomic,
     write_json_atomic,
     write_text_atomic,
 )
 from binsim_loop.progress import ProgressBar
-from binsim_loop.scenario import load_scenario
+from binsim_loop.scenario import MAX_GOAL_WEIGHT, load_scenario, shown_argument
 from binsim_loop.simulation.batch import BatchJob, run_batch
 from binsim_loop.simulation.stats import goal_sweep_markdown, goal_sweep_rows
 
@@ -56,15 +55,19 @@ def _weights(text: str) -> list[float]:
         weights = [float(w) for w in text.split(",") if w.strip()]
     except ValueError:
         raise UserError(
-            f"--goal-weights: a comma-separated list of numbers, got {text!r}"
+            f"--goal-weights: a comma-separated list of numbers, got {shown_argument(text)}"
         ) from None
-    if not weights or any(not 0 <= w < 1e6 for w in weights):
-        raise UserError(f"--goal-weights: numbers in [0, 1e6), got {text!r}")
+    if not weights or any(not 0 <= w <= MAX_GOAL_WEIGHT for w in weights):
+        raise UserError(
+            f"--goal-weights: numbers from 0 to {MAX_GOAL_WEIGHT:g} nats/m (as "
+            f"planner.goal_weight), got {shown_argument(text)}"
+        )
     return sorted(set(weights))
 
 
 def run(args: argparse.Namespace) -> int:
     """Run every (weight, seed) and tabulate the trade-off."""
+    from binsim_loop.plotting.base import title_text
     from binsim_loop.plotting.goal import plot_goal_sweep, save_figure
 
     executor = batch_executor(args)  # checks --runs and --jobs first
@@ -88,18 +91,17 @@ def run(args: argparse.Namespace) -> int:
     for group in groups.values():  # every configuration must load before any work starts
         group[0].load()
     jobs = [group[i] for i in range(args.runs) for group in groups.values()]
-    out = output_dir(args.out)
-    with folder_lock(out):
+    with results_folder(args.out, "sweep") as out:
         with executor as pool:
             bar = ProgressBar(f"sweep {scenario.name}", enabled=not args.quiet)
-            records = run_batch(jobs, out, pool, bar, recompute=args.recompute).records
+            records = run_batch(jobs, out.path, pool, bar, recompute=args.recompute).records
         by_job = dict(zip([j.filename for j in jobs], records, strict=True))
         grouped = {w: [by_job[j.filename] for j in group] for w, group in groups.items()}
         columns, rows = goal_sweep_rows(grouped)
         write_csv_atomic(out / "sweep.csv", columns, rows)
         markdown = goal_sweep_markdown(columns, rows, f"{scenario.name}: {args.runs} seeds per λ")
         write_text_atomic(out / "sweep.md", markdown)
-        save_figure(plot_goal_sweep(columns, rows, scenario.name), out / "sweep.png")
+        save_figure(plot_goal_sweep(columns, rows, title_text(scenario.name)), out / "sweep.png")
         write_json_atomic(
             out / "sweep.json",
             {"goal_weights": weights, "runs": args.runs, "scenario": scenario.to_dict()},

@@ -19,7 +19,7 @@ unscented *mean* weights of dimension d (they sum to one, as an expectation must
 dimension d is that of the leading block of the (N-1)-dimensional ``C`` and the Cholesky factor
 of a leading block is the leading block of the factor, so one factorisation serves every i.
 
-**"filter"** — the entropy the UKF will have (issue 13): push the sigma points of
+**"filter"** — the entropy the UKF will have: push the sigma points of
 ``N(x̂_k, P_k)`` through the N motions and predict their ITDs; form the joint Gaussian
 ``N(ẑ_{1:N}, C)``, ``C = Σ W^c (Z-ẑ)(Z-ẑ)ᵀ + R I_N``; take its 2N+1 sigma points (n = N, the
 same α, β, κ); for each, run the N UKF steps (motion, then update with that ``z_i``) from
@@ -55,6 +55,7 @@ from typing import Any
 import numpy as np
 
 from binsim_loop import dual
+from binsim_loop.constants import REWARD_NAMES
 from binsim_loop.dual import array_namespace
 from binsim_loop.estimation.ukf import DEFAULT_PARAMS, UnscentedParams, entropy, sigma_points
 from binsim_loop.geometry import motion
@@ -401,10 +402,10 @@ def filter_expected_entropy(
     return xp.einsum("b,...b->...", weights, posterior)
 
 
-REWARDS: dict[str, Reward] = {
-    "paper": paper_expected_entropy,
-    "filter": filter_expected_entropy,
-}
+#: The rewards by name (`binsim_loop.constants.REWARD_NAMES`, in that order).
+REWARDS: dict[str, Reward] = dict(
+    zip(REWARD_NAMES, (paper_expected_entropy, filter_expected_entropy), strict=True)
+)
 
 
 def reward_function(reward: str | Reward) -> Reward:
