@@ -50,9 +50,11 @@ SCENARIOS = ROOT / "scenarios"
 
 #: Seed of the mutations (the same cases on every machine).
 FUZZ_SEED = 12
-#: Random cases of the quick version (about 30 s in the ordinary suite, with the known ones).
+#: Random cases of the quick version (one command each, after the known ones).
 QUICK_CASES = 100
-#: Mutations of the long version, each through ``run`` and ``render``.
+#: Mutations of the suite's slow version, each through ``run`` and ``render``.
+SUITE_MUTATIONS = 100
+#: Mutations of the long version run alone (``main``), each through ``run`` and ``render``.
 LONG_MUTATIONS = 300
 #: Longest a case may take, s.
 CASE_TIMEOUT_S = 60.0
@@ -809,8 +811,9 @@ def test_fuzz_quick(tmp_path):
 
 @pytest.mark.slow
 def test_fuzz_long(tmp_path):
-    """The known cases and three hundred seeded mutations, each through ``run`` and ``render``."""
-    cases = make_cases(2 * LONG_MUTATIONS, FUZZ_SEED + 1, tmp_path, quick=False)
+    """The known cases and a hundred seeded mutations, each through ``run`` and ``render``
+    (the long version, `LONG_MUTATIONS` of them, runs alone: ``main``)."""
+    cases = make_cases(2 * SUITE_MUTATIONS, FUZZ_SEED + 1, tmp_path, quick=False)
     results = run_cases(cases, jobs=2)
     assert not _nonconforming(results), _report(results)
 

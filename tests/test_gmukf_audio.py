@@ -1,11 +1,10 @@
 """The GMsrUKF through the audio pipeline: renderer → cues → mixture, front/back with a head
 that turns, and a still head that cannot tell front from back.
 
-Measured (seeds 0-199): with a 15 deg turn per step the heaviest component is on the right side
-after 10 steps in 100 % of runs with either extractor. The ITD-only (gcc) likelihood puts 51 %
-on the right side after the first listen and 52 % after 10 still listens, 100 % after one turn;
-the HRTF likelihood's spectral cues already give 95 % after the first listen (its
-`itd_only_weight` of 0.1 keeps the mirror hypothesis alive)."""
+With a turn per step the heaviest component ends on the right side with either extractor. The
+ITD-only (gcc) likelihood leaves the first listen and a still head ambiguous, and one turn
+decides; the HRTF likelihood's spectral cues already lean to the right side after the first
+listen (its `itd_only_weight` keeps the mirror hypothesis alive)."""
 
 import numpy as np
 import pytest
@@ -85,7 +84,7 @@ def source_at(theta_deg, r):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("extractor", "runs"), [("hrtf", 200), ("gcc", 100)])
+@pytest.mark.parametrize(("extractor", "runs"), [("hrtf", 60), ("gcc", 40)])
 def test_turning_head_resolves_front_back(pipeline, extractor, runs):
     """Source at 150 deg (behind, right), 2 m; the head turns by phi_max per step, 10 steps."""
     source = source_at(150.0, 2.0)

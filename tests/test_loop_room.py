@@ -7,6 +7,7 @@ import pytest
 
 from binsim_loop.scenario import load_scenario
 from binsim_loop.simulation.scene import run_scenario, scene_from_scenario
+from binsim_loop.simulation.streaming import render_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 OFFICE = ROOT / "scenarios" / "room_office.toml"
@@ -24,13 +25,12 @@ def test_office_loop_closes_in_on_the_source():
 
 
 def test_room_false_is_free_field():
-    room = run_scenario(load_scenario(OFFICE, ["run.steps=2", "planner.strategy=static"]))
-    free = run_scenario(
-        load_scenario(OFFICE, ["run.steps=2", "planner.strategy=static", "room=false"])
-    )
-    n = min(room.ears.shape[1], free.ears.shape[1])
+    still = ["head.duration_s=1.0"]
+    room = render_scenario(load_scenario(OFFICE, still)).ears
+    free = render_scenario(load_scenario(OFFICE, [*still, "room=false"])).ears
+    n = min(room.shape[1], free.shape[1])
     # the reflections add energy and make the two renderings differ
-    assert np.mean(room.ears[:, :n] ** 2) > 1.1 * np.mean(free.ears[:, :n] ** 2)
+    assert np.mean(room[:, :n] ** 2) > 1.1 * np.mean(free[:, :n] ** 2)
 
 
 @pytest.mark.slow

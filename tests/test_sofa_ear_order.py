@@ -12,6 +12,7 @@ import logging
 
 import numpy as np
 import pytest
+import scipy.signal
 import soundfile
 from conftest import (
     SOFA_0_4_ATTRIBUTES,
@@ -126,7 +127,8 @@ def test_near_ear_louder_and_leading_in_the_wav_and_the_cues(tmp_path, name, cap
         near, far = (1, 0) if theta_deg > 0 else (0, 1)
         rms = np.sqrt(np.mean(ears**2, axis=0))
         assert rms[near] > 1.5 * rms[far]
-        lag = np.argmax(np.correlate(ears[:, far], ears[:, near], "full")) - (len(ears) - 1)
+        xcorr = scipy.signal.correlate(ears[:, far], ears[:, near], "full", method="fft")
+        lag = np.argmax(xcorr) - (len(ears) - 1)
         assert lag > 0  # the far ear hears it later
         if abs(theta_deg) == 90.0:
             cues_out = tmp_path / f"c{theta_deg:+.0f}"

@@ -354,6 +354,8 @@ def run(args: argparse.Namespace) -> int:
     from binsim_loop.plotting.base import save_figure, title_text
     from binsim_loop.plotting.cues import plot_itd, plot_likelihood
     from binsim_loop.scenario import default_hrir_path
+    from binsim_loop.simulation.memo import CALIBRATIONS
+    from binsim_loop.simulation.records import file_sha256
 
     wav = Path(args.wav)
     ears, fs = read_binaural_wav(wav)
@@ -367,12 +369,13 @@ def run(args: argparse.Namespace) -> int:
     truth_source = read_render_truth(render_json) if render_json.is_file() else None
     hrir_path = default_hrir_path() if args.hrir is None else Path(args.hrir)
     hrir_set = load_hrir_set(hrir_path, fs=fs)  # resampled to the WAV's rate
+    band = (args.center_hz, args.bandwidth_hz, args.frame_s)
     try:
-        model = cues.calibrate(
-            hrir_set,
-            center_hz=args.center_hz,
-            bandwidth_hz=args.bandwidth_hz,
-            frame_s=args.frame_s,
+        model = CALIBRATIONS.get(
+            ("cues", file_sha256(hrir_path), fs, band),
+            lambda: cues.calibrate(
+                hrir_set, center_hz=band[0], bandwidth_hz=band[1], frame_s=band[2]
+            ),
         )
     except ValueError as error:
         raise UserError(f"--frame-s/--center-hz/--bandwidth-hz: {error}") from None

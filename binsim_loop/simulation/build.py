@@ -37,7 +37,7 @@ from binsim_loop.estimation.ukf import UnscentedParams
 from binsim_loop.gaussian import Gaussian
 from binsim_loop.planning import ControlLimits, Goal, MeasurementModel, OptimiserSettings, Planner
 from binsim_loop.scenario import Scenario
-from binsim_loop.simulation.memo import Memo
+from binsim_loop.simulation.memo import CALIBRATIONS, Memo
 from binsim_loop.simulation.records import RunIdentity, file_sha256
 from binsim_loop.simulation.scenes import AudioScene, ModelScene
 from binsim_loop.simulation.strategies import NStep, Random, RotateToward, Static
@@ -194,13 +194,15 @@ def cue_model(scenario: Scenario, memo: Memo | None = None):
     """The scenario's calibrated cue extractor (`calibrate_cues`) on its listener's model.
 
     The listener's model of its own head is ``cues.hrir`` (default ``audio.hrir``); the memo's
-    key is `CueCalibrationInputs`, everything the calibration reads.
+    key is `CueCalibrationInputs`, everything the calibration reads. Without a memo the
+    process's own (`binsim_loop.simulation.memo.CALIBRATIONS`) keeps it.
     """
     inputs = calibration_inputs(scenario)
     path, fs = scenario.cue_hrir_path, scenario.audio.fs
     hrir_set = load_hrirs(path, fs, memo)
     rings = load_rings(path, fs, memo) if scenario.room is not None else None
-    return _memoised(memo, ("cue_model", inputs), lambda: calibrate_cues(inputs, hrir_set, rings))
+    calibrations = CALIBRATIONS if memo is None else memo
+    return calibrations.get(("cue_model", inputs), lambda: calibrate_cues(inputs, hrir_set, rings))
 
 
 def listener_from_scenario(scenario: Scenario, memo: Memo | None = None) -> Listener:

@@ -1,27 +1,30 @@
 """A memo of pure computations, keyed by everything they read.
 
-Some steps of a simulation cost far more than a run (the cue calibration in a room: about
-10 s) and give the same answer for every run of a batch. A `Memo` keeps their results for the
+Some steps of a simulation cost far more than a run (the cue calibration, above all in a
+room) and give the same answer for every run of a batch. A `Memo` keeps their results for the
 next run, under a key that holds **every input the computation reads**: the content digest of
 the files, the scenario values it uses, the seeds. So whatever a process has computed before, a
 run's numbers are those of the same run computed alone (`tests/test_batch_identity.py` checks
 it on a reused local worker and on a reused Dask worker).
 
 Keys are tuples of plain values and frozen dataclasses. The memo holds a few entries at a time,
-least recently used first out.
+least recently used first out. `CALIBRATIONS` is the process's own memo of cue calibrations,
+used where a caller passes none: a second run of the same scene in one process (a notebook, a
+script's loop, a test session) calibrates once.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
+import threading
 from collections import OrderedDict
 from collections.abc import Callable, Hashable, Mapping
 from typing import Any
 
 import numpy as np
 
-__all__ = ["Memo", "fingerprint"]
+__all__ = ["CALIBRATIONS", "Memo", "fingerprint"]
 
 
 class Memo:
@@ -36,20 +39,34 @@ class Memo:
     def __init__(self, capacity: int = 8):
         self.capacity = capacity
         self._items: OrderedDict[Hashable, Any] = OrderedDict()
+        self._lock = threading.Lock()  # threads of one process may share a memo
 
     def get(self, key: Hashable, compute: Callable[[], Any]) -> Any:
         """``compute()``, or what it returned before for the same ``key``."""
-        if key in self._items:
-            self._items.move_to_end(key)
-            return self._items[key]
-        value = compute()
-        self._items[key] = value
-        while len(self._items) > self.capacity:
-            self._items.popitem(last=False)
+        with self._lock:
+            if key in self._items:
+                self._items.move_to_end(key)
+                return self._items[key]
+        value = compute()  # outside the lock: two threads may both compute, to the same value
+        with self._lock:
+            self._items[key] = value
+            while len(self._items) > self.capacity:
+                self._items.popitem(last=False)
         return value
+
+    def __getstate__(self):
+        return {"capacity": self.capacity, "_items": self._items}
+
+    def __setstate__(self, state):
+        self.__init__(state["capacity"])
+        self._items.update(state["_items"])
 
     def __len__(self) -> int:
         return len(self._items)
+
+
+#: The process's cue calibrations, kept where a caller gives no memo of its own.
+CALIBRATIONS = Memo(capacity=4)
 
 
 def fingerprint(value: Any) -> str:
