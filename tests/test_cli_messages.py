@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 from binsim_loop.cli import main
-from binsim_loop.scenario import ITD_MODELS, MAX_HORIZON, load_scenario, shown
+from binsim_loop.scenario import ITD_MODELS, MAX_HORIZON, load_scenario
+from binsim_loop.scenario.validators import shown
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG2 = str(ROOT / "scenarios" / "paper_fig2.toml")

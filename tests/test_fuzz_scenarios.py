@@ -362,7 +362,7 @@ MORE_WORK = {"run.steps", "planner.random_starts", "filter.max_components", "pri
 
 def _scaled_mutation(rng) -> tuple[str, str, list[str]]:
     """A numeric key's default times 0.1, 0.5, 2 or 10 (often within range: the numerics run)."""
-    from binsim_loop.scenario import SECTIONS
+    from binsim_loop.scenario.schema import SECTIONS
 
     keys = [
         (f"{name}.{f.name}", f.default)

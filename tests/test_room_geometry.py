@@ -13,7 +13,9 @@ from binsim_loop.audio.room import (
     world_to_room,
 )
 from binsim_loop.errors import ScenarioError
-from binsim_loop.scenario import RoomConfig, check_waypoints_in_room, load_scenario
+from binsim_loop.scenario import load_scenario
+from binsim_loop.scenario.loading import check_waypoints_in_room
+from binsim_loop.scenario.schema import RoomConfig
 
 FS = 44100
 C = 343.0

@@ -17,7 +17,7 @@ import pytest
 from binsim_loop.audio.render import PoseTrack, Renderer
 from binsim_loop.audio.room import image_sources, render_room, room_model, shoebox
 from binsim_loop.audio.sofa_io import load_hrir_rings
-from binsim_loop.scenario import RoomConfig
+from binsim_loop.scenario.schema import RoomConfig
 
 C = 343.0
 #: The issue's criterion for the first 20 ms after the direct sound, per ear. Measured: 0.987 to

@@ -17,12 +17,8 @@ import pytest
 
 from binsim_loop.cli import main
 from binsim_loop.errors import ScenarioError
-from binsim_loop.scenario import (
-    MAX_IMAGE_SOURCES,
-    image_source_count,
-    load_scenario,
-    parse_override,
-)
+from binsim_loop.scenario import load_scenario, parse_override
+from binsim_loop.scenario.validators import MAX_IMAGE_SOURCES, image_source_count
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG2 = str(ROOT / "scenarios" / "paper_fig2.toml")

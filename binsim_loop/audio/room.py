@@ -98,7 +98,7 @@ LATTICE_SPAN = 1.3
 class Shoebox:
     """A shoebox room in SI units: all the room numerics read.
 
-    Built from a scenario's ``[room]`` by `binsim_loop.scenario.RoomConfig.shoebox`; the checks
+    Built from a scenario's ``[room]`` by `binsim_loop.scenario.schema.RoomConfig.shoebox`; the checks
     that name scenario keys are the scenario's (`binsim_loop.scenario.load_scenario`), and
     nothing here knows the scenario.
 

@@ -14,7 +14,8 @@ from binsim_loop.outputs import (
     write_text_atomic,
 )
 from binsim_loop.progress import ProgressBar
-from binsim_loop.scenario import MAX_HORIZON, load_scenario, shown_argument
+from binsim_loop.scenario import MAX_HORIZON, load_scenario
+from binsim_loop.scenario.validators import shown_argument
 from binsim_loop.simulation.batch import BatchJob, run_batch
 from binsim_loop.simulation.stats import comparison_markdown, comparison_rows, strategy_overrides
 

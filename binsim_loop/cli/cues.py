@@ -167,7 +167,7 @@ def read_binaural_wav(path: str | Path) -> tuple[np.ndarray, float]:
     """
     import soundfile
 
-    from binsim_loop.scenario import file_problem, path_text
+    from binsim_loop.scenario.validators import file_problem, path_text
 
     path = Path(path)
     _, problem = file_problem(path, "audio ")

@@ -10,7 +10,8 @@ from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments,
 from binsim_loop.errors import UserError
 from binsim_loop.outputs import results_folder, write_csv_atomic, write_json_atomic
 from binsim_loop.progress import ProgressBar
-from binsim_loop.scenario import load_scenario, shipped_scenario, shown_argument
+from binsim_loop.scenario import load_scenario, shipped_scenario
+from binsim_loop.scenario.validators import shown_argument
 from binsim_loop.simulation.batch import run_batch
 from binsim_loop.simulation.figures import (
     FIG2_HORIZONS,

@@ -25,14 +25,12 @@ from binsim_loop.planning.admissible import KeepOut
 from binsim_loop.planning.measurement import MeasurementModel
 from binsim_loop.planning.planner import ControlLimits, admissible, plan_controls
 from binsim_loop.planning.rewards import REWARDS, value_and_gradient
-from binsim_loop.scenario import (
-    ITD_MODELS,
+from binsim_loop.scenario import ITD_MODELS, MAX_HORIZON, check_value
+from binsim_loop.scenario.validators import (
     MAX_DISTANCE_M,
-    MAX_HORIZON,
     MAX_PRIOR_VARIANCE_M2,
     MIN_PRIOR_VARIANCE_M2,
     MIN_SOURCE_DISTANCE_M,
-    check_value,
 )
 
 __all__ = ["add_parser", "run"]

@@ -10,7 +10,8 @@ from binsim_loop.errors import ScenarioError
 from binsim_loop.notices import note
 from binsim_loop.outputs import render_truth, results_folder, write_json_atomic
 from binsim_loop.progress import ProgressBar
-from binsim_loop.scenario import load_scenario, reblame
+from binsim_loop.scenario import load_scenario
+from binsim_loop.scenario.loading import reblame
 from binsim_loop.simulation.scene import check_render, scenario_shoebox
 from binsim_loop.simulation.streaming import render_stream
 

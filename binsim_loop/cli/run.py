@@ -20,7 +20,8 @@ from binsim_loop.outputs import (
 )
 from binsim_loop.plotting.base import title_text
 from binsim_loop.progress import ProgressBar
-from binsim_loop.scenario import load_scenario, reblame
+from binsim_loop.scenario import load_scenario
+from binsim_loop.scenario.loading import reblame
 from binsim_loop.simulation.scene import check_run, run_scenario, scenario_shoebox
 
 __all__ = ["add_parser", "run", "run_wav_gain"]

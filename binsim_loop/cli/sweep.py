@@ -19,7 +19,8 @@ from binsim_loop.outputs import (
     write_text_atomic,
 )
 from binsim_loop.progress import ProgressBar
-from binsim_loop.scenario import MAX_GOAL_WEIGHT, load_scenario, shown_argument
+from binsim_loop.scenario import load_scenario
+from binsim_loop.scenario.validators import MAX_GOAL_WEIGHT, shown_argument
 from binsim_loop.simulation.batch import BatchJob, run_batch
 from binsim_loop.simulation.stats import goal_sweep_markdown, goal_sweep_rows
 

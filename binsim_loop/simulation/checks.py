@@ -11,7 +11,9 @@ import numpy as np
 from binsim_loop.cues.itd import MAX_LAG_S
 from binsim_loop.cues.model import LayoutError, analysis_layout
 from binsim_loop.errors import ScenarioError
-from binsim_loop.scenario import MAX_DURATION_S, Scenario, check_waypoints_in_room
+from binsim_loop.scenario import Scenario
+from binsim_loop.scenario.loading import check_waypoints_in_room
+from binsim_loop.scenario.validators import MAX_DURATION_S
 from binsim_loop.simulation.build import render_duration_s, scripted_track
 
 __all__ = ["check_render", "check_run"]
