@@ -51,3 +51,27 @@ def test_srukf_equals_kalman_filter_with_linear_models(params):
         np.testing.assert_allclose(mean, x_kf, atol=ATOL)
         np.testing.assert_allclose(sqrt_cov @ sqrt_cov.T, p_kf, atol=ATOL)
         assert np.allclose(np.triu(sqrt_cov, 1), 0.0) and np.all(np.diag(sqrt_cov) > 0)
+
+
+def test_square_root_ukf_belief_is_the_kalman_filter_with_linear_models():
+    """The public belief object (`binsim_loop.SquareRootUKF`) over the same closed form: its
+    mean, covariance and entropy after each of 10 predict/update pairs."""
+    from binsim_loop import SquareRootUKF
+    from binsim_loop.estimation import FilterSettings, ItdMeasurement
+
+    rng = np.random.default_rng(11)
+    c, r, q_std = np.array([0.4, 0.9]), 0.05, 0.02
+    settings = FilterSettings(q_std_m=q_std)
+    x_kf, p_kf = np.array([-0.5, 2.0]), np.array([[0.2, -0.05], [-0.05, 0.4]])
+    belief = SquareRootUKF.from_gaussian(x_kf, p_kf, settings)
+    for _ in range(10):
+        u = np.array([rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), rng.uniform(-0.5, 0.5)])
+        x_kf, p_kf = kalman_predict(x_kf, p_kf, u, q_std**2 * np.eye(2))
+        z = rng.normal(c @ x_kf, 0.2)
+        x_kf, p_kf = kalman_update(x_kf, p_kf, z, c, r)
+        belief = belief.predict(u).update(ItdMeasurement(z, lambda x: x @ c, r))
+        np.testing.assert_allclose(belief.mean, x_kf, atol=ATOL)
+        np.testing.assert_allclose(belief.cov, p_kf, atol=ATOL)
+        entropy = 0.5 * np.log((2 * np.pi * np.e) ** 2 * np.linalg.det(p_kf))
+        assert belief.entropy == pytest.approx(entropy, abs=1e-9)
+        np.testing.assert_allclose(belief.gaussian().cov, p_kf, atol=ATOL)

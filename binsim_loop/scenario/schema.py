@@ -14,7 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from binsim_loop.constants import REWARD_NAMES, STRATEGY_NAMES
+from binsim_loop.constants import (
+    DEFAULT_HEAD_RADIUS_M,
+    DEFAULT_SOUND_SPEED,
+    REWARD_NAMES,
+    STRATEGY_NAMES,
+)
 from binsim_loop.scenario.validators import (
     ITD_MODELS,
     MAX_DURATION_S,
@@ -205,9 +210,11 @@ class PlannerConfig:
         "woodworth",
         choice_check(*ITD_MODELS),
     )
-    head_radius_m: float = _key("Woodworth head radius", 0.0875, number_check(0.01, 0.5), "m")
+    head_radius_m: float = _key(
+        "Woodworth head radius", DEFAULT_HEAD_RADIUS_M, number_check(0.01, 0.5), "m"
+    )
     sound_speed: float = _key(
-        "speed of sound (renderer and model)", 343.0, number_check(100, 2000), "m/s"
+        "speed of sound (renderer and model)", DEFAULT_SOUND_SPEED, number_check(100, 2000), "m/s"
     )
     ut_alpha: float = _key(
         "sigma-point spread alpha (planner and filter)", 1.0, number_check(0.01, 10)
@@ -374,7 +381,7 @@ class RoomConfig:
     air_absorption: bool = _key("air absorption of the paths", True, boolean_check)
     tail: bool = _key("add the late reverberant tail", True, boolean_check)
 
-    def shoebox(self, sound_speed: float | None = 343.0):
+    def shoebox(self, sound_speed: float | None = DEFAULT_SOUND_SPEED):
         """The room as the room numerics take it: plain SI units, nothing of the scenario.
 
         Parameters

@@ -36,6 +36,7 @@ from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource
 from binsim_loop.audio.room import Shoebox, render_room, room_model
 from binsim_loop.audio.signals import SensorNoise, noise_key, noise_rms_for_snr
 from binsim_loop.audio.source import Source
+from binsim_loop.constants import DEFAULT_SOUND_SPEED
 from binsim_loop.cues.itd_model import ItdModel
 from binsim_loop.cues.listener import Listener
 from binsim_loop.cues.presence import NOISELESS_FLOOR_DB, Listening
@@ -110,7 +111,7 @@ class AudioScene:
     listener: Listener | None
     snr_db: float | None = 40.0
     block: int = 256
-    sound_speed: float = 343.0
+    sound_speed: float = DEFAULT_SOUND_SPEED
     room: Shoebox | None = None
     rings: object | None = None
     initial_pose: np.ndarray = field(default_factory=_zero_pose)
