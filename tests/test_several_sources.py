@@ -8,7 +8,10 @@
 - `binsim_loop.planning.multi.SummedObjective` of one source of weight one against the
   planner's own objective, and the plan searched on it against `Planner.plan`: identical;
 - a bank of beliefs fed windows of two sources keeps one track per source; the `[[sources]]`
-  scenario keys are checked.
+  scenario keys are checked;
+- `binsim_loop.cues.segregation.neighbourhood_statistics` against the neighbourhood averages
+  written out cell by cell, one for a plane wave, and of mean square ``1/n`` (the closed form of
+  ``n`` independent complex Gaussian cells) for independent ears.
 
 Every random case is seeded.
 """
@@ -23,7 +26,12 @@ import pytest
 from binsim_loop import Gaussian, Planner
 from binsim_loop.cues import AzimuthMixture
 from binsim_loop.cues.presence import Listening
-from binsim_loop.cues.segregation import cone_groups
+from binsim_loop.cues.segregation import (
+    NEIGHBOURHOOD,
+    coherent_cells,
+    cone_groups,
+    neighbourhood_statistics,
+)
 from binsim_loop.estimation.association import DetectionModel, associate, group_detections
 from binsim_loop.estimation.bank import BankSettings, SourceBank
 from binsim_loop.planning.multi import Separation, SummedObjective, plan_sources, separation_cost
@@ -108,6 +116,48 @@ def test_modes_on_one_cone_of_confusion_are_one_detection():
     detections = group_detections(modes, np.deg2rad(10.0))
     assert [round(d.weight, 6) for d in detections] == [0.5, 0.35, 0.15]
     assert sorted(i for d in detections for i in d.indices) == [0, 1, 2, 3, 4]
+
+
+# --------------------------------------------------------------------------- coherence
+def _complex_noise(rng, shape):
+    return rng.standard_normal(shape) + 1j * rng.standard_normal(shape)
+
+
+def test_neighbourhood_statistics_are_the_averages_written_out():
+    rng = np.random.default_rng(7)
+    spectra = _complex_noise(rng, (6, 2, 12))
+    coherence, stats = neighbourhood_statistics(spectra)
+    half_f, half_b = NEIGHBOURHOOD[0] // 2, NEIGHBOURHOOD[1] // 2
+    padded = np.pad(spectra, ((half_f, half_f), (0, 0), (half_b, half_b)), mode="edge")
+    for f in range(spectra.shape[0]):
+        for b in range(spectra.shape[2]):
+            block = padded[f : f + NEIGHBOURHOOD[0], :, b : b + NEIGHBOURHOOD[1]]
+            left, right = block[:, 0].ravel(), block[:, 1].ravel()
+            pl, pr = np.mean(np.abs(left) ** 2), np.mean(np.abs(right) ** 2)
+            cross = np.mean(left * np.conj(right))
+            assert coherence[f, b] == pytest.approx(abs(cross) / np.sqrt(pl * pr), rel=1e-9)
+            expected = np.array([pl, pr, cross]) / (pl + pr)
+            np.testing.assert_allclose(stats[f, :, b], expected, rtol=1e-9, atol=1e-12)
+
+
+def test_one_plane_wave_is_coherent_and_independent_ears_are_not():
+    rng = np.random.default_rng(8)
+    source = _complex_noise(rng, (40, 64))
+    gain = 0.6 * np.exp(-0.3j)  # one interaural transfer over the band
+    coherence, _ = neighbourhood_statistics(np.stack([source, gain * source], axis=1))
+    np.testing.assert_allclose(coherence, 1.0, atol=1e-9)
+    coherence, _ = neighbourhood_statistics(_complex_noise(rng, (400, 2, 64)))
+    n = NEIGHBOURHOOD[0] * NEIGHBOURHOOD[1]
+    inner = coherence[2:-2, 4:-4] ** 2  # away from the repeated edges
+    assert np.mean(inner) == pytest.approx(1.0 / n, rel=0.1)
+
+
+def test_the_coherent_share_of_the_cells_votes():
+    coherence = np.linspace(0.0, 0.9, 1000).reshape(20, 50)
+    assert np.count_nonzero(coherent_cells(coherence, 0.4)) == 400
+    assert coherent_cells(coherence, 0.4)[coherence >= np.quantile(coherence, 0.6)].all()
+    coherence[0, :] = 0.97  # above ALWAYS_COHERENT, kept whatever the share
+    assert coherent_cells(coherence, 0.01)[0].all()
 
 
 # --------------------------------------------------------------------------- assignment

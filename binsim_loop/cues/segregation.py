@@ -9,25 +9,31 @@ harmonics the voice (W-disjoint orthogonality: Yilmaz & Rickard, IEEE Trans. Sig
 52(7), 2004; localization from the cells each source dominates: Roman, Wang & Brown, JASA
 114(4), 2003; May, van de Par & Kohlrausch, IEEE Trans. ASLP 19(1), 2011).
 
+In a room a cell also holds the reflections of every source, and those of a loud broadband
+source fill the cells a quieter voice would dominate in free field; their votes scatter, or
+gather on the louder source. The cells where one source's direct sound dominates are those the
+two ears hear coherently (Faller & Merimaa, JASA 116(5), 2004), so only they vote.
+
 `segregate`:
 
-1. each cell (frame f, bin b) of the heard frames votes for the azimuth where its own share of
-   the binaural spectrum along the interaural transfer vector is largest;
-2. the votes, a histogram on the 1° grid smoothed by `VOTE_SMOOTHING_DEG`, are split into the
+1. each cell's interaural coherence and cross-spectral statistics are averaged over its
+   neighbourhood (`neighbourhood_statistics`, `NEIGHBOURHOOD` frames × bins), and the most
+   coherent ``coherent_share`` of the cells kept (`coherent_cells`);
+2. each kept cell votes for the azimuth where its neighbourhood's share of the binaural
+   spectrum along the interaural transfer vector is largest;
+3. the votes, a histogram on the 1° grid smoothed by `VOTE_SMOOTHING_DEG`, are split into the
    basins of its peaks (`binsim_loop.cues.mixture.mixture_summary`, a component per basin that
    holds ``min_share`` of the votes, none split further), and the components grouped into
    cones of confusion (`cone_groups`: a direction and its front/back mirror ``π - θ`` are one
    source's, whose front and back the HRTF's spectral detail still tells apart);
-3. every cell joins the group of its nearest component; a group with fewer than ``min_share``
-   of the cells is dropped (scattered votes of noise);
-4. each group's pseudo-likelihood is that of its cells alone: the HRTF score summed over them
-   (each cell weighs as in a whole window, ``share / n_bins``, so a source heard in few cells is
-   heard with the uncertainty of few cells) mixed with the ITD-only one, as
-   `binsim_loop.cues.likelihood.hrtf_likelihood_of_spectra` does;
-5. the window's modes are every group's (its mixture summary), weighted by its share of the
-   cells; its pseudo-likelihood is the groups' mixture.
-
-With one group of every cell, the group's pseudo-likelihood is the window's own.
+4. every kept cell joins the group of its nearest component; a group with fewer than
+   ``min_share`` of them is dropped (scattered votes of noise);
+5. each group's pseudo-likelihood is that of its cells alone: the HRTF score of each cell's own
+   statistics summed over them (each cell weighs as in a whole window, ``share / n_bins``, so a
+   source heard in few cells is heard with the uncertainty of few cells) mixed with the
+   ITD-only one, as `binsim_loop.cues.likelihood.hrtf_likelihood_of_spectra` does;
+6. the window's modes are every group's (its mixture summary), weighted by its share of the
+   kept cells; its pseudo-likelihood is the groups' mixture.
 
 Examples
 --------
@@ -44,7 +50,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import uniform_filter
 
+from binsim_loop.constants import TINY
 from binsim_loop.cues.itd import phat_cross_spectra
 from binsim_loop.cues.likelihood import hrtf_statistics, likelihood_from_log, temper_to_resolution
 from binsim_loop.cues.listener import Listener
@@ -53,12 +61,16 @@ from binsim_loop.cues.model import CueModel
 from binsim_loop.geometry import wrap_angle
 
 __all__ = [
+    "ALWAYS_COHERENT",
+    "DEFAULT_COHERENT_SHARE",
     "DEFAULT_MIN_SHARE",
     "DEFAULT_RESOLUTION_DEG",
     "SegregatingListener",
     "Segregation",
     "cell_votes",
+    "coherent_cells",
     "cone_groups",
+    "neighbourhood_statistics",
     "segregate",
 ]
 
@@ -68,6 +80,69 @@ DEFAULT_MIN_SHARE = 0.03
 DEFAULT_RESOLUTION_DEG = 10.0
 #: Standard deviation of the smoothing of the votes' histogram, deg.
 VOTE_SMOOTHING_DEG = 2.0
+
+#: The most coherent share of a window's cells vote and are localized (`coherent_cells`).
+DEFAULT_COHERENT_SHARE = 0.4
+#: Cells at least this coherent are kept, whatever their share.
+ALWAYS_COHERENT = 0.95
+#: The neighbourhood a cell's coherence and vote are estimated over: frames and bins.
+NEIGHBOURHOOD = (3, 7)
+
+
+def neighbourhood_statistics(spectra: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each cell's interaural coherence and cross-spectral statistics, over its neighbourhood.
+
+    The auto- and cross-spectra are averaged over `NEIGHBOURHOOD` (frames × bins, the window's
+    edges repeated); the coherence is ``|<L R*>| / sqrt(<|L|²> <|R|²>)``, one for a single
+    plane wave whose interaural transfer varies little over the neighbourhood, and smaller
+    where reflections or another source add sound that the two ears hear differently.
+
+    Parameters
+    ----------
+    spectra : ndarray, shape (n_frames, 2, n_bins), complex
+
+    Returns
+    -------
+    coherence : ndarray, shape (n_frames, n_bins)
+        In [0, 1].
+    stats : ndarray, shape (n_frames, 3, n_bins), complex
+        ``(<|L|²>, <|R|²>, <L R*>) / (<|L|²> + <|R|²>)``, the layout of
+        `binsim_loop.cues.likelihood.hrtf_statistics`.
+    """
+    left, right = spectra[:, 0, :], spectra[:, 1, :]
+
+    def average(x):
+        return uniform_filter(x, size=NEIGHBOURHOOD, mode="nearest")
+
+    power_l = average(np.abs(left) ** 2)
+    power_r = average(np.abs(right) ** 2)
+    product = left * np.conj(right)
+    cross = average(product.real) + 1j * average(product.imag)
+    coherence = np.abs(cross) / np.sqrt(np.maximum(power_l * power_r, TINY))
+    scale = 1.0 / np.maximum(power_l + power_r, TINY)
+    stats = np.stack([power_l * scale, power_r * scale, cross * scale], axis=1)
+    return np.minimum(coherence, 1.0), stats
+
+
+def coherent_cells(coherence: np.ndarray, share: float = DEFAULT_COHERENT_SHARE) -> np.ndarray:
+    """The cells that vote: the most coherent ``share`` of them, and every one above `ALWAYS_COHERENT`.
+
+    The share, not a fixed threshold: a room lowers every cell's coherence, a free field with
+    one source raises it, and the cells a source's direct sound dominates are the window's
+    most coherent either way (Faller & Merimaa, JASA 116(5), 2004).
+
+    Parameters
+    ----------
+    coherence : ndarray, shape (n_frames, n_bins)
+    share : float
+        In (0, 1].
+
+    Returns
+    -------
+    ndarray, shape (n_frames, n_bins), bool
+    """
+    threshold = min(ALWAYS_COHERENT, float(np.quantile(coherence, 1.0 - share)))
+    return coherence >= threshold
 
 
 def cone_groups(means: np.ndarray, resolution: float) -> np.ndarray:
@@ -118,14 +193,18 @@ def cell_shares(stats: np.ndarray, model: CueModel) -> np.ndarray:
     return share
 
 
-def cell_votes(share: np.ndarray, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each cell's vote (its best azimuth) and the votes' smoothed histogram.
+def cell_votes(
+    share: np.ndarray, grid: np.ndarray, voting: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each cell's vote (its best azimuth) and the smoothed histogram of the voting cells'.
 
     Parameters
     ----------
     share : ndarray, shape (n_frames, n_bins, n_grid)
         `cell_shares`.
     grid : ndarray, shape (n_grid,), rad
+    voting : ndarray, shape (n_frames, n_bins), bool, optional
+        The cells whose votes are counted (default all).
 
     Returns
     -------
@@ -135,7 +214,8 @@ def cell_votes(share: np.ndarray, grid: np.ndarray) -> tuple[np.ndarray, np.ndar
         The votes per azimuth, smoothed on the circle, summing to one.
     """
     votes = np.argmax(share, axis=-1)
-    counts = np.bincount(votes.reshape(-1), minlength=len(grid)).astype(float)
+    counted = votes.reshape(-1) if voting is None else votes[voting]
+    counts = np.bincount(counted, minlength=len(grid)).astype(float)
     step = 2 * np.pi / len(grid)
     offsets = wrap_angle(grid - grid[0])
     kernel = np.exp(-0.5 * (offsets / np.deg2rad(VOTE_SMOOTHING_DEG)) ** 2)
@@ -190,6 +270,7 @@ def segregate(
     model: CueModel,
     min_share: float = DEFAULT_MIN_SHARE,
     resolution: float = float(np.deg2rad(DEFAULT_RESOLUTION_DEG)),
+    coherent_share: float = DEFAULT_COHERENT_SHARE,
 ) -> Segregation:
     """The pseudo-likelihood of each group of cells a source dominates (module docstring).
 
@@ -202,6 +283,8 @@ def segregate(
         Least share of the cells a group keeps.
     resolution : float, rad
         Of `cone_groups`.
+    coherent_share : float
+        Of `coherent_cells`: the share of the cells that vote and are localized.
 
     Returns
     -------
@@ -212,7 +295,10 @@ def segregate(
     grid = model.grid
     n_bins = spectra.shape[-1]
     share = cell_shares(hrtf_statistics(spectra), model)
-    votes, histogram = cell_votes(share, grid)
+    # the coherent cells vote, each for the direction of its neighbourhood's statistics
+    coherence, neighbourhood = neighbourhood_statistics(spectra)
+    selected = coherent_cells(coherence, coherent_share)
+    votes, histogram = cell_votes(cell_shares(neighbourhood, model), grid, selected)
     # one component per basin of the votes holding min_share of them, none split: the spread
     # of one source's votes is no other source
     components = mixture_summary(grid, histogram, min_weight=min_share, tolerance=1.0)
@@ -220,14 +306,14 @@ def segregate(
     # each cell joins the group of the component nearest its vote
     gap = np.abs(wrap_angle(grid[votes][..., None] - components.means))
     cell_group = groups[np.argmin(gap, axis=-1)]
-    labels, counts = np.unique(cell_group, return_counts=True)
-    kept = labels[counts >= min_share * cell_group.size]
+    labels, counts = np.unique(cell_group[selected], return_counts=True)
+    kept = labels[counts >= min_share * counts.sum()]
     if len(kept) == 0:
         kept = labels[np.argmax(counts)][None]
     phat = phat_cross_spectra(spectra)
     weights, likelihoods = [], []
     for label in kept:
-        cells = cell_group == label
+        cells = (cell_group == label) & selected
         likelihoods.append(_group_likelihood(share, phat, cells, model, n_bins))
         weights.append(np.count_nonzero(cells))
     weights = np.asarray(weights, dtype=float) / np.sum(weights)
@@ -253,6 +339,8 @@ class SegregatingListener(Listener):
         Least share of a window's cells a source's group keeps.
     resolution : float, rad
         Directions this close, or this close to each other's mirror, are one source's.
+    coherent_share : float
+        The share of a window's cells, the most coherent, that vote and are localized.
 
     Examples
     --------
@@ -269,13 +357,16 @@ class SegregatingListener(Listener):
 
     min_share: float = DEFAULT_MIN_SHARE
     resolution: float = float(np.deg2rad(DEFAULT_RESOLUTION_DEG))
+    coherent_share: float = DEFAULT_COHERENT_SHARE
 
     def __post_init__(self):
         super().__post_init__()
         if self.extractor != "hrtf":
             raise ValueError("a segregating listener reads the HRTF criterion: extractor 'hrtf'")
+        if not 0.0 < self.coherent_share <= 1.0:
+            raise ValueError(f"coherent_share must be in (0, 1], got {self.coherent_share}")
 
     def summary(self, spectra: np.ndarray) -> tuple[AzimuthMixture, np.ndarray]:
         """The heard frames' modes, source by source, and their pseudo-likelihood."""
-        found = segregate(spectra, self.cues, self.min_share, self.resolution)
+        found = segregate(spectra, self.cues, self.min_share, self.resolution, self.coherent_share)
         return found.modes, found.likelihood
