@@ -53,6 +53,7 @@ def scenes(work: Path) -> dict[str, tuple[Path, list[str]]]:
     short = [[0.3, 1.3], [4.3, 5.3], [8.3, 9.3], [12.3, 13.3], [16.3, 17.3], [20.3, 21.3]]
     long = [[0.0, 3.0], [4.0, 7.0], [8.5, 11.5], [12.5, 15.5], [16.5, 19.5], [20.5, 23.5]]
     wav = _on_off_wav(work / "on2_off2.wav")
+    steady = _on_off_wav(work / "on2_off0.wav", off_s=0.0)
     office_keys = ["prior.kind=listen", "run.steps=20", "planner.horizon=2", "audio.snr_db=40"]
     return {
         "intermittent (on 2 s, off 2 s)": (intermittent, []),
@@ -62,6 +63,10 @@ def scenes(work: Path) -> dict[str, tuple[Path, list[str]]]:
         "WAV on 2 s / off 2 s (the issue's)": (
             speech,
             [f"source.file={wav}", "source.activity=signal"],
+        ),
+        "the same WAV without its pauses": (
+            speech,
+            [f"source.file={steady}", "source.activity=signal"],
         ),
         "speech-like WAV, its own pauses": (speech, ["source.activity=signal"]),
         "office, on 2 s, off 2 s": (office, [*office_keys, f"source.activity={periodic}"]),

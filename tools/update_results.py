@@ -544,7 +544,7 @@ SECTIONS = {
     "sweep": Section(sweep, False, "sweep goal_office.toml, 4 weights x 20 seeds (25 min)"),
     "walls": Section(walls, False, "6 montecarlo batches of room_office_wall.toml (9 min)"),
     "narrow_band": Section(narrow_band, False, "6 more, with the 0.5-1.5 kHz band (9 min)"),
-    "pausing": Section(pausing, False, "montecarlo of 8 paused and steady scenes x 20 (25 min)"),
+    "pausing": Section(pausing, False, "montecarlo of 9 paused and steady scenes x 20 (25 min)"),
 }
 
 
