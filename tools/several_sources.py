@@ -125,9 +125,13 @@ def table(results: dict[str, dict], versus: dict[str, str | None]) -> str:
             d, ci = difference(r, results[versus[name]])
             against = f"{_minus(format(d, '+.2f'))} ± {ci:.2f} nats"
         n = r["runs"]
+        worst = r["worst_error_median_cm"]
+        worst = (
+            f"{worst:.1f} cm" if np.isfinite(worst) else "∞ (half the runs or more miss a source)"
+        )
         lines.append(
             f"| {name} | {n} | {r['within10_fb']}/{n} | {r['within20']}/{n} | "
-            f"{r['right_count']}/{n} | {r['worst_error_median_cm']:.1f} cm | "
+            f"{r['right_count']}/{n} | {worst} | "
             f"{_minus(format(r['entropy_mean'], '.2f'))} ± {r['entropy_ci']:.2f} nats | {against} |"
         )
     return "\n".join(lines)

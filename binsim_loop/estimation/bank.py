@@ -324,15 +324,8 @@ class SourceBank:
 
 def _mode_updates(belief: GaussianMixtureUKF, modes: AzimuthMixture):
     """Every component updated with every mode: means (c, m, 2), factors, log N (c, m)."""
-    mixture, params = belief.mixture, belief.settings.params
-    c, m = len(mixture), len(modes.means)
-    means = np.broadcast_to(mixture.means[:, None, :], (c, m, 2))
-    sqrt_covs = np.broadcast_to(mixture.sqrt_covs[:, None], (c, m, 2, 2))
-    z = np.broadcast_to(modes.means[None, :], (c, m))
-    r = np.broadcast_to(modes.variances[None, :], (c, m))
-    new_means, new_sqrt, stats = ukf.update(
-        means, sqrt_covs, z, position_azimuth, r, params, innovation="angle"
-    )
+    mixture = belief.mixture
+    new_means, new_sqrt, stats = gmukf.pairwise_update(mixture, modes, belief.settings.params)
     log_w = np.log(np.maximum(mixture.weights, 1e-300))[:, None] + stats.log_likelihood
     return new_means, new_sqrt, log_w
 

@@ -34,6 +34,7 @@ __all__ = [
     "initial_mixture",
     "mixture_from_gaussian",
     "moment_match",
+    "pairwise_update",
     "predict",
     "reduce",
     "unheard_mixture",
@@ -208,6 +209,33 @@ def predict(mixture: Mixture, u: np.ndarray, sqrt_q: np.ndarray | None, params) 
     return Mixture(mixture.weights, means, sqrt_covs)
 
 
+def pairwise_update(mixture: Mixture, modes: AzimuthMixture, params):
+    """Every component updated with every mode's azimuth, by the srUKF (c·m updates at once).
+
+    Parameters
+    ----------
+    mixture : Mixture
+        c components.
+    modes : AzimuthMixture
+        m modes.
+    params
+        The srUKF's sigma-point parameters.
+
+    Returns
+    -------
+    means : ndarray, shape (c, m, 2), m
+    sqrt_covs : ndarray, shape (c, m, 2, 2), m
+    stats
+        `binsim_loop.estimation.ukf.update`'s, its ``log_likelihood`` of shape (c, m).
+    """
+    c, m = len(mixture), len(modes.means)
+    means = np.broadcast_to(mixture.means[:, None, :], (c, m, 2))
+    sqrt_covs = np.broadcast_to(mixture.sqrt_covs[:, None], (c, m, 2, 2))
+    z = np.broadcast_to(modes.means[None, :], (c, m))
+    r = np.broadcast_to(modes.variances[None, :], (c, m))
+    return ukf.update(means, sqrt_covs, z, position_azimuth, r, params, innovation="angle")
+
+
 def update(mixture: Mixture, modes: AzimuthMixture, settings: MixtureSettings) -> Mixture:
     """Gaussian-sum update with an azimuth mixture, then `reduce`.
 
@@ -224,14 +252,7 @@ def update(mixture: Mixture, modes: AzimuthMixture, settings: MixtureSettings) -
     Mixture
         Up to c·m components before reduction; weights ``∝ w_i π_j N(μ_j; θ̂_ij, S_ij)``.
     """
-    c, m = len(mixture), len(modes.means)
-    means = np.broadcast_to(mixture.means[:, None, :], (c, m, 2))
-    sqrt_covs = np.broadcast_to(mixture.sqrt_covs[:, None], (c, m, 2, 2))
-    z = np.broadcast_to(modes.means[None, :], (c, m))
-    r = np.broadcast_to(modes.variances[None, :], (c, m))
-    new_means, new_sqrt, stats = ukf.update(
-        means, sqrt_covs, z, position_azimuth, r, settings.params, innovation="angle"
-    )
+    new_means, new_sqrt, stats = pairwise_update(mixture, modes, settings.params)
     log_w = (
         np.log(np.maximum(mixture.weights, 1e-300))[:, None]
         + np.log(np.maximum(modes.weights, 1e-300))[None, :]
