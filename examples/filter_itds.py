@@ -1,8 +1,9 @@
 """Filter a sequence of ITDs with the square-root UKF (the paper's eq. (2) measurements).
 
-A head walks sideways to the source's bearing, 10 cm a step, turning 5° a step towards it;
-each step it measures the ITD of a source 2 m away at 45° to its left, with 30 µs of noise.
-The parallax gives the range: the srUKF's belief closes in on the source.
+A head steps 10 cm a step across its first bearing to a source 2 m away at 45° to its left,
+turning 5° to the left a step, and measures the ITD each step with 30 µs of noise. The source
+passes in front of it after about nine steps and ends on its right (the ITD changes sign). The
+parallax gives the range: the srUKF's belief closes in on the source.
 
 Usage: ``python examples/filter_itds.py [--steps 30]``
 """

@@ -147,3 +147,39 @@ def test_mixture_entropy_is_the_moment_matched_gaussians():
     assert rec.entropy[0] == pytest.approx(float(ukf.gaussian_entropy(cov)), abs=1e-12)
     assert rec.components[0] == 2
     assert rec.mixture_entropy[1] == rec.entropy[1] and rec.components[1] == 1
+
+
+class _Returns:
+    """A strategy of one's own that returns what it is given."""
+
+    def __init__(self, out):
+        self.out = out
+
+    def controls(self, belief, pose, rng):
+        return self.out
+
+
+@pytest.mark.parametrize(
+    "out, says",
+    [
+        (np.zeros((1, 2)), r"_Returns.controls returned shape \(1, 2\)"),
+        (np.zeros((0, 3)), r"shape \(0, 3\)"),
+        ([[0.0, np.nan, 0.0]], "not finite"),
+    ],
+)
+def test_a_strategy_of_ones_own_that_returns_no_controls_is_named(out, says):
+    scenario = load_scenario(FIG3, ["run.steps=2"])
+    scene, prior = scene_from_scenario(scenario), prior_from_scenario(scenario)
+    with pytest.raises(ValueError, match=says):
+        run_loop(scene, _Returns(out), prior, steps=2, seed=1)
+
+
+def test_a_strategy_of_ones_own_is_applied_as_given():
+    """One control of shape (3,) is one step; the loop applies it unclipped (step 0.5 m)."""
+    scenario = load_scenario(FIG3, ["run.steps=2"])
+    scene, prior = scene_from_scenario(scenario), prior_from_scenario(scenario)
+    record = run_loop(scene, _Returns(np.array([0.0, 0.5, 0.0])), prior, steps=2, seed=1)
+    np.testing.assert_allclose(record.control[:2], [[0.0, 0.5, 0.0]] * 2)
+    np.testing.assert_allclose(
+        record.pose[2], pose_after_control(record.pose[1], record.control[1])
+    )

@@ -22,6 +22,7 @@ _EXPORTS = {
     "Shoebox": "binsim_loop.audio.room",
     "Source": "binsim_loop.audio.source",
     "VirtualSource": "binsim_loop.audio.render",
+    "WavStats": "binsim_loop.audio.wav",
     "bandpass_noise": "binsim_loop.audio.signals",
     "load_hrir_rings": "binsim_loop.audio.sofa_io",
     "load_hrir_set": "binsim_loop.audio.sofa_io",

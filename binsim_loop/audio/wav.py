@@ -280,18 +280,21 @@ def write_binaural_stream(
 
 
 def write_binaural_wav(path: str | Path, ears: np.ndarray, fs: float, gain: float) -> WavStats:
-    """Write ear signals in memory (`write_binaural_stream` of one block).
+    """Write ear signals in memory to a 2-channel 24-bit PCM WAV (`write_binaural_stream` of one block).
 
     Parameters
     ----------
     path : str or Path
+        Written to a temporary name beside it, then renamed.
     ears : ndarray, shape (2, n)
         Left ear first.
     fs : float, Hz
     gain : float
+        File = gain × ears; samples beyond full scale are clipped (and counted).
 
     Returns
     -------
     WavStats
+        ``n_frames``, ``gain``, ``peak`` (before clipping, of full scale) and ``clipped``.
     """
     return write_binaural_stream(path, [ears], fs, gain)

@@ -65,9 +65,16 @@ class Decision:
 def decide(strategy: Any, belief: Any, pose: np.ndarray, rng) -> Decision:
     """``strategy.controls(belief, pose, rng)`` as a `Decision` (controls of shape (n, 3))."""
     out = strategy.controls(belief, pose, rng)
-    if isinstance(out, Decision):
-        return dataclasses.replace(out, controls=np.atleast_2d(np.asarray(out.controls, float)))
-    return Decision(np.atleast_2d(np.asarray(out, dtype=float)))
+    decision = out if isinstance(out, Decision) else Decision(out)
+    controls = np.atleast_2d(np.asarray(decision.controls, dtype=float))
+    if controls.ndim != 2 or controls.shape[0] == 0 or controls.shape[1] != 3:
+        raise ValueError(
+            f"{type(strategy).__name__}.controls returned shape {np.shape(decision.controls)}: "
+            "the controls (T_y, T_z, phi) are of shape (n, 3), n >= 1"
+        )
+    if not np.all(np.isfinite(controls[0])):
+        raise ValueError(f"{type(strategy).__name__}.controls returned {controls[0]}: not finite")
+    return dataclasses.replace(decision, controls=controls)
 
 
 def start(strategy: Any, memo: Memo | None = None) -> Any:
