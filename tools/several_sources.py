@@ -16,7 +16,7 @@ The held-out scenes (other placements, levels and activity patterns) were not us
 any key.
 
 Usage: ``python tools/several_sources.py [--runs 20] [--jobs 1] [--out DIR] [--only NAME ...]``
-(about 1 h on 2 busy cores for every configuration); prints the judged lines and the Markdown
+(about 20 min on 2 cores for all of them); prints the judged lines and the Markdown
 table.
 """
 

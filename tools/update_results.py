@@ -565,7 +565,7 @@ SECTIONS = {
     "narrow_band": Section(narrow_band, False, "6 more, with the 0.5-1.5 kHz band (9 min)"),
     "pausing": Section(pausing, False, "montecarlo of 9 paused and steady scenes x 20 (6 min)"),
     "several_sources": Section(
-        several_sources, False, "montecarlo of two_talkers.toml, 10 variants x 20 (2 h)"
+        several_sources, False, "montecarlo of two_talkers.toml, 10 variants x 20 (20 min)"
     ),
 }
 
@@ -624,8 +624,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--work", type=Path, help="keep the experiments' outputs in this folder")
     args = parser.parse_args(argv)
     if args.list:
+        width = max(map(len, SECTIONS))
         for name, section in SECTIONS.items():
-            print(f"{name:12s} {'quick' if section.quick else 'long ':5s} {section.about}")
+            print(f"{name:{width}s} {'quick' if section.quick else 'long ':5s} {section.about}")
         return 0
     names = args.sections or [n for n, s in SECTIONS.items() if s.quick or not args.quick]
     unknown = [n for n in names if n not in SECTIONS]
