@@ -279,6 +279,7 @@ def test_unusable_render_json_is_one_line(tmp_path, kemar, document, capsys):
     assert "render.json: not a usable render.json" in err
 
 
+@pytest.mark.slow
 def test_the_truth_of_a_run(tmp_path, capsys):
     """``run`` writes render.json too: ``cues`` overlays the truth on a run's WAV."""
     from binsim_loop.scenario import shipped_scenario

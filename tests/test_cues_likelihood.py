@@ -111,6 +111,7 @@ def test_tempering_keeps_modes_one_step_wide(kemar_model):
     np.testing.assert_array_equal(cues.temper_to_resolution(wide, step, step), wide)
 
 
+@pytest.mark.slow
 def test_sharpness_matches_error_spread_at_0db(kemar):
     """Independent check: fresh renderer windows, mixture variances (not the Laplace ones).
 

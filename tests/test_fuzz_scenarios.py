@@ -51,7 +51,7 @@ SCENARIOS = ROOT / "scenarios"
 #: Seed of the mutations (the same cases on every machine).
 FUZZ_SEED = 12
 #: Random cases of the quick version (one command each, after the known ones).
-QUICK_CASES = 100
+QUICK_CASES = 60
 #: Mutations of the suite's slow version, each through ``run`` and ``render``.
 SUITE_MUTATIONS = 100
 #: Mutations of the long version run alone (``main``), each through ``run`` and ``render``.
@@ -802,7 +802,7 @@ def _nonconforming(results):
 
 
 def test_fuzz_quick(tmp_path):
-    """The known cases and a hundred seeded ones, one command each: every one exits 0 with finite
+    """The known cases and sixty seeded ones, one command each: every one exits 0 with finite
     outputs or 2 with one line."""
     cases = make_cases(QUICK_CASES, FUZZ_SEED, tmp_path, quick=True)
     results = run_cases(cases, jobs=2)

@@ -66,6 +66,7 @@ def test_silent_windows_are_skipped_and_playing_ones_update():
     assert record.entropy[5] < record.entropy[4]
 
 
+@pytest.mark.slow
 def test_the_sensor_noise_refers_to_the_source_playing():
     always = _run(FIG2, "run.steps=1")
     paused = _run(FIG2, "run.steps=1", "source.activity=[[5.0, 6.0]]")

@@ -27,6 +27,7 @@ def run(*extra, seed=1):
     return run_scenario(load_scenario(OFFICE, [*NEAR_WALL, *extra, f"seed={seed}"])).record
 
 
+@pytest.mark.slow
 def test_planned_steps_never_need_cutting_near_a_wall():
     floor = scene_from_scenario(load_scenario(OFFICE, NEAR_WALL), listener=False).floor
     cut_without, errors = 0, {"walls": [], "cut": []}

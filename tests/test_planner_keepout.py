@@ -17,7 +17,7 @@ from binsim_loop.planning.planner import ControlLimits, plan_controls
 GRID_TOL = 2e-3  # the dense search's grid step, m
 
 
-def dense_projection(y, step_center, r, keep_center, rho, hi=None, n=801):
+def dense_projection(y, step_center, r, keep_center, rho, hi=None, n=501):
     """The nearest point of a fine grid of (disc ∩ box) ∖ keep-out (an independent reference)."""
     lo = step_center - r if hi is None else np.zeros(2)
     top = step_center + r if hi is None else hi

@@ -1,6 +1,7 @@
 """A turning head: the ITD must follow the HRIRs' and the filter updates must not click."""
 
 import numpy as np
+import pytest
 import scipy.signal as ssig
 
 from binsim_loop.audio.render import PoseTrack, Renderer, VirtualSource
@@ -27,6 +28,7 @@ def xcorr_itd(left, right, fs, max_lag_s=1e-3, oversample=16):
     return lags[np.argmax(window, axis=-1)] / (oversample * fs)
 
 
+@pytest.mark.slow
 def test_itd_follows_the_hrirs_while_turning(kemar):
     """360 deg at 30 deg/s; ITD of 20 ms frames vs the HRIR ITD at the true relative azimuth."""
     rng = np.random.default_rng(7)

@@ -107,7 +107,11 @@ SIDES_DEG = (-90.0, -45.0, 45.0, 90.0)
 
 
 @pytest.mark.parametrize(
-    "name", ["0.4 (old ARI API), positions contradict", "1.0, positions contradict"]
+    "name",
+    [
+        "0.4 (old ARI API), positions contradict",
+        pytest.param("1.0, positions contradict", marks=pytest.mark.slow),
+    ],
 )
 def test_near_ear_louder_and_leading_in_the_wav_and_the_cues(tmp_path, name, capsys):
     """``render`` then ``cues`` with the file: the note once, one line; the near ear leads."""

@@ -135,6 +135,7 @@ def _check_soundtrack(sound, wav, fs, info, hold_s):
     assert np.max(np.abs(sound[:, n + 2048 :])) < 1e-3
 
 
+@pytest.mark.slow
 @needs_av
 def test_run_video_decodes_holds_the_wav_and_shows_the_pose(tmp_path):
     from binsim_loop.plotting.video import HEAD_FACE, HEAD_NOSE, RunFrames, VideoSettings
