@@ -248,6 +248,11 @@ def plot_trajectory(
     source = record.source_world
     handles.append(ax.plot(source[1], source[0], "k*", ms=12)[0])
     labels.append("source (truth)")
+    return _floor_axes(ax, handles, labels, legend)
+
+
+def _floor_axes(ax, handles, labels, legend: bool):
+    """The floor plan's axes, in F_0 at k = 0 (z across, y up), and the legend outside."""
     ax.set_xlabel("z (m), front at k = 0")
     ax.set_ylabel("y (m), left at k = 0")
     ax.set_aspect("equal", adjustable="datalim")
@@ -302,13 +307,7 @@ def _plot_sources_trajectory(record, ax, label, color, ellipses_every, heading_e
         "its estimate over time",
         "believed source matching none",
     ]
-    ax.set_xlabel("z (m), front at k = 0")
-    ax.set_ylabel("y (m), left at k = 0")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(True, alpha=0.3)
-    if legend:
-        legend_outside(ax, handles, labels)
-    return ax
+    return _floor_axes(ax, handles, labels, legend)
 
 
 def plot_entropy(record, ax=None, label=None, color=None, expected_lead_s=None):
