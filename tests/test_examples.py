@@ -49,6 +49,16 @@ def test_plan_from_gaussian_is_admissible(tmp_path):
 
 
 @pytest.mark.slow
+def test_two_talkers_finds_both_where_they_are(tmp_path):
+    """Each true source has its own believed one, within 5 cm of where the scene put it."""
+    out = _run("two_talkers.py", "--steps", "20", cwd=tmp_path)
+    found = re.findall(r"^(\w+)\s*: believed source (\d+), ([\d.]+) cm off", out, re.M)
+    assert [name for name, _, _ in found] == ["broadband", "band"]
+    assert len({label for _, label, _ in found}) == 2
+    assert all(float(cm) < 5.0 for _, _, cm in found)
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("where", [[], ["--dask"]])
 def test_own_strategy_against_nstep_in_a_batch(tmp_path, where):
     out = _run("own_strategy.py", "--seeds", "3", "--steps", "6", *where, cwd=tmp_path)

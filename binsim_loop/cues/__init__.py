@@ -43,12 +43,14 @@ from binsim_loop.cues.listener import Listener
 from binsim_loop.cues.mixture import AzimuthMixture, azimuth_grid, front_back_peaks, mixture_summary
 from binsim_loop.cues.model import CueModel, analysis_layout
 from binsim_loop.cues.presence import Listening, heard_frames, noise_energy_quantile
+from binsim_loop.cues.segregation import SegregatingListener, segregate
 
 __all__ = [
     "AzimuthMixture",
     "CueModel",
     "Listener",
     "Listening",
+    "SegregatingListener",
     "analysis_layout",
     "azimuth_grid",
     "calibrate",
@@ -62,10 +64,10 @@ __all__ = [
     "gcc_likelihood_track",
     "gcc_scores",
     "heard_frames",
-    "hrtf_on_bins",
     "hrtf_likelihood",
     "hrtf_likelihood_of_spectra",
     "hrtf_likelihood_track",
+    "hrtf_on_bins",
     "hrtf_scores",
     "hrtf_statistics",
     "itd_from_cross_spectra",
@@ -73,6 +75,7 @@ __all__ = [
     "mixture_summary",
     "noise_energy_quantile",
     "phat_cross_spectra",
+    "segregate",
     "simulate_window",
     "temper_to_resolution",
     "window_frames",

@@ -3,9 +3,13 @@
 - `ukf`: the square-root UKF as pure functions (eqs. (1)-(4));
 - `gmukf`: its Gaussian mixture, front/back hypotheses kept apart;
 - `beliefs`: the belief objects the loop runs (`SquareRootUKF`, `GaussianMixtureUKF`,
-  `ListenPrior`), each ``predict``, ``update``, ``gaussian``.
+  `ListenPrior`), each ``predict``, ``update``, ``gaussian``;
+- `association`, `bank`: several sources, a belief per source associated by JIPDA
+  (`SourceBank`, itself a belief object).
 """
 
+from binsim_loop.estimation.association import DetectionModel
+from binsim_loop.estimation.bank import BankSettings, SourceBank
 from binsim_loop.estimation.beliefs import (
     FilterSettings,
     GaussianMixtureUKF,
@@ -17,12 +21,15 @@ from binsim_loop.estimation.gmukf import Mixture, MixtureSettings
 from binsim_loop.estimation.ukf import UnscentedParams
 
 __all__ = [
+    "BankSettings",
+    "DetectionModel",
     "FilterSettings",
     "GaussianMixtureUKF",
     "ItdMeasurement",
     "ListenPrior",
     "Mixture",
     "MixtureSettings",
+    "SourceBank",
     "SquareRootUKF",
     "UnscentedParams",
 ]

@@ -23,6 +23,7 @@ from binsim_loop.planning.admissible import (
 )
 from binsim_loop.planning.goal import Goal, goal_cost
 from binsim_loop.planning.measurement import MeasurementModel
+from binsim_loop.planning.multi import plan_sources
 from binsim_loop.planning.objective import Objective
 from binsim_loop.planning.planner import (
     OptimiserSettings,
@@ -60,6 +61,7 @@ __all__ = [
     "paper_expected_entropy",
     "plan_controls",
     "plan_controls_mixture",
+    "plan_sources",
     "project_controls",
     "random_admissible_controls",
     "reward_function",

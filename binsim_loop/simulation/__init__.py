@@ -24,6 +24,7 @@ _EXPORTS = {
     "RotateToward": "binsim_loop.simulation.strategies",
     "RunRecord": "binsim_loop.simulation.records",
     "RunResult": "binsim_loop.simulation.loop",
+    "SourcesRecord": "binsim_loop.simulation.sources",
     "Static": "binsim_loop.simulation.strategies",
     "prior_from_scenario": "binsim_loop.simulation.build",
     "render_scenario": "binsim_loop.simulation.streaming",
