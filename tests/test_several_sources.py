@@ -28,6 +28,7 @@ from binsim_loop.cues import AzimuthMixture
 from binsim_loop.cues.presence import Listening
 from binsim_loop.cues.segregation import (
     NEIGHBOURHOOD,
+    cell_votes,
     coherent_cells,
     cone_groups,
     neighbourhood_statistics,
@@ -158,6 +159,27 @@ def test_the_coherent_share_of_the_cells_votes():
     assert coherent_cells(coherence, 0.4)[coherence >= np.quantile(coherence, 0.6)].all()
     coherence[0, :] = 0.97  # above ALWAYS_COHERENT, kept whatever the share
     assert coherent_cells(coherence, 0.01)[0].all()
+
+
+def test_soft_votes_are_each_cells_normalised_exponential_summed():
+    rng = np.random.default_rng(9)
+    grid = np.linspace(-np.pi, np.pi, 72, endpoint=False)
+    share = rng.uniform(0.2, 0.9, (5, 7, len(grid)))
+    voting = rng.uniform(size=(5, 7)) < 0.6
+    votes, histogram = cell_votes(share, grid, voting, sharpness=20.0)
+    expected = np.zeros(len(grid))
+    for f, b in zip(*np.nonzero(voting), strict=True):
+        weights = np.exp(20.0 * share[f, b])
+        expected += weights / weights.sum()
+    np.testing.assert_allclose(histogram, expected / voting.sum(), rtol=1e-12)
+    np.testing.assert_array_equal(votes, np.argmax(share, axis=-1))
+    # sharp enough, each cell's vote is all at its best azimuth: the counts of hard votes
+    _, sharp = cell_votes(share, grid, voting, sharpness=1e5)
+    counts = np.bincount(votes[voting], minlength=len(grid)) / voting.sum()
+    np.testing.assert_allclose(sharp, counts, atol=1e-9)
+    # a flat share spreads the vote evenly
+    _, flat = cell_votes(np.full((1, 1, len(grid)), 0.5), grid, sharpness=20.0)
+    np.testing.assert_allclose(flat, 1.0 / len(grid), rtol=1e-12)
 
 
 # --------------------------------------------------------------------------- assignment

@@ -19,14 +19,20 @@ two ears hear coherently (Faller & Merimaa, JASA 116(5), 2004), so only they vot
 1. each cell's interaural coherence and cross-spectral statistics are averaged over its
    neighbourhood (`neighbourhood_statistics`, `NEIGHBOURHOOD` frames × bins), and the most
    coherent ``coherent_share`` of the cells kept (`coherent_cells`);
-2. each kept cell votes for the azimuth where its neighbourhood's share of the binaural
-   spectrum along the interaural transfer vector is largest;
-3. the votes, a histogram on the 1° grid smoothed by `VOTE_SMOOTHING_DEG`, are split into the
-   basins of its peaks (`binsim_loop.cues.mixture.mixture_summary`, a component per basin that
+2. each kept cell votes, softly: one vote spread over the azimuths θ in proportion to
+   ``exp(κ s(θ))``, with ``s(θ)`` its neighbourhood's share of the binaural spectrum along the
+   interaural transfer vector of θ and κ = `VOTE_SHARPNESS` (`cell_votes`). A hard vote, all
+   of it for the best azimuth, piles up at ±90° in a room: at the low end of the band, where
+   the share changes little with azimuth, a cell whose interaural phase the reflections have
+   made larger than a direct sound's at its frequency has its largest share at the most
+   lateral direction, and those piles become false sources. A soft vote of such a cell
+   spreads over the side it favours; that of a cell whose share peaks sharply stays at its
+   peak;
+3. the votes' histogram on the 1° grid is split into the basins of its peaks (`binsim_loop.cues.mixture.mixture_summary`, a component per basin that
    holds ``min_share`` of the votes, none split further), and the components grouped into
    cones of confusion (`cone_groups`: a direction and its front/back mirror ``π - θ`` are one
    source's, whose front and back the HRTF's spectral detail still tells apart);
-4. every kept cell joins the group of its nearest component; a group with fewer than
+4. every kept cell joins the group of the component nearest its best azimuth; a group with fewer than
    ``min_share`` of them is dropped (scattered votes of noise);
 5. each group's pseudo-likelihood is that of its cells alone: the HRTF score of each cell's own
    statistics summed over them (each cell weighs as in a whole window, ``share / n_bins``, so a
@@ -65,6 +71,7 @@ __all__ = [
     "DEFAULT_COHERENT_SHARE",
     "DEFAULT_MIN_SHARE",
     "DEFAULT_RESOLUTION_DEG",
+    "VOTE_SHARPNESS",
     "SegregatingListener",
     "Segregation",
     "cell_votes",
@@ -78,8 +85,10 @@ __all__ = [
 DEFAULT_MIN_SHARE = 0.03
 #: Components closer than this, or this close to each other's mirror, are one cone, deg.
 DEFAULT_RESOLUTION_DEG = 10.0
-#: Standard deviation of the smoothing of the votes' histogram, deg.
+#: Standard deviation of the smoothing of a histogram of hard votes, deg.
 VOTE_SMOOTHING_DEG = 2.0
+#: κ of the soft votes (`cell_votes`): a cell's vote at θ is ∝ ``exp(κ share(θ))``.
+VOTE_SHARPNESS = 20.0
 
 #: The most coherent share of a window's cells vote and are localized (`coherent_cells`).
 DEFAULT_COHERENT_SHARE = 0.4
@@ -194,9 +203,12 @@ def cell_shares(stats: np.ndarray, model: CueModel) -> np.ndarray:
 
 
 def cell_votes(
-    share: np.ndarray, grid: np.ndarray, voting: np.ndarray | None = None
+    share: np.ndarray,
+    grid: np.ndarray,
+    voting: np.ndarray | None = None,
+    sharpness: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Each cell's vote (its best azimuth) and the smoothed histogram of the voting cells'.
+    """Each cell's vote (its best azimuth) and the histogram of the voting cells' votes.
 
     Parameters
     ----------
@@ -205,15 +217,24 @@ def cell_votes(
     grid : ndarray, shape (n_grid,), rad
     voting : ndarray, shape (n_frames, n_bins), bool, optional
         The cells whose votes are counted (default all).
+    sharpness : float, optional
+        κ of soft votes: each voting cell spreads one vote over the grid in proportion to
+        ``exp(κ share(θ))``. None: each gives its one vote to its best azimuth, and the
+        histogram is smoothed by `VOTE_SMOOTHING_DEG`.
 
     Returns
     -------
     votes : ndarray of int, shape (n_frames, n_bins)
         Grid index of each cell's largest share.
     histogram : ndarray, shape (n_grid,)
-        The votes per azimuth, smoothed on the circle, summing to one.
+        The votes per azimuth, summing to one.
     """
     votes = np.argmax(share, axis=-1)
+    if sharpness is not None:
+        counted = share.reshape(-1, len(grid)) if voting is None else share[voting]
+        spread = np.exp(sharpness * (counted - counted.max(axis=-1, keepdims=True)))
+        histogram = (spread / spread.sum(axis=-1, keepdims=True)).sum(axis=0)
+        return votes, histogram / histogram.sum()
     counted = votes.reshape(-1) if voting is None else votes[voting]
     counts = np.bincount(counted, minlength=len(grid)).astype(float)
     step = 2 * np.pi / len(grid)
@@ -271,6 +292,7 @@ def segregate(
     min_share: float = DEFAULT_MIN_SHARE,
     resolution: float = float(np.deg2rad(DEFAULT_RESOLUTION_DEG)),
     coherent_share: float = DEFAULT_COHERENT_SHARE,
+    vote_sharpness: float | None = VOTE_SHARPNESS,
 ) -> Segregation:
     """The pseudo-likelihood of each group of cells a source dominates (module docstring).
 
@@ -285,6 +307,8 @@ def segregate(
         Of `cone_groups`.
     coherent_share : float
         Of `coherent_cells`: the share of the cells that vote and are localized.
+    vote_sharpness : float or None
+        Of `cell_votes`: κ of the soft votes; None: hard votes.
 
     Returns
     -------
@@ -298,7 +322,7 @@ def segregate(
     # the coherent cells vote, each for the direction of its neighbourhood's statistics
     coherence, neighbourhood = neighbourhood_statistics(spectra)
     selected = coherent_cells(coherence, coherent_share)
-    votes, histogram = cell_votes(cell_shares(neighbourhood, model), grid, selected)
+    votes, histogram = cell_votes(cell_shares(neighbourhood, model), grid, selected, vote_sharpness)
     # one component per basin of the votes holding min_share of them, none split: the spread
     # of one source's votes is no other source
     components = mixture_summary(grid, histogram, min_weight=min_share, tolerance=1.0)
@@ -341,6 +365,8 @@ class SegregatingListener(Listener):
         Directions this close, or this close to each other's mirror, are one source's.
     coherent_share : float
         The share of a window's cells, the most coherent, that vote and are localized.
+    vote_sharpness : float or None
+        κ of each cell's soft vote (`cell_votes`); None: each cell votes for its best azimuth.
 
     Examples
     --------
@@ -358,6 +384,7 @@ class SegregatingListener(Listener):
     min_share: float = DEFAULT_MIN_SHARE
     resolution: float = float(np.deg2rad(DEFAULT_RESOLUTION_DEG))
     coherent_share: float = DEFAULT_COHERENT_SHARE
+    vote_sharpness: float | None = VOTE_SHARPNESS
 
     def __post_init__(self):
         super().__post_init__()
@@ -365,8 +392,13 @@ class SegregatingListener(Listener):
             raise ValueError("a segregating listener reads the HRTF criterion: extractor 'hrtf'")
         if not 0.0 < self.coherent_share <= 1.0:
             raise ValueError(f"coherent_share must be in (0, 1], got {self.coherent_share}")
+        if self.vote_sharpness is not None and not self.vote_sharpness > 0.0:
+            raise ValueError(f"vote_sharpness must be positive or None, got {self.vote_sharpness}")
 
     def summary(self, spectra: np.ndarray) -> tuple[AzimuthMixture, np.ndarray]:
         """The heard frames' modes, source by source, and their pseudo-likelihood."""
-        found = segregate(spectra, self.cues, self.min_share, self.resolution, self.coherent_share)
+        found = segregate(
+            spectra, self.cues, self.min_share, self.resolution, self.coherent_share,
+            self.vote_sharpness,
+        )  # fmt: skip
         return found.modes, found.likelihood
