@@ -28,12 +28,13 @@ two ears hear coherently (Faller & Merimaa, JASA 116(5), 2004), so only they vot
    lateral direction, and those piles become false sources. A soft vote of such a cell
    spreads over the side it favours; that of a cell whose share peaks sharply stays at its
    peak;
-3. the votes' histogram on the 1° grid is split into the basins of its peaks (`binsim_loop.cues.mixture.mixture_summary`, a component per basin that
-   holds ``min_share`` of the votes, none split further), and the components grouped into
-   cones of confusion (`cone_groups`: a direction and its front/back mirror ``π - θ`` are one
+3. the votes' histogram on the 1° grid is split into the basins of its peaks
+   (`binsim_loop.cues.mixture.mixture_summary`, a component per basin that holds
+   ``min_share`` of the votes, none split further), and the components grouped into cones of
+   confusion (`cone_groups`: a direction and its front/back mirror ``π - θ`` are one
    source's, whose front and back the HRTF's spectral detail still tells apart);
-4. every kept cell joins the group of the component nearest its best azimuth; a group with fewer than
-   ``min_share`` of them is dropped (scattered votes of noise);
+4. every kept cell joins the group of the component nearest its best azimuth; a group with
+   fewer than ``min_share`` of them is dropped (scattered votes of noise);
 5. each group's pseudo-likelihood is that of its cells alone: the HRTF score of each cell's own
    statistics summed over them (each cell weighs as in a whole window, ``share / n_bins``, so a
    source heard in few cells is heard with the uncertainty of few cells) mixed with the
@@ -319,7 +320,7 @@ def segregate(
     grid = model.grid
     n_bins = spectra.shape[-1]
     share = cell_shares(hrtf_statistics(spectra), model)
-    # the coherent cells vote, each for the direction of its neighbourhood's statistics
+    # the coherent cells vote, each softly over the directions its neighbourhood's statistics favour
     coherence, neighbourhood = neighbourhood_statistics(spectra)
     selected = coherent_cells(coherence, coherent_share)
     votes, histogram = cell_votes(cell_shares(neighbourhood, model), grid, selected, vote_sharpness)
