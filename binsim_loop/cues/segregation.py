@@ -233,8 +233,8 @@ def cell_votes(
     votes = np.argmax(share, axis=-1)
     if sharpness is not None:
         counted = share.reshape(-1, len(grid)) if voting is None else share[voting]
-        spread = np.exp(sharpness * (counted - counted.max(axis=-1, keepdims=True)))
-        histogram = (spread / spread.sum(axis=-1, keepdims=True)).sum(axis=0)
+        relative = counted - counted.max(axis=-1, keepdims=True)
+        histogram = likelihood_from_log(sharpness * relative).sum(axis=0)
         return votes, histogram / histogram.sum()
     counted = votes.reshape(-1) if voting is None else votes[voting]
     counts = np.bincount(counted, minlength=len(grid)).astype(float)
