@@ -1,8 +1,13 @@
-"""Filter timings: ``python benchmarks/filters.py [--repeat 2000]``.
+"""Filter timings: ``python benchmarks/filters.py [--repeat 2000] [--runs 20]``.
 
 One square-root UKF step (predict with Q, then an ITD update), and one Gaussian-mixture srUKF
 step (predict every component, Gaussian-sum update with the azimuth modes of a listen, prune,
 merge, cap) at the component counts a `listen` prior starts with and settles to; medians.
+
+The beliefs that keep all the information (`binsim_loop.estimation.exact`): every predict and
+update of ``--runs`` runs of Fig. 3's N = 7 plan from its prior (the source drawn from it),
+with the grid (``filter.grid_points``) and with 4000 particles; their median and mean, since
+an update that lays the grid again costs more than one that does not.
 """
 
 from __future__ import annotations
@@ -18,9 +23,15 @@ import numpy as np  # noqa: E402
 
 from binsim_loop.cues import AzimuthMixture  # noqa: E402
 from binsim_loop.cues.itd_model import ItdModel  # noqa: E402
-from binsim_loop.estimation import gmukf  # noqa: E402
+from binsim_loop.estimation import (  # noqa: E402
+    GridBelief,
+    ItdMeasurement,
+    ParticleBelief,
+    gmukf,  # noqa: E402
+)
 from binsim_loop.estimation.gmukf import MixtureSettings  # noqa: E402
 from binsim_loop.estimation.ukf import DEFAULT_PARAMS, predict, update  # noqa: E402
+from binsim_loop.geometry import pose_after_control, world_to_head  # noqa: E402
 
 
 def median_us(fn, repeat=2000):
@@ -82,9 +93,53 @@ def bench_gaussian_mixture(repeat=500):
         )
 
 
+def bench_exact(runs=20):
+    from binsim_loop import Gaussian, load_scenario, shipped_scenario
+    from binsim_loop.simulation.build import planner_from_scenario
+
+    scenario = load_scenario(shipped_scenario("paper_fig3.toml"), ["planner.horizon=7"])
+    prior = Gaussian(scenario.prior.mean, scenario.prior.cov)
+    controls = planner_from_scenario(scenario).plan(prior, rng=1).controls
+    model = ItdModel.woodworth(scenario.planner.head_radius_m, scenario.planner.sound_speed)
+    r = (scenario.planner.itd_noise_us * 1e-6) ** 2
+    q = 0.005  # the audio scenes' dynamic noise, so that the prediction has work to do
+    makers = {
+        f"grid {scenario.filter.grid_points}²": lambda seed: GridBelief.from_gaussian(
+            prior.mean, prior.cov, q_std_m=q
+        ),
+        "4000 particles": lambda seed: ParticleBelief.from_gaussian(
+            prior.mean, prior.cov, seed, q_std_m=q
+        ),
+    }
+    for name, make in makers.items():
+        times = {"predict": [], "update": []}
+        for seed in range(runs):
+            rng = np.random.default_rng(seed)
+            source = rng.multivariate_normal(prior.mean, prior.cov)
+            belief, pose = make(seed), np.zeros(3)
+            for u in controls:
+                pose = pose_after_control(pose, u)
+                itd = float(model.of_position(world_to_head(source, pose)))
+                z = itd + np.sqrt(r) * rng.standard_normal()
+                t0 = time.perf_counter()
+                belief = belief.predict(u)
+                t1 = time.perf_counter()
+                belief = belief.update(ItdMeasurement(z, model.of_position, r))
+                t2 = time.perf_counter()
+                times["predict"].append(t1 - t0)
+                times["update"].append(t2 - t1)
+        parts = [
+            f"{k} median {1e3 * np.median(v):.2f} ms, mean {1e3 * np.mean(v):.2f} ms"
+            for k, v in times.items()
+        ]
+        print(f"{name} step (Fig. 3 plan, {runs} runs): " + "; ".join(parts))
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=2000, help="timed calls of each srUKF step")
+    parser.add_argument("--runs", type=int, default=20, help="runs of the exact beliefs")
     args = parser.parse_args()
     bench_srukf(args.repeat)
     bench_gaussian_mixture(max(1, args.repeat // 4))
+    bench_exact(args.runs)

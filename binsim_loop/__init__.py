@@ -8,7 +8,8 @@ The public names, importable from ``binsim_loop`` directly, by task:
   `Source` playing a `NoiseSignal` or a `FileSignal` with an `Activity`, a `Listener` built
   on `calibrate`) or `ModelScene` (eq. (2)); HRIRs from `load_hrir_set`.
 - **Beliefs** (predict, update, hand off): `SquareRootUKF`, `GaussianMixtureUKF`,
-  `ListenPrior` (a model-mode measurement: `binsim_loop.estimation.ItdMeasurement`).
+  `ListenPrior` (a model-mode measurement: `binsim_loop.estimation.ItdMeasurement`), and the
+  beliefs that keep all the information, `GridBelief` and `ParticleBelief`.
 - **Planning**: `Planner`, planning from a `Gaussian` (its limits and measurement model:
   `binsim_loop.planning.ControlLimits`, `MeasurementModel` of an `ItdModel`).
 - **Strategies**: `NStep` (the planner, receding or open loop), `Static`, `Random`,
@@ -57,7 +58,9 @@ _EXPORTS = {
     "load_hrir_set": "binsim_loop.audio.sofa_io",
     # beliefs
     "GaussianMixtureUKF": "binsim_loop.estimation.beliefs",
+    "GridBelief": "binsim_loop.estimation.exact",
     "ListenPrior": "binsim_loop.estimation.beliefs",
+    "ParticleBelief": "binsim_loop.estimation.exact",
     "SquareRootUKF": "binsim_loop.estimation.beliefs",
     # planning
     "Gaussian": "binsim_loop.gaussian",

@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 TINY = {
     "render.py": (["--seconds", "0.5", "--repeats", "1", "--long", "1"], "office room, order 3"),
     "cues.py": (["--seconds", "1", "--repeats", "1"], "one closed-loop step"),
-    "filters.py": (["--repeat", "20"], "GMsrUKF step"),
+    "filters.py": (["--repeat", "20", "--runs", "1"], "4000 particles step"),
     "planner.py": (["--quick", "--reward", "paper", "--horizons", "1"], "load average at end"),
 }
 

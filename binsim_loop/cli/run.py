@@ -88,7 +88,10 @@ def _paragraph(summary: dict, scenario, steps: int, out) -> str:
     )
     whole = ""
     first, last = summary["initial_mixture_entropy_nats"], summary["final_mixture_entropy_nats"]
-    if abs(first - summary["initial_entropy_nats"]) > 1e-6:  # it started as a mixture
+    if "final_belief_entropy_nats" in summary:  # a grid or particles: their own entropy
+        own = summary["initial_belief_entropy_nats"], summary["final_belief_entropy_nats"]
+        whole = f" (the {summary['belief']} belief's own: {own[0]:.2f} to {own[1]:.2f})"
+    elif abs(first - summary["initial_entropy_nats"]) > 1e-6:  # it started as a mixture
         whole = f" (the whole mixture's, moment-matched: {first:.2f} to {last:.2f})"
     return (
         f"{scenario.name}: {steps} steps of {scenario.run.dt:g} s in {scenario.run.measurement} "

@@ -101,7 +101,7 @@ class Listener:
         if np.count_nonzero(heard) < fewest:
             return Listening(heard, times)
         modes, p = self.summary(spectra if heard.all() else spectra[heard])
-        return Listening(heard, times, modes, p)
+        return Listening(heard, times, modes, p, cues.grid)
 
     def summary(self, spectra: np.ndarray) -> tuple[AzimuthMixture, np.ndarray]:
         """The pseudo-likelihood of the heard frames and its mixture summary.

@@ -317,12 +317,15 @@ class Listening:
         heard the source (`min_heard_frames`): the belief is then not updated.
     likelihood : ndarray, shape (n_grid,), or None
         That pseudo-likelihood (sums to 1), or None.
+    azimuths : ndarray, shape (n_grid,), rad, or None
+        The grid it is on (the listener's, `binsim_loop.cues.mixture.azimuth_grid`).
     """
 
     heard: np.ndarray
     frame_times_s: np.ndarray
     modes: object | None = None
     likelihood: np.ndarray | None = None
+    azimuths: np.ndarray | None = None
 
     @property
     def updates(self) -> bool:

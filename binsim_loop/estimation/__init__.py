@@ -4,6 +4,8 @@
 - `gmukf`: its Gaussian mixture, front/back hypotheses kept apart;
 - `beliefs`: the belief objects the loop runs (`SquareRootUKF`, `GaussianMixtureUKF`,
   `ListenPrior`), each ``predict``, ``update``, ``gaussian``;
+- `exact`: beliefs that keep all the information (`GridBelief`, `ParticleBelief`), the same
+  protocol;
 - `association`, `bank`: several sources, a belief per source associated by JIPDA
   (`SourceBank`, itself a belief object).
 """
@@ -17,6 +19,12 @@ from binsim_loop.estimation.beliefs import (
     ListenPrior,
     SquareRootUKF,
 )
+from binsim_loop.estimation.exact import (
+    GridBelief,
+    GridSettings,
+    ParticleBelief,
+    ParticleSettings,
+)
 from binsim_loop.estimation.gmukf import Mixture, MixtureSettings
 from binsim_loop.estimation.ukf import UnscentedParams
 
@@ -25,10 +33,14 @@ __all__ = [
     "DetectionModel",
     "FilterSettings",
     "GaussianMixtureUKF",
+    "GridBelief",
+    "GridSettings",
     "ItdMeasurement",
     "ListenPrior",
     "Mixture",
     "MixtureSettings",
+    "ParticleBelief",
+    "ParticleSettings",
     "SourceBank",
     "SquareRootUKF",
     "UnscentedParams",

@@ -218,6 +218,11 @@ def _check_together(s: Scenario) -> None:
             f"tracking.count: {s.tracking.count} sources known, but the scene has "
             f"{len(s.sources)} [[sources]] tables"
         )
+    if s.sources is not None and s.filter.kind != "gmukf":
+        raise ScenarioError(
+            f'filter.kind: "{s.filter.kind}" holds one source; [[sources]] are tracked by a bank '
+            'of Gaussian mixtures (filter.kind = "gmukf")'
+        )
     if s.cues.center_hz is not None or s.cues.bandwidth_hz is not None:
         center, width = s.cue_band
         if center - width / 2 <= 0 or center + width / 2 >= s.audio.fs / 2:

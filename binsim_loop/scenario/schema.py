@@ -400,8 +400,25 @@ class PlannerConfig:
 
 @dataclass(frozen=True)
 class FilterConfig:
-    """``[filter]``: the (Gaussian-mixture) square-root UKF."""
+    """``[filter]``: the belief on the source: the (Gaussian-mixture) srUKF, a grid, particles."""
 
+    kind: str = _key(
+        '"gmukf": the square-root UKF (a Gaussian mixture of them in audio mode); "grid": the '
+        'posterior on a grid that follows it; "particle": SIR particles',
+        "gmukf",
+        choice_check("gmukf", "grid", "particle"),
+    )
+    grid_points: int = _key(
+        "grid points per axis (filter.kind = grid)", 121, integer_check(16, 1001)
+    )
+    particles: int = _key(
+        "particle count (filter.kind = particle)", 4000, integer_check(100, 10**6)
+    )
+    resample_below: float = _key(
+        "resample the particles when their effective size falls below this share of them",
+        0.5,
+        number_check(0, 1, lo_open=True),
+    )
     q_std_m: float = _key(
         "dynamic noise of eq. (1), per step and axis", 0.005, number_check(0, 10), "m"
     )

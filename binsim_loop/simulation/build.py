@@ -36,6 +36,13 @@ from binsim_loop.estimation.beliefs import (
     ListenPrior,
     SquareRootUKF,
 )
+from binsim_loop.estimation.exact import (
+    GridBelief,
+    GridSettings,
+    ParticleBelief,
+    ParticleSettings,
+    belief_seed,
+)
 from binsim_loop.estimation.gmukf import MixtureSettings
 from binsim_loop.estimation.ukf import UnscentedParams
 from binsim_loop.gaussian import Gaussian
@@ -373,11 +380,15 @@ def prior_from_scenario(scenario: Scenario):
 
     Returns
     -------
-    SquareRootUKF, GaussianMixtureUKF, ListenPrior or SourceBank
-        Model mode: one srUKF. Audio mode: a one-component GMsrUKF, or a listen prior; with
-        ``[[sources]]``, a bank of them (`bank_settings`), empty until a window is heard.
+    SquareRootUKF, GaussianMixtureUKF, ListenPrior, SourceBank, GridBelief or ParticleBelief
+        ``filter.kind = "gmukf"``: in model mode one srUKF; in audio mode a one-component
+        GMsrUKF, or a listen prior; with ``[[sources]]``, a bank of them (`bank_settings`),
+        empty until a window is heard. ``"grid"`` or ``"particle"``: that belief
+        (`_exact_prior`).
     """
     f, prior = scenario.filter, scenario.prior
+    if f.kind != "gmukf":
+        return _exact_prior(scenario)
     params = unscented_params(scenario)
     if scenario.run.measurement == "model":
         return SquareRootUKF.from_gaussian(prior.mean, prior.cov, FilterSettings(f.q_std_m, params))
@@ -389,6 +400,28 @@ def prior_from_scenario(scenario: Scenario):
     if prior.kind == "listen":
         return ListenPrior(prior.range_m, prior.n_ranges, **settings)
     return GaussianMixtureUKF.from_gaussian(prior.mean, prior.cov, **settings)
+
+
+def _exact_prior(scenario: Scenario):
+    """The grid or particle belief of ``filter.kind`` (`binsim_loop.estimation.exact`).
+
+    The prior of ``[prior]``: its Gaussian, or (``prior.kind = "listen"``, audio mode) uniform
+    in azimuth and range; the particles draw from the run's seed (`belief_seed`).
+    """
+    f, prior = scenario.filter, scenario.prior
+    handoff = "moment_matched" if scenario.run.measurement == "model" else f.handoff
+    options = {"q_std_m": f.q_std_m, "handoff": handoff}
+    listen = scenario.run.measurement == "audio" and prior.kind == "listen"
+    if f.kind == "grid":
+        options["settings"] = GridSettings(points=f.grid_points)
+        if listen:
+            return GridBelief.listen_prior(prior.range_m, **options)
+        return GridBelief.from_gaussian(prior.mean, prior.cov, **options)
+    options["settings"] = ParticleSettings(f.particles, f.resample_below)
+    seed = belief_seed(scenario.seed)
+    if listen:
+        return ParticleBelief.listen_prior(seed, prior.range_m, **options)
+    return ParticleBelief.from_gaussian(prior.mean, prior.cov, seed, **options)
 
 
 def bank_settings(scenario: Scenario) -> BankSettings:

@@ -214,6 +214,7 @@ def simulate(
         mean, cov, mixture = handoff.mean, handoff.cov, belief.mixture
         if sources is not None:
             sources.add(pose, belief)
+        window["belief_entropy"] = getattr(belief, "entropy", None)
         if k == steps:
             log.add(t, pose, mean, cov, mixture=mixture, **window)
             break
@@ -241,6 +242,7 @@ def simulate(
         goal_world=scene.goal_world,
         goal_tolerance_m=scene.goal_tolerance_m,
         sources=None if sources is None else sources.build(),
+        belief=getattr(belief, "kind", "gmukf"),
     )
     if not hasattr(hearing, "ears"):
         return RunResult(record)

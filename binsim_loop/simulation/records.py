@@ -75,7 +75,11 @@ STEP_COLUMNS = [
 LISTENING_COLUMNS = ["heard_share", "updated", "playing_share"]
 
 #: Version of the saved schema (``runs/*.json``); a saved run of another version is recomputed.
-SCHEMA = 3
+SCHEMA = 4
+
+#: ``filter.kind`` of the beliefs that keep all the information: their records report the
+#: belief's own entropy beside that of its Gaussians (``belief_entropy_nats``).
+EXACT_BELIEFS = ("grid", "particle")
 
 
 class RecordError(ValueError):
@@ -188,6 +192,7 @@ _ARRAYS = {
     "planner_ms": ((), float),
     "components": ((), int),
     "mixture_entropy": ((), float),
+    "belief_entropy": ((), float),
     "heard_share": ((), float),
     "updated": ((), bool),
     "playing_share": ((), float),
@@ -246,6 +251,11 @@ class RunRecord:
         to "no window analysed" when left out.
     source_world : ndarray, shape (2,), m
         The true source.
+    belief_entropy : ndarray, shape (K+1,), nats, optional
+        The belief's own entropy (a grid's or particles', `EXACT_BELIEFS`); left out, that of
+        ``entropy`` (a Gaussian's).
+    belief : str
+        ``filter.kind`` of the belief that ran.
     wall_s : float, s
         Time the run took.
     identity : RunIdentity or None
@@ -283,6 +293,8 @@ class RunRecord:
     components: np.ndarray
     mixture_entropy: np.ndarray
     source_world: np.ndarray
+    belief_entropy: np.ndarray | None = None
+    belief: str = "gmukf"
     heard_share: np.ndarray | None = None
     updated: np.ndarray | None = None
     playing_share: np.ndarray | None = None
@@ -301,6 +313,8 @@ class RunRecord:
         for name, fill in _LISTENING_DEFAULTS.items():  # a record built without them
             if getattr(self, name) is None:
                 object.__setattr__(self, name, np.full(n, fill))
+        if self.belief_entropy is None:  # a Gaussian belief: its entropy is its Gaussian's
+            object.__setattr__(self, "belief_entropy", np.array(self.entropy, dtype=float))
         n = None
         for name, (shape, dtype) in _ARRAYS.items():
             array = np.array(getattr(self, name), dtype=dtype)
@@ -426,14 +440,16 @@ class RunRecord:
         sources their columns (`SourcesRecord.step_columns`).
         """
         listening = LISTENING_COLUMNS if self.reports_listening else []
+        exact = ["belief_entropy_nats"] if self.belief in EXACT_BELIEFS else []
         goal = ["goal_distance_m"] if self.goal_world is not None else []
         sources = [] if self.sources is None else self.sources.step_columns()
-        return STEP_COLUMNS + listening + goal + sources
+        return STEP_COLUMNS + listening + exact + goal + sources
 
     def step_rows(self) -> list[list]:
         """The rows of ``steps.csv`` (`step_columns`), degrees at the edge (NaN: not defined)."""
         goal = self.goal_distance_m
         listening = self.reports_listening
+        exact = self.belief in EXACT_BELIEFS
         rows = []
         for k in range(len(self.t_s)):
             row = [
@@ -461,6 +477,8 @@ class RunRecord:
                     int(self.updated[k]),
                     float(self.playing_share[k]),
                 ]
+            if exact:
+                row.append(float(self.belief_entropy[k]))
             rows.append(row + ([] if goal is None else [float(goal[k])]))
         if self.sources is not None:
             for row, extra in zip(rows, self.sources.step_rows(), strict=True):
@@ -487,12 +505,20 @@ class RunRecord:
 
     def summary(self) -> dict:
         """``summary.json``'s outcome: final error and entropies, front/back, timing."""
+        exact = {}
+        if self.belief in EXACT_BELIEFS:
+            exact = {
+                "final_belief_entropy_nats": float(self.belief_entropy[-1]),
+                "initial_belief_entropy_nats": float(self.belief_entropy[0]),
+            }
         return {
+            "belief": self.belief,
             "final_error_m": self.final_error_m,
             "final_entropy_nats": self.final_entropy,
             "initial_entropy_nats": float(self.entropy[0]),
             "final_mixture_entropy_nats": float(self.mixture_entropy[-1]),
             "initial_mixture_entropy_nats": float(self.mixture_entropy[0]),
+            **exact,
             "front_back_correct": self.front_back_correct,
             "final_estimate_world": self.estimate_world[-1].tolist(),
             "planner_ms_median": self.planner_ms_median,
@@ -521,6 +547,7 @@ class RunRecord:
         """Plain JSON types (lists of floats; NaN stays NaN)."""
         out = {name: getattr(self, name).tolist() for name in _ARRAYS}
         out["source_world"] = self.source_world.tolist()
+        out["belief"] = self.belief
         out["wall_s"] = float(self.wall_s)
         out["identity"] = None if self.identity is None else self.identity.to_json()
         out["extra"] = self.extra
@@ -553,6 +580,7 @@ class RunRecord:
             return cls(
                 **{name: data[name] for name in _ARRAYS},
                 source_world=data["source_world"],
+                belief=str(data["belief"]),
                 wall_s=float(data["wall_s"]),
                 identity=None if identity is None else RunIdentity.from_json(identity),
                 extra=dict(data["extra"]),
@@ -627,6 +655,7 @@ class StepLog:
         heard_share: float = float("nan"),
         updated: bool = False,
         playing: float = float("nan"),
+        belief_entropy: float | None = None,
     ) -> None:
         """Log the state at a step (the belief in the head frame of ``pose``) and its decision.
 
@@ -655,6 +684,8 @@ class StepLog:
             Whether that window (or model measurement) updated the belief.
         playing : float
             Share of that window during which the source's direct sound reached the head.
+        belief_entropy : float, nats, optional
+            The belief's own entropy (a grid's or particles'); None: that of ``cov``.
         """
         from binsim_loop.estimation import gmukf
 
@@ -678,6 +709,9 @@ class StepLog:
             "planner_ms": float(ms),
             "components": components,
             "mixture_entropy": float(ukf.gaussian_entropy(mixture_cov)),
+            "belief_entropy": float(
+                ukf.gaussian_entropy(cov) if belief_entropy is None else belief_entropy
+            ),
             "heard_share": float(heard_share),
             "updated": bool(updated),
             "playing_share": float(playing),
@@ -708,6 +742,7 @@ class StepLog:
         goal_world: np.ndarray | None = None,
         goal_tolerance_m: float = 0.1,
         sources: SourcesRecord | None = None,
+        belief: str = "gmukf",
     ) -> RunRecord:
         """The `RunRecord` of the steps logged, with the run's facts (see `RunRecord`)."""
         likelihood = None
@@ -728,4 +763,5 @@ class StepLog:
             goal_world=None if goal_world is None else np.array(goal_world, dtype=float),
             goal_tolerance_m=float(goal_tolerance_m),
             sources=sources,
+            belief=belief,
         )

@@ -1,0 +1,261 @@
+"""The grid and particle beliefs against exact answers: the Kalman filter, a fixed-grid Bayes."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from binsim_loop import load_scenario, run_scenario, shipped_scenario
+from binsim_loop.cli import main
+from binsim_loop.cues.itd_model import ItdModel
+from binsim_loop.cues.presence import Listening
+from binsim_loop.estimation import GridBelief, ItdMeasurement, ParticleBelief
+from binsim_loop.estimation.exact import Frame, log_likelihood
+from binsim_loop.gaussian import Gaussian
+from binsim_loop.geometry import azimuth, pose_after_control, rotation, world_to_head
+from binsim_loop.planning import Planner
+from binsim_loop.simulation.build import planner_from_scenario
+
+M0 = np.array([1.0, 1.5])
+P0 = np.array([[0.3, 0.1], [0.1, 0.2]])
+Q_STD = 0.02
+R_STD = 0.1
+
+
+def kalman_entropy(p):
+    return 0.5 * np.log(np.linalg.det(2 * np.pi * np.e * p))
+
+
+def linear_run(seed, make):
+    """10 steps of a linear-Gaussian problem: the belief's entropy and mean, and the KF's."""
+    rng = np.random.default_rng(seed)
+    belief = make(seed)
+    m, p = M0.copy(), P0.copy()
+    x = rng.multivariate_normal(M0, P0)
+    for k in range(10):
+        u = np.array([0.05, -0.02, 0.3 * (-1) ** k])
+        rot = rotation(u[2]).T
+        m, p, x = rot @ (m - u[:2]), rot @ p @ rot.T + Q_STD**2 * np.eye(2), rot @ (x - u[:2])
+        c = np.array([np.cos(0.7 * k), np.sin(0.7 * k)])
+        z = c @ x + R_STD * rng.standard_normal()
+        s = c @ p @ c + R_STD**2
+        gain = p @ c / s
+        m, p = m + gain * (z - c @ m), p - np.outer(gain, gain) * s
+        belief = belief.predict(u).update(ItdMeasurement(z, lambda pts, c=c: pts @ c, R_STD**2))
+    return belief, m, p
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_grid_is_the_kalman_filter_in_a_linear_gaussian_case(seed):
+    belief, m, p = linear_run(seed, lambda s: GridBelief.from_gaussian(M0, P0, q_std_m=Q_STD))
+    assert abs(belief.entropy - kalman_entropy(p)) < 0.01
+    np.testing.assert_allclose(belief.mean, m, atol=2e-3)
+    np.testing.assert_allclose(belief.cov, p, rtol=0.02, atol=1e-5)
+
+
+def test_particles_are_the_kalman_filter_in_a_linear_gaussian_case():
+    def make(seed):
+        return ParticleBelief.from_gaussian(M0, P0, seed, q_std_m=Q_STD)
+
+    errors = []
+    for seed in range(20):
+        belief, m, p = linear_run(seed, make)
+        errors.append(belief.entropy - kalman_entropy(p))
+        d = belief.mean - m
+        assert np.sqrt(d @ np.linalg.solve(p, d)) < 0.5  # Monte Carlo error, in posterior σ
+    assert abs(np.mean(errors)) < 0.05
+    assert np.max(np.abs(errors)) < 0.2  # one run: Monte Carlo error of 4000 particles
+
+
+def test_particle_entropy_estimate_against_a_known_density():
+    rng = np.random.default_rng(0)
+    cov = np.array([[0.3, 0.1], [0.1, 0.2]])
+    exact = kalman_entropy(cov)
+    points = rng.multivariate_normal([1.0, -1.0], cov, 4000)
+    equal = ParticleBelief(points, np.full(4000, 1 / 4000), np.random.SeedSequence(1))
+    assert abs(equal.entropy - exact) < 0.03
+    # the same density by importance weights from a wider one
+    wide = rng.multivariate_normal([1.0, -1.0], 2 * cov, 4000)
+    d = wide - [1.0, -1.0]
+    inv = np.linalg.inv(cov) - np.linalg.inv(2 * cov)
+    log_w = -0.5 * np.einsum("ni,ij,nj->n", d, inv, d)
+    w = np.exp(log_w - log_w.max())
+    weighted = ParticleBelief(wide, w / w.sum(), np.random.SeedSequence(1))
+    assert abs(weighted.entropy - exact) < 0.05
+
+
+def test_grid_prediction_is_the_rigid_motion_and_the_blur_of_q():
+    mean, cov = np.array([0.4, 1.8]), np.array([[0.05, 0.01], [0.01, 0.02]])
+    belief = GridBelief.from_gaussian(mean, cov, q_std_m=0.03)
+    u = np.array([0.1, -0.05, 0.4])
+    moved = belief.predict(u)
+    rot = rotation(u[2]).T
+    np.testing.assert_allclose(moved.mean, rot @ (mean - u[:2]), atol=1e-9)
+    np.testing.assert_allclose(moved.cov, rot @ cov @ rot.T + 0.03**2 * np.eye(2), rtol=2e-3)
+
+
+def test_frame_maps_like_the_poses_of_the_head():
+    pose, frame = np.zeros(3), Frame()
+    points = np.array([[0.3, 2.0], [-1.0, 0.5]])
+    for u in ([0.1, 0.0, 0.2], [0.0, 0.1, -0.5], [0.05, 0.05, 0.1]):
+        pose, frame = pose_after_control(pose, np.array(u)), frame.moved(np.array(u))
+    np.testing.assert_allclose(frame.to_head(points), world_to_head(points, pose), atol=1e-12)
+    np.testing.assert_allclose(frame.to_start(frame.to_head(points)), points, atol=1e-12)
+
+
+def test_audio_likelihood_is_the_pseudo_likelihood_at_each_azimuth():
+    grid = np.deg2rad(np.arange(-180.0, 180.0, 1.0))
+    p = np.exp(-0.5 * ((grid - 0.6) / 0.1) ** 2) + 1e-3
+    p /= p.sum()
+    listening = Listening(np.ones(5, bool), np.arange(5) * 0.02, object(), p, grid)
+    r = np.array([0.7, 2.0, 3.1])
+    theta = grid[[10, 200, 359]]
+    points = np.column_stack([-r * np.sin(theta), r * np.cos(theta)])  # θ = -atan2(y, z)
+    np.testing.assert_allclose(log_likelihood(listening, points), np.log(p[[10, 200, 359]]))
+    between = np.array(
+        [[-np.sin(grid[359] + 0.5 * np.deg2rad(1)), np.cos(grid[359] + 0.5 * np.deg2rad(1))]]
+    )
+    assert np.isclose(np.exp(log_likelihood(listening, between))[0], 0.5 * (p[359] + p[0]))
+
+
+def test_a_grid_listen_prior_locates_a_source_from_azimuths_seen_from_two_places():
+    grid = np.deg2rad(np.arange(-180.0, 180.0, 1.0))
+    source = np.array([-1.0, 2.0])  # F_0, to the right-front: θ ≈ 26.6°
+    belief = GridBelief.listen_prior((0.5, 5.0))
+    pose = np.zeros(3)
+    for u in (None, [0.4, 0.0, 0.0], [0.4, 0.0, 0.0], [0.0, 0.4, 0.0]):
+        if u is not None:
+            pose, belief = pose_after_control(pose, np.array(u)), belief.predict(np.array(u))
+        x = world_to_head(source, pose)
+        theta = azimuth(x[0], x[1])
+        lik = np.exp(-0.5 * (np.angle(np.exp(1j * (grid - theta))) / np.deg2rad(2)) ** 2)
+        listening = Listening(
+            np.ones(5, bool), np.arange(5) * 0.02, object(), lik / lik.sum(), grid
+        )
+        belief = belief.update(listening)
+    truth_head = world_to_head(source, pose)
+    assert np.hypot(*(belief.gaussian().mean - truth_head)) < 0.15
+    assert belief.entropy < GridBelief.listen_prior((0.5, 5.0)).entropy - 5
+
+
+# -- model mode, Fig. 3: the grid against an independent fixed grid ------------------------------
+
+
+def fixed_grid_bayes(prior, poses, zs, model, r, q):
+    """The posterior's entropy on a fixed grid over the prior's axes, Q by the FFT."""
+    var, axes = np.linalg.eigh(prior.cov)
+    n = (401, 601)
+    half = 6.5 * np.sqrt(var)
+    a = np.linspace(-half[0], half[0], n[0])
+    b = np.linspace(-half[1], half[1], n[1])
+    local = np.stack(np.meshgrid(a, b, indexing="ij"), axis=-1)
+    points = prior.mean + local @ axes.T
+    cell = (a[1] - a[0]) * (b[1] - b[0])
+    log_p = -0.5 * np.sum(local**2 / var, axis=-1)
+    pad = [(m, m) for m in (n[0] // 2, n[1] // 2)]
+    wa = 2 * np.pi * np.fft.fftfreq(2 * (n[0] // 2) + n[0], a[1] - a[0])
+    wb = 2 * np.pi * np.fft.fftfreq(2 * (n[1] // 2) + n[1], b[1] - b[0])
+    transfer = np.exp(-0.5 * q**2 * (wa[:, None] ** 2 + wb[None, :] ** 2))
+    for pose, z in zip(poses, zs, strict=True):
+        p = np.exp(log_p - log_p.max())
+        p = np.real(np.fft.ifft2(np.fft.fft2(np.pad(p, pad)) * transfer))
+        p = np.maximum(p[pad[0][0] : -pad[0][1], pad[1][0] : -pad[1][1]], 1e-300)
+        h = model.of_position(world_to_head(points, pose))
+        log_p = np.log(p) - 0.5 * (z - h) ** 2 / r
+    p = np.exp(log_p - log_p.max())
+    p /= p.sum()
+    p = p[p > 0]
+    return float(-np.sum(p * np.log(p)) + np.log(cell))
+
+
+@pytest.mark.slow
+def test_grid_reaches_the_exact_entropy_of_fig3s_seven_step_plan():
+    scenario = load_scenario(shipped_scenario("paper_fig3.toml"), ["planner.horizon=7"])
+    prior = Gaussian(scenario.prior.mean, scenario.prior.cov)
+    planner = planner_from_scenario(scenario)
+    controls = planner.plan(prior, rng=1).controls
+    model = ItdModel.woodworth(scenario.planner.head_radius_m, scenario.planner.sound_speed)
+    r = (scenario.planner.itd_noise_us * 1e-6) ** 2
+    q = scenario.filter.q_std_m
+    ours, exact = [], []
+    for seed in range(60):
+        rng = np.random.default_rng(seed)
+        source = rng.multivariate_normal(prior.mean, prior.cov)  # F_0
+        belief = GridBelief.from_gaussian(prior.mean, prior.cov, q_std_m=q)
+        pose, poses, zs = np.zeros(3), [], []
+        for u in controls:
+            pose = pose_after_control(pose, u)
+            source = source + q * rng.standard_normal(2)  # eq. (1): the state's own noise
+            z = (
+                float(model.of_position(world_to_head(source, pose)))
+                + np.sqrt(r) * rng.standard_normal()
+            )
+            belief = belief.predict(u).update(ItdMeasurement(z, model.of_position, r))
+            poses.append(pose)
+            zs.append(z)
+        ours.append(belief.entropy)
+        exact.append(fixed_grid_bayes(prior, poses, zs, model, r, q))
+    diff = np.array(ours) - np.array(exact)
+    assert abs(diff.mean()) < 0.05
+    assert np.median(np.abs(diff)) < 0.01  # most runs agree closely; a source near the head
+    # collapses the posterior to millimetres, where the two grids differ most
+
+
+# -- through the loop ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", ["grid", "particle"])
+def test_a_scenario_runs_with_each_exact_belief_and_says_so(kind, tmp_path):
+    overrides = [f"filter.kind={kind}", "run.steps=4"]
+    scenario = load_scenario(shipped_scenario("paper_fig3.toml"), overrides)
+    record = run_scenario(scenario).record
+    assert record.belief == kind
+    assert "belief_entropy_nats" in record.step_columns
+    summary = record.summary()
+    assert summary["belief"] == kind
+    assert summary["final_belief_entropy_nats"] == record.belief_entropy[-1]
+    # the Gaussian with the whole covariance bounds the belief's own entropy from above
+    slack = 0.0 if kind == "grid" else 0.05  # the particles' entropy is an estimate
+    assert np.all(record.belief_entropy <= record.mixture_entropy + slack)
+    assert record.belief_entropy[-1] < record.belief_entropy[0] - 0.5
+    again = run_scenario(scenario).record
+    np.testing.assert_array_equal(again.belief_entropy, record.belief_entropy)
+
+
+def test_a_gaussian_belief_reports_no_extra_column():
+    scenario = load_scenario(shipped_scenario("paper_fig3.toml"), ["run.steps=2"])
+    record = run_scenario(scenario).record
+    assert record.belief == "gmukf"
+    assert "belief_entropy_nats" not in record.step_columns
+    np.testing.assert_array_equal(record.belief_entropy, record.entropy)
+
+
+def test_run_writes_the_belief_in_its_outputs(tmp_path):
+    out = tmp_path / "out"
+    path = str(shipped_scenario("paper_fig3.toml"))
+    assert (
+        main(["run", path, "--out", str(out), "--set", "filter.kind=grid", "--set", "run.steps=2"])
+        == 0
+    )
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["belief"] == "grid"
+    with open(out / "steps.csv") as f:
+        header = next(csv.reader(f))
+    assert header[-1] == "belief_entropy_nats"
+
+
+def test_several_sources_need_the_gaussian_mixture(capsys, tmp_path):
+    path = str(shipped_scenario("two_talkers.toml"))
+    argv = ["run", path, "--out", str(tmp_path / "out"), "--set", "filter.kind=grid"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert "filter.kind" in err and "[[sources]]" in err
+
+
+def test_planner_plans_from_the_grid_hand_off():
+    belief = GridBelief.from_gaussian([1.06, 1.06], [[0.126, 0.124], [0.124, 0.126]])
+    plan = Planner(horizon=2).plan(belief.gaussian(), rng=0)
+    assert plan.controls.shape == (2, 3)
+    assert np.isfinite(plan.expected_entropy)
