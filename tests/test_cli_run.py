@@ -74,9 +74,9 @@ def test_paired_differences_against_numpy():
     from binsim_loop.simulation.figures import paired_differences
 
     rng = np.random.default_rng(3)
-    a = [SimpleNamespace(seed=s, entropy=rng.normal(size=8)) for s in range(50)]
-    b = [SimpleNamespace(seed=s, entropy=rng.normal(size=8)) for s in range(50)]
-    d = np.array([x.entropy[7] - y.entropy[7] for x, y in zip(a, b, strict=True)])
+    a = [SimpleNamespace(seed=s, belief_entropy=rng.normal(size=8)) for s in range(50)]
+    b = [SimpleNamespace(seed=s, belief_entropy=rng.normal(size=8)) for s in range(50)]
+    d = np.array([x.belief_entropy[7] - y.belief_entropy[7] for x, y in zip(a, b, strict=True)])
     got = paired_differences(a, b, 7)
     assert got["mean_nats"] == pytest.approx(d.mean())
     assert got["ci95_nats"] == pytest.approx(1.959964 * d.std(ddof=1) / np.sqrt(50), rel=1e-6)
@@ -87,12 +87,12 @@ def test_paired_differences_against_numpy():
 def test_fig3_tables_against_numpy():
     rng = np.random.default_rng(0)
     by_label = {
-        f"fig3_{k}": [SimpleNamespace(seed=s, entropy=rng.normal(size=8)) for s in range(9)]
+        f"fig3_{k}": [SimpleNamespace(seed=s, belief_entropy=rng.normal(size=8)) for s in range(9)]
         for k in FIG3_CONFIGS
     }
     (_, run_rows), (_, stat_rows) = fig3_tables(by_label)
     assert len(run_rows) == 27
-    h = np.array([r.entropy for r in by_label["fig3_N2"]])
+    h = np.array([r.belief_entropy for r in by_label["fig3_N2"]])
     row = next(r for r in stat_rows if r[0] == "fig3_N2" and r[1] == 5)
     assert row[2] == pytest.approx(h[:, 5].mean()) and row[5] == pytest.approx(np.median(h[:, 5]))
 
@@ -171,6 +171,42 @@ def test_figures_command_writes_every_figure_and_its_data(tmp_path, capsys):
     assert "18 read from disk" in said
     again = json.loads((out / "figures.json").read_text())["this_call"]
     assert again["fig3"] == {**again["fig3"], "runs_computed": 0, "compute_s": 0.0, "runs_read": 18}
+
+
+@pytest.mark.slow
+def test_figures_with_the_grid_belief_pair_it_with_the_srukf(tmp_path, capsys):
+    out = tmp_path / "figs"
+    argv = ["figures", "--out", str(out), "--runs", "3", "--jobs", "2", "--rewards", "filter"]
+    assert main([*argv, "--fig3-filters", "grid,gmukf"]) == 0
+    said = capsys.readouterr().out
+    assert "reward filter, grid belief:" in said and "reward filter, gmukf belief:" in said
+    saved = {}
+    for path in (out / "runs").glob("fig3_*.json"):
+        record = load_saved(path)
+        saved.setdefault(record.label, []).append(record)
+    assert {r.belief for r in saved["fig3_grid_filter_N1"]} == {"grid"}
+    assert {r.belief for r in saved["fig3_filter_N1"]} == {"gmukf"}
+    pairs = list(csv.DictReader((out / "fig3_paired_differences.csv").read_text().splitlines()))
+    row = next(
+        p
+        for p in pairs
+        if p["group"] == "grid - gmukf" and p["pair"] == "filter N2" and p["k"] == "7"
+    )
+    grid = sorted(saved["fig3_grid_filter_N2"], key=lambda r: r.seed)
+    srukf = sorted(saved["fig3_filter_N2"], key=lambda r: r.seed)
+    d = [g.belief_entropy[7] - s.belief_entropy[7] for g, s in zip(grid, srukf, strict=True)]
+    assert float(row["mean_difference_nats"]) == pytest.approx(np.mean(d), abs=1e-12)
+    figures = json.loads((out / "figures.json").read_text())
+    assert figures["fig3_filters"] == ["gmukf", "grid"]
+    predictions = list(csv.DictReader((out / "fig3_predictions.csv").read_text().splitlines()))
+    assert {p["reward"] for p in predictions} == {"filter", "filter (grid)"}
+
+
+def test_figures_refuses_an_unknown_belief(tmp_path, capsys):
+    argv = ["figures", "--out", str(tmp_path / "f"), "--fig3-filters", "gmukf,kalman"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "--fig3-filters" in err and err.count("\n") == 1
 
 
 def test_a_run_nearing_the_source_is_scaled_down_not_clipped():

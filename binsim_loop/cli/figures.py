@@ -16,6 +16,7 @@ from binsim_loop.simulation.batch import run_batch
 from binsim_loop.simulation.figures import (
     FIG2_HORIZONS,
     FIG3_CONFIGS,
+    FIG3_FILTERS,
     FIG3_REWARDS,
     fig2_jobs,
     fig2_tables,
@@ -59,6 +60,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="Fig. 3 under these planner rewards (default paper,filter)",
     )
     parser.add_argument(
+        "--fig3-filters",
+        default="gmukf",
+        help="Fig. 3 with these beliefs (filter.kind): gmukf (the paper's srUKF), grid, "
+        "particle; default gmukf",
+    )
+    parser.add_argument(
         "--fig3-truth",
         default="prior",
         metavar="prior|source",
@@ -94,23 +101,41 @@ def _predictor(truth: str):
     return predict
 
 
-def _fig3_summary(by_label: dict, rewards) -> tuple[dict, list[list]]:
-    """The k = 7 means and the paired differences (95 % CIs) that figures.json reports."""
+def _fig3_summary(by_label: dict, rewards, filters=FIG3_FILTERS[:1]) -> tuple[dict, list[list]]:
+    """The k = 7 means and the paired differences (95 % CIs) that figures.json reports.
+
+    Per belief and reward: N = 7 against N = 1 and 2, and N = 2 against N = 1 (group
+    ``"paper"``, or ``"paper (grid)"`` for another belief); the second reward against the
+    first; another belief against the srUKF (group ``"grid - gmukf"``, per reward and N).
+    """
     means = {
-        label: float(np.mean([r.entropy[-1] for r in recs])) for label, recs in by_label.items()
+        label: float(np.mean([r.belief_entropy[-1] for r in recs]))
+        for label, recs in by_label.items()
     }
     pairs = []
-    for reward in rewards:
-        label = {c: fig3_label(reward, c) for c in FIG3_CONFIGS}
+    for belief in filters:
+        tag = "" if belief == FIG3_FILTERS[0] else f" ({belief})"
+        for reward in rewards:
+            label = {c: fig3_label(reward, c, belief) for c in FIG3_CONFIGS}
+            pairs += [
+                (reward + tag, "N7_open_loop - N1", label["N7_open_loop"], label["N1"]),
+                (reward + tag, "N7_open_loop - N2", label["N7_open_loop"], label["N2"]),
+                (reward + tag, "N2 - N1", label["N2"], label["N1"]),
+            ]
+        if len(rewards) > 1:
+            a, b = rewards[1], rewards[0]
+            pairs += [
+                (f"{a} - {b}{tag}", c, fig3_label(a, c, belief), fig3_label(b, c, belief))
+                for c in FIG3_CONFIGS
+            ]
+    for belief in filters[1:]:
         pairs += [
-            (reward, "N7_open_loop - N1", label["N7_open_loop"], label["N1"]),
-            (reward, "N7_open_loop - N2", label["N7_open_loop"], label["N2"]),
-            (reward, "N2 - N1", label["N2"], label["N1"]),
-        ]
-    if len(rewards) > 1:
-        a, b = rewards[1], rewards[0]
-        pairs += [(f"{a} - {b}", c, fig3_label(a, c), fig3_label(b, c)) for c in FIG3_CONFIGS]
-    n_steps = len(next(iter(by_label.values()))[0].entropy)
+            (f"{belief} - {filters[0]}", f"{reward} {c}", fig3_label(reward, c, belief),
+             fig3_label(reward, c, filters[0]))
+            for reward in rewards
+            for c in FIG3_CONFIGS
+        ]  # fmt: skip
+    n_steps = len(next(iter(by_label.values()))[0].belief_entropy)
     rows = []
     for group, pair, la, lb in pairs:
         for k in range(1, n_steps):
@@ -129,6 +154,7 @@ def _run_and_draw(args, executor, out) -> None:
     from binsim_loop.plotting.run import save_figure
 
     rewards = _rewards(args.rewards)
+    filters = _filters(args.fig3_filters)
     if args.fig3_truth not in ("prior", "source"):
         raise UserError(f"--fig3-truth: prior or source, got {shown_argument(args.fig3_truth)}")
     # what this call did: the runs it computed and how long that took, the runs it read from
@@ -136,7 +162,7 @@ def _run_and_draw(args, executor, out) -> None:
     timings = {}
     with executor as pool:
         bar = ProgressBar("Fig. 3 runs", enabled=not args.quiet)
-        jobs = fig3_jobs(args.runs, rewards, args.fig3_truth)
+        jobs = fig3_jobs(args.runs, rewards, args.fig3_truth, filters=filters)
         batch = run_batch(jobs, out.path, pool, bar, recompute=args.recompute)
         fig3, timings["fig3"] = batch.records, _timing(batch)
         bar = ProgressBar("Fig. 2 runs", enabled=not args.quiet)
@@ -150,27 +176,35 @@ def _run_and_draw(args, executor, out) -> None:
     save_figure(plot_fig2a(fig2, FIG2_HORIZONS, source), out / "fig2a_trajectories.png")
     save_figure(plot_fig2b(fig2, FIG2_HORIZONS), out / "fig2b_entropy.png")
 
-    by_label = fig3_by_label(fig3, rewards)
+    by_label = fig3_by_label(fig3, rewards, filters)
     runs_table, stats_table = fig3_tables(by_label)
     write_csv_atomic(out / "fig3_entropy_runs.csv", *runs_table)
     write_csv_atomic(out / "fig3_entropy_stats.csv", *stats_table)
     protocol = PROTOCOLS[args.fig3_truth]
     by_reward = {
-        reward: {c: by_label[fig3_label(reward, c)] for c in FIG3_CONFIGS} for reward in rewards
+        reward + ("" if belief == FIG3_FILTERS[0] else f" ({belief} belief)"): {
+            c: by_label[fig3_label(reward, c, belief)] for c in FIG3_CONFIGS
+        }
+        for belief in filters
+        for reward in rewards
     }
     save_figure(
         plot_fig3_rewards(by_reward, FIG3_NAMES, protocol), out / "fig3_entropy_boxplots.png"
     )
-    means, pair_rows = _fig3_summary(by_label, rewards)
+    means, pair_rows = _fig3_summary(by_label, rewards, filters)
     pair_columns = ["group", "pair", "k", "mean_difference_nats", "ci95_nats", "runs"]
     write_csv_atomic(out / "fig3_paired_differences.csv", pair_columns, pair_rows)
-    open_loop = {reward: by_label[fig3_label(reward, "N7_open_loop")] for reward in rewards}
-    columns, rows = prediction_rows(open_loop, _predictor(args.fig3_truth))
+    predict, rows = _predictor(args.fig3_truth), []
+    for belief in filters:
+        open_loop = {r: by_label[fig3_label(r, "N7_open_loop", belief)] for r in rewards}
+        columns, more = prediction_rows(open_loop, predict, belief)
+        rows += more
     write_csv_atomic(out / "fig3_predictions.csv", columns, rows)
     save_figure(plot_predictions(columns, rows), out / "fig3_predictions.png")
 
     spread_k1 = {
-        label: float(np.ptp([r.entropy[1] for r in recs])) for label, recs in by_label.items()
+        label: float(np.ptp([r.belief_entropy[1] for r in recs]))
+        for label, recs in by_label.items()
     }
     at_k7 = [row for row in pair_rows if row[2] == len(fig3[0].entropy) - 1]
     write_json_atomic(
@@ -178,6 +212,7 @@ def _run_and_draw(args, executor, out) -> None:
         {
             "runs": args.runs,
             "rewards": list(rewards),
+            "fig3_filters": list(filters),
             "fig3_protocol": protocol,
             "this_call": timings,
             "fig3_mean_entropy_at_k7": means,
@@ -198,11 +233,11 @@ def _run_and_draw(args, executor, out) -> None:
             f"reward): {_said(timings['fig3'])}. Figures in {out.path}; {protocol}. Mean "
             "entropy at k = 7:"
         ]
-        for reward in rewards:
-            parts = {c: means[fig3_label(reward, c)] for c in FIG3_CONFIGS}
+        for belief, reward in ((b, r) for b in filters for r in rewards):
+            parts = {c: means[fig3_label(reward, c, belief)] for c in FIG3_CONFIGS}
             best = min(parts, key=parts.get)
             lines.append(
-                f"  reward {reward}: "
+                f"  reward {reward}, {belief} belief: "
                 + ", ".join(f"{FIG3_NAMES[c]} {v:.3f}" for c, v in parts.items())
                 + f" nats; lowest: {FIG3_NAMES[best]}."
             )
@@ -229,6 +264,17 @@ def _said(timing: dict) -> str:
 
 def _runs(n: int) -> str:
     return f"{n} run{'' if n == 1 else 's'}"
+
+
+def _filters(text: str) -> tuple[str, ...]:
+    """``--fig3-filters``: the beliefs, the srUKF first (the others are compared with it)."""
+    filters = tuple(dict.fromkeys(f.strip() for f in text.split(",") if f.strip()))
+    if not filters or any(f not in FIG3_FILTERS for f in filters):
+        raise UserError(
+            "--fig3-filters: a comma-separated list of "
+            f"{', '.join(FIG3_FILTERS)}; got {shown_argument(text)}"
+        )
+    return tuple(sorted(filters, key=FIG3_FILTERS.index))
 
 
 def _rewards(text: str) -> tuple[str, ...]:

@@ -164,7 +164,7 @@ def plot_fig3(by_label: dict, names: dict | None = None, ax=None, title=None):
     width = 0.8 / n_cfg
     colors = [f"C{i}" for i in range(10)]
     for c, label in enumerate(labels):
-        h = np.array([r.entropy for r in by_label[label]])[:, 1:]
+        h = np.array([r.belief_entropy for r in by_label[label]])[:, 1:]
         pos = np.arange(1, n_steps) + (c - (n_cfg - 1) / 2) * width
         box = ax.boxplot(
             h,

@@ -14,6 +14,10 @@
   are paired (`paired_differences`).
 - **Predictions** (`prediction_rows`): the N = 7 plan's own prediction J_1 … J_7 (the reward of
   its first k controls, from the prior) against the mean entropy reached at k = 1..7.
+- **Other beliefs** (``filters``): the same runs with ``filter.kind = "grid"`` or
+  ``"particle"`` (`binsim_loop.estimation.exact`), which keep the whole posterior; the entropy
+  compared is each belief's own (``RunRecord.belief_entropy``: the srUKF's Gaussian entropy, the
+  grid's differential entropy).
 
 The runs go through `binsim_loop.simulation.batch`, so they run in parallel and resume.
 """
@@ -28,6 +32,7 @@ from binsim_loop.simulation.batch import BatchJob
 __all__ = [
     "FIG2_HORIZONS",
     "FIG3_CONFIGS",
+    "FIG3_FILTERS",
     "FIG3_REWARDS",
     "fig2_jobs",
     "fig2_tables",
@@ -48,6 +53,8 @@ FIG3_CONFIGS = {
 }
 #: The rewards Fig. 3 is drawn under (``planner.reward``).
 FIG3_REWARDS = ("paper", "filter")
+#: The beliefs Fig. 3 may be drawn with (``filter.kind``); the first is the paper's srUKF.
+FIG3_FILTERS = ("gmukf", "grid", "particle")
 #: z of a two-sided 95 % interval of a normal mean.
 Z95 = 1.959963984540054
 
@@ -58,13 +65,21 @@ def fig2_jobs(seed: int = 1) -> list[BatchJob]:
     return [BatchJob(path, (f"planner.horizon={n}",), seed, f"fig2_N{n}") for n in FIG2_HORIZONS]
 
 
-def fig3_label(reward: str, config: str) -> str:
-    """The batch label of a Fig. 3 configuration, e.g. ``fig3_filter_N7_open_loop``."""
-    return f"fig3_{reward}_{config}"
+def fig3_label(reward: str, config: str, belief: str = "gmukf") -> str:
+    """The batch label of a Fig. 3 configuration, e.g. ``fig3_filter_N7_open_loop``.
+
+    Another belief than the srUKF is named first: ``fig3_grid_filter_N7_open_loop``.
+    """
+    prefix = "" if belief == FIG3_FILTERS[0] else f"{belief}_"
+    return f"fig3_{prefix}{reward}_{config}"
 
 
 def fig3_jobs(
-    runs: int, rewards=FIG3_REWARDS, truth: str = "prior", first_seed: int = 1
+    runs: int,
+    rewards=FIG3_REWARDS,
+    truth: str = "prior",
+    first_seed: int = 1,
+    filters=FIG3_FILTERS[:1],
 ) -> list[BatchJob]:
     """``runs`` model-mode runs of paper_fig3 for N = 1, 2 and 7 (open loop), per reward.
 
@@ -76,6 +91,8 @@ def fig3_jobs(
     truth : {"prior", "source"}
         ``run.truth``: the source drawn from the prior per run, or fixed.
     first_seed : int
+    filters : sequence of str
+        ``filter.kind`` values (`FIG3_FILTERS`).
 
     Returns
     -------
@@ -84,7 +101,12 @@ def fig3_jobs(
     """
     path = str(shipped_scenario("paper_fig3.toml"))
     configs = [
-        (fig3_label(reward, label), (*overrides, f"planner.reward={reward}", f"run.truth={truth}"))
+        (
+            fig3_label(reward, label, belief),
+            (*overrides, f"planner.reward={reward}", f"run.truth={truth}")
+            + (() if belief == FIG3_FILTERS[0] else (f"filter.kind={belief}",)),
+        )
+        for belief in filters
         for reward in rewards
         for label, overrides in FIG3_CONFIGS.items()
     ]
@@ -95,9 +117,9 @@ def fig3_jobs(
     ]
 
 
-def fig3_by_label(records: list, rewards=FIG3_REWARDS) -> dict[str, list]:
-    """Fig. 3's records by label, in the order of `FIG3_REWARDS` × `FIG3_CONFIGS`, by seed."""
-    by_label = {fig3_label(r, c): [] for r in rewards for c in FIG3_CONFIGS}
+def fig3_by_label(records: list, rewards=FIG3_REWARDS, filters=FIG3_FILTERS[:1]) -> dict[str, list]:
+    """Fig. 3's records by label, in the order filters × rewards × `FIG3_CONFIGS`, by seed."""
+    by_label = {fig3_label(r, c, f): [] for f in filters for r in rewards for c in FIG3_CONFIGS}
     for record in records:
         by_label[record.label].append(record)
     for recs in by_label.values():
@@ -107,6 +129,8 @@ def fig3_by_label(records: list, rewards=FIG3_REWARDS) -> dict[str, list]:
 
 def paired_differences(a: list, b: list, k: int) -> dict:
     """Mean of ``H_a(k) - H_b(k)`` over runs paired by seed, with its 95 % interval.
+
+    H is each belief's own entropy (``belief_entropy``).
 
     Parameters
     ----------
@@ -123,12 +147,14 @@ def paired_differences(a: list, b: list, k: int) -> dict:
     seeds_a, seeds_b = [r.seed for r in a], [r.seed for r in b]
     if seeds_a != seeds_b:
         raise ValueError("paired differences need the same seeds in the same order")
-    d = np.array([x.entropy[k] - y.entropy[k] for x, y in zip(a, b, strict=True)])
+    d = np.array([x.belief_entropy[k] - y.belief_entropy[k] for x, y in zip(a, b, strict=True)])
     half = Z95 * d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float("nan")
     return {"mean_nats": float(d.mean()), "ci95_nats": float(half), "runs": len(d)}
 
 
-def prediction_rows(records_by_reward: dict, predict) -> tuple[list[str], list[list]]:
+def prediction_rows(
+    records_by_reward: dict, predict, belief: str = "gmukf"
+) -> tuple[list[str], list[list]]:
     """The N = 7 plan's predictions J_1..J_7 against the mean entropy reached at k = 1..7.
 
     Parameters
@@ -138,6 +164,9 @@ def prediction_rows(records_by_reward: dict, predict) -> tuple[list[str], list[l
     predict : callable
         ``predict(controls (k, 3), reward) -> J_k`` (nats): the reward of the plan's first k
         controls from the prior.
+    belief : str
+        The runs' ``filter.kind``; the rows of another belief than the srUKF name it after the
+        reward (``"filter (grid)"``).
 
     Returns
     -------
@@ -148,11 +177,12 @@ def prediction_rows(records_by_reward: dict, predict) -> tuple[list[str], list[l
     rows = []
     for reward, recs in records_by_reward.items():
         plan = recs[0].control[:-1]
-        h = np.array([r.entropy for r in recs])
+        h = np.array([r.belief_entropy for r in recs])
         for k in range(1, len(plan) + 1):
             col = h[:, k]
             half = Z95 * col.std(ddof=1) / np.sqrt(len(col)) if len(col) > 1 else float("nan")
-            rows.append([reward, k, float(predict(plan[:k], reward)), col.mean(), half, len(col)])
+            name = reward if belief == FIG3_FILTERS[0] else f"{reward} ({belief})"
+            rows.append([name, k, float(predict(plan[:k], reward)), col.mean(), half, len(col)])
     return columns, rows
 
 
@@ -197,10 +227,15 @@ def fig2_tables(records: list):
 
 
 def fig3_tables(by_label: dict[str, list]):
-    """Fig. 3's data: every run's entropies, and per (N, k) the mean and quartiles."""
-    n_steps = len(next(iter(by_label.values()))[0].entropy)
+    """Fig. 3's data: every run's entropies, and per (N, k) the mean and quartiles.
+
+    Each belief's own entropy (``belief_entropy``).
+    """
+    n_steps = len(next(iter(by_label.values()))[0].belief_entropy)
     run_cols = ["config", "seed", *[f"entropy_k{k}_nats" for k in range(n_steps)]]
-    run_rows = [[label, r.seed, *r.entropy] for label, recs in by_label.items() for r in recs]
+    run_rows = [
+        [label, r.seed, *r.belief_entropy] for label, recs in by_label.items() for r in recs
+    ]
     stat_cols = [
         "config",
         "k",
@@ -215,7 +250,7 @@ def fig3_tables(by_label: dict[str, list]):
     ]
     stat_rows = []
     for label, recs in by_label.items():
-        h = np.array([r.entropy for r in recs])
+        h = np.array([r.belief_entropy for r in recs])
         for k in range(n_steps):
             col = h[:, k]
             stat_rows.append(
