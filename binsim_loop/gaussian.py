@@ -45,3 +45,13 @@ class Gaussian:
         for name, value in (("mean", mean), ("cov", cov)):
             value.flags.writeable = False
             object.__setattr__(self, name, value)
+
+    def credible_level(self, point) -> float:
+        """The mass of the smallest credible ellipse through ``point`` (2,) m.
+
+        The ellipse ``{x: (x - mean)ᵀ cov⁻¹ (x - mean) ≤ d²}`` holds ``1 - exp(-d² / 2)`` (the
+        χ² law with 2 degrees of freedom); the point lies inside the 95 % ellipse when this is
+        at most 0.95.
+        """
+        d = np.asarray(point, dtype=float) - self.mean
+        return float(-np.expm1(-0.5 * d @ np.linalg.solve(self.cov, d)))

@@ -259,3 +259,39 @@ def test_planner_plans_from_the_grid_hand_off():
     plan = Planner(horizon=2).plan(belief.gaussian(), rng=0)
     assert plan.controls.shape == (2, 3)
     assert np.isfinite(plan.expected_entropy)
+
+
+# -- credible regions: is the truth inside the 95 % region? --------------------------------------
+
+
+def test_gaussian_credible_level_is_the_share_of_draws_inside_its_ellipse():
+    rng = np.random.default_rng(5)
+    g = Gaussian([1.0, -0.5], [[0.3, 0.1], [0.1, 0.2]])
+    draws = rng.multivariate_normal(g.mean, g.cov, 200_000)
+    inv = np.linalg.inv(g.cov)
+    d2 = np.einsum("ni,ij,nj->n", draws - g.mean, inv, draws - g.mean)
+    point = np.array([1.6, -0.1])
+    share = np.mean(d2 < (point - g.mean) @ inv @ (point - g.mean))
+    assert abs(g.credible_level(point) - share) < 0.005
+
+
+@pytest.mark.parametrize("kind", ["grid", "particle"])
+def test_exact_credible_level_of_a_gaussian_is_its_ellipses(kind):
+    mean, cov = np.array([0.5, 2.0]), np.array([[0.05, 0.02], [0.02, 0.04]])
+    if kind == "grid":
+        belief = GridBelief.from_gaussian(mean, cov, q_std_m=0.0)
+        tolerance = 0.01  # cells on the region's edge count whole
+    else:
+        belief = ParticleBelief.from_gaussian(mean, cov, 3, q_std_m=0.0)
+        tolerance = 0.03
+    u = np.array([0.1, 0.0, 0.3])
+    belief = belief.predict(u)
+    rot = rotation(u[2]).T
+    moved = Gaussian(rot @ (mean - u[:2]), rot @ cov @ rot.T)
+    levels = []
+    for offset in ([0.25, 0.0], [0.0, -0.4], [0.35, 0.35], [-0.5, 0.2]):
+        point = moved.mean + np.array(offset)
+        levels.append(moved.credible_level(point))
+        assert abs(belief.credible_level(point) - levels[-1]) < tolerance
+    assert min(levels) < 0.7 and max(levels) > 0.95  # the levels that matter
+    assert belief.credible_level(moved.mean + [30.0, 0.0]) == 1.0

@@ -301,6 +301,71 @@ def fig3(work: Path) -> str:
     return "\n".join([wrap(head, "- ", "  "), "", table, "", wrap(prose, "  ", "  ")])
 
 
+def fig3_exact(work: Path) -> str:
+    """``figures --runs 1000 --fig3-filters gmukf,grid``: Fig. 3 with the grid belief."""
+    out = work / "figures_exact"
+    cli("figures", "--out", out, "--runs", 1000, "--jobs", JOBS, "--fig3-filters", "gmukf,grid",
+        "--quiet")  # fmt: skip
+    figures = read_json(out / "figures.json")
+    means = figures["fig3_mean_entropy_at_k7"]
+    pairs = {(p["group"], p["pair"]): p for p in figures["fig3_paired_differences_at_k7"]}
+    runs = figures["runs"]
+    wall = sum(t["compute_s"] + t["read_s"] for t in figures["this_call"].values())
+
+    def diff(group: str, pair: str) -> str:
+        p = pairs[(group, pair)]
+        return f"{num(p['mean_nats'], 3, sign=True)} ± {num(p['ci95_nats'], 3)}"
+
+    configs = ("N1", "N2", "N7_open_loop")
+    lines = [
+        "  | reward | belief | N = 1 | N = 2 | N = 7 (open loop) | N = 7 − N = 1 | N = 7 − N = 2 |",
+        "  |---|---|---|---|---|---|---|",
+    ]
+    for reward in ("paper", "filter"):
+        for belief, group, prefix in (
+            ("srUKF", reward, f"fig3_{reward}"),
+            ("grid", f"{reward} (grid)", f"fig3_grid_{reward}"),
+            ("grid − srUKF", None, None),
+        ):
+            if group is None:
+                cells = [diff("grid - gmukf", f"{reward} {c}") for c in configs]
+                lines.append(f"  | `{reward}` | {belief} | " + " | ".join(cells) + " | | |")
+                continue
+            m = [num(means[f"{prefix}_{c}"], 3) for c in configs]
+            lines.append(
+                f"  | `{reward}` | {belief} | " + " | ".join(m)
+                + f" | {diff(group, 'N7_open_loop - N1')} | {diff(group, 'N7_open_loop - N2')} |"
+            )  # fmt: skip
+    table = "\n".join(lines)
+    rows = read_csv(out / "fig3_predictions.csv")
+    grid7 = {r["reward"]: r for r in rows if r["k"] == "7"}
+
+    def ordering(group: str) -> str:
+        m = {c: means[f"fig3_grid_{group}_{c}"] for c in configs}
+        order = sorted(m, key=m.get)
+        names = {"N1": "N = 1", "N2": "N = 2", "N7_open_loop": "N = 7"}
+        return " < ".join(names[c] for c in order)
+
+    prose = (
+        'The same seeds, with the grid belief (`filter.kind = "grid"`): its entropy is the '
+        "gridded posterior's own. Ordering "
+        f"of the means at k = 7 with the grid: paper reward {ordering('paper')}; filter reward "
+        f"{ordering('filter')} (lower is better; the CIs above say which gaps are real). The "
+        "N = 7 plan's J_7 against what the grid reaches: paper "
+        f"{num(float(grid7['paper (grid)']['predicted_nats']))} against "
+        f"{num(float(grid7['paper (grid)']['reached_mean_nats']))}, filter "
+        f"{num(float(grid7['filter (grid)']['predicted_nats']))} against "
+        f"{num(float(grid7['filter (grid)']['reached_mean_nats']))} nats. Each belief plans "
+        "from its own hand-off, so the grid's runs take their own decisions; the N = 7 plan is "
+        f"made once from the prior. The {2 * 6 * runs} runs took {wall / 60:.1f} min on 2 cores."
+    )
+    head = (
+        f"Fig. 3 with exact Bayes (`figures --runs {runs} --fig3-filters gmukf,grid`): mean "
+        "entropy at k = 7 and paired differences with 95 % CIs:"
+    )
+    return "\n".join([wrap(head, "- ", "  "), "", table, "", wrap(prose, "  ", "  ")])
+
+
 def office(work: Path) -> str:
     """``compare room_office.toml``, 20 seeds per strategy: the README's table."""
     out = work / "office"
@@ -496,6 +561,65 @@ def narrow_band(work: Path) -> str:
     )
 
 
+#: The audio scenes each belief is run in (`exact_audio`): name, scenario, its overrides.
+EXACT_SCENES = (
+    ("office", "room_office.toml", ()),
+    ("wall, broadband", "room_office_wall.toml", ()),
+    ("wall, 0.5–1.5 kHz", "room_office_wall.toml", ("source.center_hz=1000",
+                                                    "source.bandwidth_hz=1000")),
+    ("source behind", "source_behind.toml", ()),
+    ("speech", "speech_source.toml", ()),
+)  # fmt: skip
+#: ``filter.kind`` → its name in the table.
+EXACT_BELIEFS = {"gmukf": "GMsrUKF", "grid": "grid", "particle": "4000 particles"}
+
+
+def exact_audio(work: Path) -> str:
+    """Every belief in five audio scenes, 20 seeds each: error, front/back, entropy, coverage."""
+    z95 = 1.959963984540054
+    lines = [
+        "| scene | belief | median final error | mean final error (− GMsrUKF's, paired) | "
+        "front/back right | median final entropy | truth in its 95 % region |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    verdicts = []
+    for scene, file, sets in EXACT_SCENES:
+        base = None
+        for kind, name in EXACT_BELIEFS.items():
+            key = f"{file.removesuffix('.toml')}_{len(sets)}_{kind}"
+            _, records = _batch(work, key, SCENARIOS / file, 20, *sets, f"filter.kind={kind}")
+            records.sort(key=lambda r: r.seed)
+            error = np.array([r.final_error_m for r in records])
+            inside = np.mean([r.truth_level[-1] <= 0.95 for r in records])
+            entropy = np.median([r.belief_entropy[-1] for r in records])
+            front = np.mean([r.front_back_correct for r in records])
+            if base is None:
+                base, paired = error, ""
+            else:
+                d = error - base
+                half = z95 * d.std(ddof=1) / np.sqrt(len(d))
+                paired = f" ({'+' if d.mean() >= 0 else '−'}{cm(abs(d.mean()))} ± {cm(half)} cm)"
+                verdicts.append((scene, name, d.mean() - half <= 0, inside))
+            lines.append(
+                f"| {scene} | {name} | {cm(float(np.median(error)))} cm | "
+                f"{cm(float(error.mean()))} cm{paired} | {front:.0%} | {num(float(entropy))} nats "
+                f"| {inside:.0%} |"
+            )
+    worse = [f"{b} in {s}" for s, b, ok, _ in verdicts if not ok]
+    short = [f"{b} in {s} ({cover:.0%})" for s, b, _, cover in verdicts if cover < 0.9]
+    prose = (
+        "Final error: "
+        + ("no grid or particle belief is worse than the GMsrUKF by more than the paired 95 % "
+           "CI in any scene" if not worse else "worse than the GMsrUKF beyond the CI: "
+           + ", ".join(worse))
+        + ". The truth inside the belief's 95 % region (the hand-off's ellipse for the "
+        "GMsrUKF, the highest-density region for the grid and the particles) "
+        + ("in at least 90 % of the runs for every grid and particle belief."
+           if not short else "in fewer than 90 % of the runs for " + ", ".join(short) + ".")
+    )  # fmt: skip
+    return "\n".join(lines) + "\n\n" + wrap(prose)
+
+
 def pausing(work: Path) -> str:
     """A source that pauses: 20 seeds per scene (`tools/pausing_source.py`), the table."""
     import importlib.util
@@ -557,6 +681,9 @@ SECTIONS = {
     "cues": Section(cues_example, True, "render render_circle.toml, then cues (15 s)"),
     "fig2": Section(fig2, True, "figures --runs 1: Fig. 2's four audio runs (15 s)"),
     "fig3": Section(fig3, False, "figures --runs 1000: 6000 model runs (3 min)"),
+    "fig3_exact": Section(
+        fig3_exact, False, "figures --runs 1000 --fig3-filters gmukf,grid: 12000 runs (5 min)"
+    ),
     "office": Section(
         office, False, "compare room_office.toml, 4 strategies x 20 seeds x 2 rooms (12 min)"
     ),
@@ -564,6 +691,9 @@ SECTIONS = {
     "walls": Section(walls, False, "6 montecarlo batches of room_office_wall.toml (9 min)"),
     "narrow_band": Section(narrow_band, False, "6 more, with the 0.5-1.5 kHz band (9 min)"),
     "pausing": Section(pausing, False, "montecarlo of 9 paused and steady scenes x 20 (6 min)"),
+    "exact_audio": Section(
+        exact_audio, False, "montecarlo of 5 audio scenes x 3 beliefs x 20 seeds (20 min)"
+    ),
     "several_sources": Section(
         several_sources, False, "montecarlo of two_talkers.toml, 10 variants x 20 (20 min)"
     ),

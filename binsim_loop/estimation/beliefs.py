@@ -8,7 +8,10 @@ A **belief** is an immutable object with
   in audio mode (its azimuth mixture), an `ItdMeasurement` of eq. (2) in model mode;
 - ``gaussian() -> Gaussian``: the Gaussian the planner plans from (the hand-off);
 - ``mixture``: its Gaussian components as a `gmukf.Mixture` (None for a single Gaussian);
-- ``mean``, ``cov``, ``entropy``: those of the hand-off Gaussian (head frame, eq. (4)).
+- ``mean``, ``cov``, ``entropy``: those of the hand-off Gaussian (head frame, eq. (4));
+- ``credible_level(point)``: the mass of the smallest credible region through a head-frame
+  point (the hand-off's ellipse here; the highest-density region of a grid or particles), so
+  that a record can say whether the truth lies inside the 95 % region.
 
 Two filters implement it: `SquareRootUKF` (one Gaussian, the paper's Fig. 3) and
 `GaussianMixtureUKF` (front/back hypotheses kept apart, the audio mode). `ListenPrior` stands for
@@ -143,6 +146,10 @@ class SquareRootUKF:
         """The Gaussian the planner plans from: this one."""
         return Gaussian(self.mean, self.cov)
 
+    def credible_level(self, point) -> float:
+        """The mass of the smallest credible ellipse through ``point`` (2,) m, head frame."""
+        return self.gaussian().credible_level(point)
+
     def predict(self, u: np.ndarray) -> SquareRootUKF:
         """Through the head's motion ``u`` (eq. (3)) with Q."""
         s = self.settings
@@ -183,6 +190,10 @@ class _MixtureHandoff:
     def gaussian(self) -> Gaussian:
         """The hand-off (`gmukf.handoff`: the heaviest component, or the moment-matched whole)."""
         return Gaussian(*gmukf.handoff(self.mixture, self.handoff))
+
+    def credible_level(self, point) -> float:
+        """The mass of the hand-off's smallest credible ellipse through ``point`` (2,) m."""
+        return self.gaussian().credible_level(point)
 
     def predict(self, u: np.ndarray):
         """Every component through the head's motion ``u`` (eq. (3)) with Q."""

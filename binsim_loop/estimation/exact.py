@@ -40,6 +40,7 @@ True
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 
@@ -217,6 +218,8 @@ SPREAD_SIGMAS = 7.2
 #: A new grid reaches this share of its half-sides beyond what it must hold, so that the next
 #: few updates fit in it.
 LAY_MARGIN = 0.15
+#: Cells below this log-mass count as empty when a grid is laid again.
+LOG_FLOOR = -700.0
 #: The smallest half-side of a grid, m.
 MIN_HALF_M = 1e-6
 
@@ -391,6 +394,26 @@ class GridBelief(_HalvesHandoff):
         m = self.mass[self.mass > 0]
         return float(-np.sum(m * np.log(m)) + np.log(self.layout.cell_area))
 
+    def credible_level(self, point) -> float:
+        """The mass of the highest-density region whose edge passes through ``point`` (2,) m.
+
+        The cells denser than the density there (its log interpolated between cell centres,
+        as `_laid`). A cell that the region's edge crosses counts in part: the share of it
+        above the edge, were its log-density linear across it (slopes from its neighbours,
+        the share taken along the steepest side). 1 off the grid.
+        """
+        start = self.frame.to_start(np.asarray(point, dtype=float))
+        with np.errstate(divide="ignore"):
+            log_mass = np.maximum(np.log(self.mass), LOG_FLOOR)
+        coords = self.layout.indices(start)[:, None]
+        log_at = ndimage.map_coordinates(log_mass, coords, order=1, mode="constant", cval=-np.inf)
+        if not log_at[0] > LOG_FLOOR:
+            return 1.0
+        slope_a, slope_b = np.gradient(log_mass)
+        across = np.abs(slope_a) + np.abs(slope_b) + 1e-300  # its range over one cell
+        share = np.clip(0.5 + (log_mass - log_at[0]) / across, 0.0, 1.0)
+        return min(float(np.sum(self.mass * share)), 1.0)
+
     # -- the protocol ----------------------------------------------------------------------------
     def predict(self, u: np.ndarray) -> GridBelief:
         """Through the head's motion ``u`` (eq. (3)), then the blur of Q.
@@ -459,10 +482,17 @@ class GridBelief(_HalvesHandoff):
         return _Layout(center, axes, (1 + LAY_MARGIN) * half, lay.n)
 
     def _laid(self, layout: _Layout) -> GridBelief:
-        """The density taken to another grid (linear interpolation), renormalised."""
+        """The density taken to another grid, renormalised.
+
+        Its log is interpolated linearly (exact for a Gaussian's quadratic along each axis up to
+        the cell's curvature, where interpolating the density itself would widen it); off the
+        old grid the density is zero.
+        """
         coords = self.layout.indices(layout.points())
-        mass = ndimage.map_coordinates(self.mass, coords, order=1, mode="constant", cval=0.0)
-        mass = np.maximum(mass, 0.0)
+        with np.errstate(divide="ignore"):
+            log_mass = np.maximum(np.log(self.mass), LOG_FLOOR)
+        log_at = ndimage.map_coordinates(log_mass, coords, order=1, mode="constant", cval=-np.inf)
+        mass = np.where(log_at > LOG_FLOOR, np.exp(log_at - np.max(log_at)), 0.0)
         total = mass.sum()
         if not total > 0:  # nothing landed on the new grid: keep the old one
             return self
@@ -497,6 +527,8 @@ class ParticleSettings:
             raise ValueError(f"resample_below must be in (0, 1], not {self.resample_below}")
 
 
+#: The kernel of a particle belief's credible levels, in units of its entropy's bandwidth.
+LEVEL_WIDEN = 2.0
 #: Truncation of the entropy estimate's binned kernel, in standard deviations.
 KDE_TRUNCATE = 5.0
 
@@ -593,12 +625,36 @@ class ParticleBelief(_HalvesHandoff):
 
         ``-Σ w_i log p̂_{-i}(x_i)``, with ``p̂`` the weighted Gaussian kernel estimate at
         Silverman's bandwidth on the particles' covariance, binned (linear binning on
-        ``entropy_bins²`` cells) and without particle i's own kernel.
+        ``entropy_bins²`` cells) and without particle i's own kernel (`_kernel_density`).
+        """
+        density, _ = self._kernel_density(1.0)
+        return float(-self.weights @ np.log(density))
+
+    def credible_level(self, point) -> float:
+        """The weight of the particles denser than ``point`` (2,) m, head frame.
+
+        Densities of the kernel estimate (`_kernel_density`) at `LEVEL_WIDEN` times the
+        entropy's bandwidth: the density at one point is noisier than the entropy, an average
+        over all particles, and for a Gaussian the wider kernel keeps the order of the
+        densities. The highest-density region whose edge passes through the point.
+        """
+        density, at = self._kernel_density(LEVEL_WIDEN)
+        denser = density > at(self.frame.to_start(np.asarray(point, dtype=float)))
+        return min(float(self.weights[denser].sum()), 1.0)
+
+    @functools.cache  # noqa: B019 (one belief, a few bandwidths: held as long as the belief)
+    def _kernel_density(self, widen: float):
+        """The leave-one-out kernel density at each particle (n,) m⁻², and ``at(x)`` at a point.
+
+        The kernel is Silverman's times ``widen``.
+
+        Particles whitened by their covariance (factor L), their weights spread bilinearly on a
+        grid, smoothed by the kernel; read back bilinearly, less each particle's own share.
         """
         mean, cov = _weighted_moments(self.points, self.weights)
         chol = np.linalg.cholesky(cov + 1e-18 * np.eye(2))
         z = np.linalg.solve(chol, (self.points - mean).T).T  # whitened
-        h = _bandwidth(self.effective_size)
+        h = widen * _bandwidth(self.effective_size)
         bins = self.settings.entropy_bins
         lo = z.min(axis=0) - 4 * h
         step = (z.max(axis=0) + 4 * h - lo) / (bins - 1)
@@ -619,8 +675,14 @@ class ParticleBelief(_HalvesHandoff):
             g0, g1 = _kernel_taps(sigma[axis])
             ta = t[:, axis]
             own *= ((1 - ta) ** 2 + ta**2) * g0 + 2 * ta * (1 - ta) * g1
-        loo = np.maximum(at - own, 1e-300) / np.maximum(1 - self.weights, 1e-12) / np.prod(step)
-        return float(-self.weights @ np.log(loo) + np.log(np.linalg.det(chol)))
+        scale = np.prod(step) * np.linalg.det(chol)  # per whitened cell → per m²
+        loo = np.maximum(at - own, 1e-300) / np.maximum(1 - self.weights, 1e-12) / scale
+
+        def at_point(x: np.ndarray) -> float:
+            g = ((np.linalg.solve(chol, x - mean) - lo) / step)[:, None]
+            return float(ndimage.map_coordinates(density, g, order=1, cval=0.0)[0]) / scale
+
+        return loo, at_point
 
     # -- the protocol ----------------------------------------------------------------------------
     def predict(self, u: np.ndarray) -> ParticleBelief:

@@ -44,7 +44,7 @@ import numpy as np
 
 from binsim_loop.audio.activity import Activity
 from binsim_loop.audio.render import PoseTrack
-from binsim_loop.geometry import Rectangle, pose_after_control
+from binsim_loop.geometry import Rectangle, pose_after_control, world_to_head
 from binsim_loop.simulation.memo import Memo
 from binsim_loop.simulation.records import RunIdentity, RunRecord, StepLog
 from binsim_loop.simulation.scenes import run_generators
@@ -215,6 +215,7 @@ def simulate(
         if sources is not None:
             sources.add(pose, belief)
         window["belief_entropy"] = getattr(belief, "entropy", None)
+        window["truth_level"] = _truth_level(belief, hearing, pose)
         if k == steps:
             log.add(t, pose, mean, cov, mixture=mixture, **window)
             break
@@ -247,6 +248,17 @@ def simulate(
     if not hasattr(hearing, "ears"):
         return RunResult(record)
     return RunResult(record, hearing.ears, hearing.fs, hearing.track, hearing.activity)
+
+
+def _truth_level(belief, hearing, pose: np.ndarray) -> float:
+    """The mass of the belief's smallest credible region holding the true source.
+
+    NaN for a belief without ``credible_level`` (a bank of sources).
+    """
+    level = getattr(belief, "credible_level", None)
+    if level is None:
+        return float("nan")
+    return level(world_to_head(np.asarray(hearing.source_world, dtype=float), pose))
 
 
 def _sources_log(belief, hearing) -> SourcesLog | None:

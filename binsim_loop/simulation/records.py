@@ -193,6 +193,7 @@ _ARRAYS = {
     "components": ((), int),
     "mixture_entropy": ((), float),
     "belief_entropy": ((), float),
+    "truth_level": ((), float),
     "heard_share": ((), float),
     "updated": ((), bool),
     "playing_share": ((), float),
@@ -254,6 +255,11 @@ class RunRecord:
     belief_entropy : ndarray, shape (K+1,), nats, optional
         The belief's own entropy (a grid's or particles', `EXACT_BELIEFS`); left out, that of
         ``entropy`` (a Gaussian's).
+    truth_level : ndarray, shape (K+1,), optional
+        The mass of the belief's smallest credible region holding the true source (its
+        ``credible_level``: the hand-off's ellipse for the UKFs, the highest-density region of
+        a grid or particles); the truth is inside the 95 % region where it is at most 0.95.
+        NaN where the belief cannot say (a bank of sources).
     belief : str
         ``filter.kind`` of the belief that ran.
     wall_s : float, s
@@ -294,6 +300,7 @@ class RunRecord:
     mixture_entropy: np.ndarray
     source_world: np.ndarray
     belief_entropy: np.ndarray | None = None
+    truth_level: np.ndarray | None = None
     belief: str = "gmukf"
     heard_share: np.ndarray | None = None
     updated: np.ndarray | None = None
@@ -315,6 +322,8 @@ class RunRecord:
                 object.__setattr__(self, name, np.full(n, fill))
         if self.belief_entropy is None:  # a Gaussian belief: its entropy is its Gaussian's
             object.__setattr__(self, "belief_entropy", np.array(self.entropy, dtype=float))
+        if self.truth_level is None:
+            object.__setattr__(self, "truth_level", np.full(n, np.nan))
         n = None
         for name, (shape, dtype) in _ARRAYS.items():
             array = np.array(getattr(self, name), dtype=dtype)
@@ -520,6 +529,7 @@ class RunRecord:
             "initial_mixture_entropy_nats": float(self.mixture_entropy[0]),
             **exact,
             "front_back_correct": self.front_back_correct,
+            "truth_credible_level_final": float(self.truth_level[-1]),
             "final_estimate_world": self.estimate_world[-1].tolist(),
             "planner_ms_median": self.planner_ms_median,
             "steps_cut": self.steps_cut,
@@ -656,6 +666,7 @@ class StepLog:
         updated: bool = False,
         playing: float = float("nan"),
         belief_entropy: float | None = None,
+        truth_level: float = float("nan"),
     ) -> None:
         """Log the state at a step (the belief in the head frame of ``pose``) and its decision.
 
@@ -686,6 +697,8 @@ class StepLog:
             Share of that window during which the source's direct sound reached the head.
         belief_entropy : float, nats, optional
             The belief's own entropy (a grid's or particles'); None: that of ``cov``.
+        truth_level : float
+            The mass of the belief's smallest credible region holding the true source.
         """
         from binsim_loop.estimation import gmukf
 
@@ -712,6 +725,7 @@ class StepLog:
             "belief_entropy": float(
                 ukf.gaussian_entropy(cov) if belief_entropy is None else belief_entropy
             ),
+            "truth_level": float(truth_level),
             "heard_share": float(heard_share),
             "updated": bool(updated),
             "playing_share": float(playing),
