@@ -1,5 +1,9 @@
 """Planner timings and quality: ``python benchmarks/planner.py [--quick] [--reward paper|filter]``.
 
+``--bayes``: the timings of the "bayes" reward instead (`binsim_loop.planning.bayes`, the
+exact posterior's expected entropy): per horizon, one value-and-gradient call on a batch of 32
+sequences and one planning call from Fig. 3's prior, medians over ``--bayes-repeats``.
+
 For each reward and each horizon N = 1..7, over 20 seeded priors, one core:
 
 - ``plan ms``: median wall time of one planning call (`plan_controls`), ``cpu ms`` its median
@@ -229,10 +233,59 @@ def _woodworth():
     return ItdModel.woodworth(A, C_SOUND)
 
 
+def bayes_timings(horizons, repeats=3):
+    """The "bayes" reward's cost: a batch's value and gradient, and a whole plan (ms)."""
+    from binsim_loop import Gaussian
+    from binsim_loop.planning import MeasurementModel, Planner
+    from binsim_loop.planning.bayes import BAYES_DRAWS, grid_points
+
+    measurement = MeasurementModel.from_noise_std(_woodworth(), 30e-6)
+    mean = np.array([1.06, 1.06])
+    cov = np.array([[0.126, 0.124], [0.124, 0.126]])
+    sqrt_cov = np.linalg.cholesky(cov)
+    rng = np.random.default_rng(0)
+    print(f"bayes reward: {BAYES_DRAWS} draws; one core")
+    for horizon in horizons:
+        batch = np.concatenate(
+            [
+                rng.uniform(-0.07, 0.07, (32, horizon, 2)),
+                rng.uniform(-0.25, 0.25, (32, horizon, 1)),
+            ],
+            axis=-1,
+        )
+        vg = [
+            timed_once(
+                lambda b=batch: value_and_gradient(b, mean, sqrt_cov, measurement, reward="bayes")
+            )
+            for _ in range(repeats)
+        ]
+        planner = Planner(horizon=horizon, reward="bayes", measurement=measurement)
+        plans = [
+            timed_once(lambda k=k, p=planner: p.plan(Gaussian(mean, cov), rng=k))
+            for k in range(repeats)
+        ]
+        n = grid_points(horizon)
+        print(
+            f"  N = {horizon}: grid {n}², value and gradient of 32 sequences "
+            f"{np.median(vg):.0f} ms, a plan {np.median(plans):.0f} ms"
+        )
+
+
+def timed_once(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return 1e3 * (time.perf_counter() - t0)
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="5 priors instead of 20")
     parser.add_argument("--reward", choices=["paper", "filter"], action="append")
     parser.add_argument("--horizons", type=int, nargs="+", default=list(range(1, 8)))
+    parser.add_argument("--bayes", action="store_true", help='time the "bayes" reward instead')
+    parser.add_argument("--bayes-repeats", type=int, default=3)
     args = parser.parse_args()
-    main(args.quick, tuple(args.reward or ("paper", "filter")), args.horizons)
+    if args.bayes:
+        bayes_timings(args.horizons, args.bayes_repeats)
+    else:
+        main(args.quick, tuple(args.reward or ("paper", "filter")), args.horizons)

@@ -17,7 +17,7 @@ DEFAULT_SOUND_SPEED = 343.0
 TINY = 1e-300
 #: The planner's rewards, by the names scenario files and the command line use
 #: (`binsim_loop.planning.rewards.REWARDS` holds one function per name).
-REWARD_NAMES = ("paper", "filter")
+REWARD_NAMES = ("paper", "filter", "bayes")
 #: The strategies a scenario may name (`binsim_loop.simulation.build.STRATEGY_BUILDERS` makes
 #: each).
 STRATEGY_NAMES = ("nstep", "static", "random", "rotate_toward")

@@ -148,7 +148,7 @@ def test_a_planner_is_frozen_and_checks_what_it_is_given():
     with pytest.raises(ValueError, match="horizon must be >= 1"):
         Planner(horizon=0)
     with pytest.raises(ValueError, match="reward must be one of"):
-        Planner(reward="bayes")
+        Planner(reward="entropy")
     with pytest.raises(TypeError, match="belief must be a Gaussian"):
         planner.plan(np.array([1.0, 1.0]))
 

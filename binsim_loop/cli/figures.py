@@ -7,6 +7,7 @@ import argparse
 import numpy as np
 
 from binsim_loop.cli.options import add_batch_arguments, add_scenario_arguments, batch_executor
+from binsim_loop.constants import REWARD_NAMES
 from binsim_loop.errors import UserError
 from binsim_loop.outputs import results_folder, write_csv_atomic, write_json_atomic
 from binsim_loop.progress import ProgressBar
@@ -17,7 +18,6 @@ from binsim_loop.simulation.figures import (
     FIG2_HORIZONS,
     FIG3_CONFIGS,
     FIG3_FILTERS,
-    FIG3_REWARDS,
     fig2_jobs,
     fig2_tables,
     fig3_by_label,
@@ -57,7 +57,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument(
         "--rewards",
         default="paper,filter",
-        help="Fig. 3 under these planner rewards (default paper,filter)",
+        help="Fig. 3 under these planner rewards: paper, filter, bayes (the exact posterior's; "
+        "slow: seconds per plan); default paper,filter",
     )
     parser.add_argument(
         "--fig3-filters",
@@ -279,8 +280,9 @@ def _filters(text: str) -> tuple[str, ...]:
 
 def _rewards(text: str) -> tuple[str, ...]:
     rewards = tuple(dict.fromkeys(r.strip() for r in text.split(",") if r.strip()))
-    if not rewards or any(r not in FIG3_REWARDS for r in rewards):
+    if not rewards or any(r not in REWARD_NAMES for r in rewards):
         raise UserError(
-            f"--rewards: a comma-separated list of paper, filter; got {shown_argument(text)}"
+            f"--rewards: a comma-separated list of {', '.join(REWARD_NAMES)}; got "
+            f"{shown_argument(text)}"
         )
     return rewards

@@ -647,5 +647,5 @@ def supports(reward: Any) -> str | None:
         return reward if reward in _KERNELS else None
     for name, fn in REWARDS.items():
         if reward is fn:
-            return name
+            return name if name in _KERNELS else None
     return None

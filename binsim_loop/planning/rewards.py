@@ -59,6 +59,7 @@ from binsim_loop.constants import REWARD_NAMES
 from binsim_loop.dual import array_namespace
 from binsim_loop.estimation.ukf import DEFAULT_PARAMS, UnscentedParams, entropy, sigma_points
 from binsim_loop.geometry import motion
+from binsim_loop.planning.bayes import bayes_expected_entropy
 from binsim_loop.planning.measurement import MeasurementModel
 from binsim_loop.planning.sigma_layout import filter_layout, paper_layout
 
@@ -404,12 +405,16 @@ def filter_expected_entropy(
 
 #: The rewards by name (`binsim_loop.constants.REWARD_NAMES`, in that order).
 REWARDS: dict[str, Reward] = dict(
-    zip(REWARD_NAMES, (paper_expected_entropy, filter_expected_entropy), strict=True)
+    zip(
+        REWARD_NAMES,
+        (paper_expected_entropy, filter_expected_entropy, bayes_expected_entropy),
+        strict=True,
+    )
 )
 
 
 def reward_function(reward: str | Reward) -> Reward:
-    """The reward named ``"paper"`` or ``"filter"`` (`REWARDS`), or ``reward`` if callable."""
+    """The reward named ``"paper"``, ``"filter"`` or ``"bayes"`` (`REWARDS`), or a callable."""
     if callable(reward):
         return reward
     try:
@@ -437,8 +442,9 @@ def expected_entropy(
         Lower Cholesky factor of the belief covariance.
     measurement : MeasurementModel
     params : UnscentedParams
-    reward : {"paper", "filter"} or callable
-        `paper_expected_entropy` (J_N, eqs. (8)-(9)) or `filter_expected_entropy`.
+    reward : {"paper", "filter", "bayes"} or callable
+        `paper_expected_entropy` (J_N, eqs. (8)-(9)), `filter_expected_entropy`, or
+        `binsim_loop.planning.bayes.bayes_expected_entropy` (the exact posterior's).
 
     Returns
     -------

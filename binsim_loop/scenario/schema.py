@@ -356,7 +356,8 @@ class PlannerConfig:
         integer_check(1, 100),
     )
     reward: str = _key(
-        '"paper": J_N of eqs. (8)-(9); "filter": the entropy the UKF will have after N steps',
+        '"paper": J_N of eqs. (8)-(9); "filter": the entropy the UKF will have after N steps; '
+        '"bayes": the entropy the exact posterior will have (a grid)',
         "paper",
         choice_check(*REWARD_NAMES),
     )
