@@ -1,22 +1,33 @@
 """The grid and particle beliefs against exact answers: the Kalman filter, a fixed-grid Bayes."""
 
 import csv
+import importlib.util
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from binsim_loop import load_scenario, run_scenario, shipped_scenario
 from binsim_loop.cli import main
-from binsim_loop.cues.itd_model import ItdModel
 from binsim_loop.cues.presence import Listening
 from binsim_loop.estimation import GridBelief, ItdMeasurement, ParticleBelief
 from binsim_loop.estimation.exact import Frame, log_likelihood
 from binsim_loop.gaussian import Gaussian
 from binsim_loop.geometry import azimuth, pose_after_control, rotation, world_to_head
 from binsim_loop.planning import Planner
-from binsim_loop.simulation.build import planner_from_scenario
 
+
+def load_check():
+    """``tools/exact_bayes_check.py`` as a module."""
+    path = Path(__file__).resolve().parents[1] / "tools" / "exact_bayes_check.py"
+    spec = importlib.util.spec_from_file_location("exact_bayes_check", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+CHECK = load_check()
 M0 = np.array([1.0, 1.5])
 P0 = np.array([[0.3, 0.1], [0.1, 0.2]])
 Q_STD = 0.02
@@ -142,61 +153,12 @@ def test_a_grid_listen_prior_locates_a_source_from_azimuths_seen_from_two_places
 # -- model mode, Fig. 3: the grid against an independent fixed grid ------------------------------
 
 
-def fixed_grid_bayes(prior, poses, zs, model, r, q):
-    """The posterior's entropy on a fixed grid over the prior's axes, Q by the FFT."""
-    var, axes = np.linalg.eigh(prior.cov)
-    n = (401, 601)
-    half = 6.5 * np.sqrt(var)
-    a = np.linspace(-half[0], half[0], n[0])
-    b = np.linspace(-half[1], half[1], n[1])
-    local = np.stack(np.meshgrid(a, b, indexing="ij"), axis=-1)
-    points = prior.mean + local @ axes.T
-    cell = (a[1] - a[0]) * (b[1] - b[0])
-    log_p = -0.5 * np.sum(local**2 / var, axis=-1)
-    pad = [(m, m) for m in (n[0] // 2, n[1] // 2)]
-    wa = 2 * np.pi * np.fft.fftfreq(2 * (n[0] // 2) + n[0], a[1] - a[0])
-    wb = 2 * np.pi * np.fft.fftfreq(2 * (n[1] // 2) + n[1], b[1] - b[0])
-    transfer = np.exp(-0.5 * q**2 * (wa[:, None] ** 2 + wb[None, :] ** 2))
-    for pose, z in zip(poses, zs, strict=True):
-        p = np.exp(log_p - log_p.max())
-        p = np.real(np.fft.ifft2(np.fft.fft2(np.pad(p, pad)) * transfer))
-        p = np.maximum(p[pad[0][0] : -pad[0][1], pad[1][0] : -pad[1][1]], 1e-300)
-        h = model.of_position(world_to_head(points, pose))
-        log_p = np.log(p) - 0.5 * (z - h) ** 2 / r
-    p = np.exp(log_p - log_p.max())
-    p /= p.sum()
-    p = p[p > 0]
-    return float(-np.sum(p * np.log(p)) + np.log(cell))
-
-
 @pytest.mark.slow
 def test_grid_reaches_the_exact_entropy_of_fig3s_seven_step_plan():
-    scenario = load_scenario(shipped_scenario("paper_fig3.toml"), ["planner.horizon=7"])
-    prior = Gaussian(scenario.prior.mean, scenario.prior.cov)
-    planner = planner_from_scenario(scenario)
-    controls = planner.plan(prior, rng=1).controls
-    model = ItdModel.woodworth(scenario.planner.head_radius_m, scenario.planner.sound_speed)
-    r = (scenario.planner.itd_noise_us * 1e-6) ** 2
-    q = scenario.filter.q_std_m
-    ours, exact = [], []
-    for seed in range(60):
-        rng = np.random.default_rng(seed)
-        source = rng.multivariate_normal(prior.mean, prior.cov)  # F_0
-        belief = GridBelief.from_gaussian(prior.mean, prior.cov, q_std_m=q)
-        pose, poses, zs = np.zeros(3), [], []
-        for u in controls:
-            pose = pose_after_control(pose, u)
-            source = source + q * rng.standard_normal(2)  # eq. (1): the state's own noise
-            z = (
-                float(model.of_position(world_to_head(source, pose)))
-                + np.sqrt(r) * rng.standard_normal()
-            )
-            belief = belief.predict(u).update(ItdMeasurement(z, model.of_position, r))
-            poses.append(pose)
-            zs.append(z)
-        ours.append(belief.entropy)
-        exact.append(fixed_grid_bayes(prior, poses, zs, model, r, q))
-    diff = np.array(ours) - np.array(exact)
+    """The grid belief against an independent fixed-grid Bayes (`tools/exact_bayes_check.py`)
+    over the paper's N = 7 plan from Fig. 3's prior, the source drawn from it."""
+    ours, exact = CHECK.fig3_entropies(60)
+    diff = ours - exact
     assert abs(diff.mean()) < 0.05
     assert np.median(np.abs(diff)) < 0.01  # most runs agree closely; a source near the head
     # collapses the posterior to millimetres, where the two grids differ most

@@ -17,8 +17,8 @@ likelihood of what was heard at each point, taken to the current head frame:
 
 The hand-off to the planner (``gaussian``) and the ``mixture`` are the Gaussians moment-matched
 to the front and the back halves of the head frame (``z > 0`` and ``z <= 0``, the two sides an
-ITD cannot tell apart): the heavier half with ``handoff = "max_weight"``, the whole with
-``"moment_matched"``. ``entropy`` is the belief's own (the differential entropy of the gridded
+ITD cannot tell apart): the heavier half with ``handoff = "max_weight"``; with
+``"moment_matched"`` the whole, as one Gaussian. ``entropy`` is the belief's own (the differential entropy of the gridded
 density; a kernel estimate for the particles); the Gaussian with the whole covariance bounds it
 from above.
 
@@ -40,7 +40,6 @@ True
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 
@@ -185,7 +184,13 @@ class _HalvesHandoff:
 
     @property
     def mixture(self) -> Mixture:
-        """The front and back halves as Gaussians (`_front_back`), head frame."""
+        """The front and back halves as Gaussians (`_front_back`), head frame.
+
+        With ``handoff = "moment_matched"``, one Gaussian: the whole posterior's (what a
+        planner that plans on mixtures is then given, as from the srUKF).
+        """
+        if self.handoff == "moment_matched":
+            return gmukf.mixture_from_gaussian(*gmukf.moment_match(self._halves))
         return self._halves
 
     def gaussian(self) -> Gaussian:
@@ -398,9 +403,9 @@ class GridBelief(_HalvesHandoff):
         """The mass of the highest-density region whose edge passes through ``point`` (2,) m.
 
         The cells denser than the density there (its log interpolated between cell centres,
-        as `_laid`). A cell that the region's edge crosses counts in part: the share of it
-        above the edge, were its log-density linear across it (slopes from its neighbours,
-        the share taken along the steepest side). 1 off the grid.
+        as `_laid`). A cell that the region's edge crosses counts in part: ``½ + (l - l*) / w``
+        clipped to [0, 1], with ``w`` its log-density's range over the cell (the sum of the
+        slopes to its neighbours along both axes). 1 off the grid.
         """
         start = self.frame.to_start(np.asarray(point, dtype=float))
         with np.errstate(divide="ignore"):
@@ -642,7 +647,11 @@ class ParticleBelief(_HalvesHandoff):
         denser = density > at(self.frame.to_start(np.asarray(point, dtype=float)))
         return min(float(self.weights[denser].sum()), 1.0)
 
-    @functools.cache  # noqa: B019 (one belief, a few bandwidths: held as long as the belief)
+    @cached_property
+    def _densities(self) -> dict:
+        """`_kernel_density` by ``widen``, kept as long as the belief (not beyond)."""
+        return {}
+
     def _kernel_density(self, widen: float):
         """The leave-one-out kernel density at each particle (n,) m⁻², and ``at(x)`` at a point.
 
@@ -651,6 +660,12 @@ class ParticleBelief(_HalvesHandoff):
         Particles whitened by their covariance (factor L), their weights spread bilinearly on a
         grid, smoothed by the kernel; read back bilinearly, less each particle's own share.
         """
+        if widen not in self._densities:
+            self._densities[widen] = self._estimate_density(widen)
+        return self._densities[widen]
+
+    def _estimate_density(self, widen: float):
+        """`_kernel_density`, computed."""
         mean, cov = _weighted_moments(self.points, self.weights)
         chol = np.linalg.cholesky(cov + 1e-18 * np.eye(2))
         z = np.linalg.solve(chol, (self.points - mean).T).T  # whitened
