@@ -103,7 +103,10 @@ def test_grid_prediction_is_the_rigid_motion_and_the_blur_of_q():
     moved = belief.predict(u)
     rot = rotation(u[2]).T
     np.testing.assert_allclose(moved.mean, rot @ (mean - u[:2]), atol=1e-9)
-    np.testing.assert_allclose(moved.cov, rot @ cov @ rot.T + 0.03**2 * np.eye(2), rtol=2e-3)
+    # the grid's covariance holds each cell's own spread (side²/12) besides the Gaussian's
+    np.testing.assert_allclose(belief.cov, cov, rtol=5e-3)
+    grown = rot @ belief.cov @ rot.T + 0.03**2 * np.eye(2)
+    np.testing.assert_allclose(moved.cov, grown, rtol=2e-3)
 
 
 def test_frame_maps_like_the_poses_of_the_head():

@@ -3,7 +3,7 @@
 ``python tools/exact_bayes_check.py [--runs 1000]``: the paper-reward N = 7 plan from Fig. 3's
 prior (planned once, as `figures` does), applied to sources drawn from the prior with noisy
 ITDs of eq. (2). For each run the grid belief (`binsim_loop.estimation.GridBelief`, the default
-121² grid that follows the posterior) and a fixed 401 × 601 grid over the prior's principal
+101² grid that follows the posterior) and a fixed 401 × 601 grid over the prior's principal
 axes (no re-laying, the dynamic noise by the FFT, the head frames from the poses) compute the
 posterior after 7 steps; the script prints both mean entropies and their paired difference
 with its 95 % interval. ``tests/test_exact_beliefs.py`` runs it on 60 sources.

@@ -248,7 +248,7 @@ class GridSettings:
         sampled at the new grid's resolution.
     """
 
-    points: int = 121
+    points: int = 101
     tail: float = 1e-7
     shrink: float = 0.3
     passes: int = 4

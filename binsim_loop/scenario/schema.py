@@ -410,7 +410,7 @@ class FilterConfig:
         choice_check("gmukf", "grid", "particle"),
     )
     grid_points: int = _key(
-        "grid points per axis (filter.kind = grid)", 121, integer_check(16, 1001)
+        "grid points per axis (filter.kind = grid)", 101, integer_check(16, 1001)
     )
     particles: int = _key(
         "particle count (filter.kind = particle)", 4000, integer_check(100, 10**6)
