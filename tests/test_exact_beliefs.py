@@ -260,3 +260,21 @@ def test_exact_credible_level_of_a_gaussian_is_its_ellipses(kind):
         assert abs(belief.credible_level(point) - levels[-1]) < tolerance
     assert min(levels) < 0.7 and max(levels) > 0.95  # the levels that matter
     assert belief.credible_level(moved.mean + [30.0, 0.0]) == 1.0
+
+
+@pytest.mark.parametrize("kind", ["grid", "particle"])
+def test_an_exact_belief_run_in_a_batch_equals_it_alone(kind, tmp_path):
+    """The particles draw from the run's seed, the grid keeps no state between runs: a reused
+    worker's runs equal each run alone, bit for bit."""
+    from binsim_loop.simulation.batch import BatchJob, local_executor, run_batch
+
+    path = str(shipped_scenario("paper_fig3.toml"))
+    sets = (f"filter.kind={kind}", "run.steps=3")
+    with local_executor(1) as pool:
+        jobs = [BatchJob(path, sets, seed, "b") for seed in (1, 2)]
+        batch = run_batch(jobs, tmp_path, pool).records
+    for record in batch:
+        alone = run_scenario(load_scenario(path, [*sets, f"seed={record.seed}"])).record
+        for name in ("estimate_world", "cov_world", "belief_entropy", "truth_level", "control"):
+            np.testing.assert_array_equal(getattr(record, name), getattr(alone, name))
+    assert not np.array_equal(batch[0].belief_entropy, batch[1].belief_entropy)
