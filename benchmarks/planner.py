@@ -253,28 +253,17 @@ def bayes_timings(horizons, repeats=3):
             ],
             axis=-1,
         )
-        vg = [
-            timed_once(
-                lambda b=batch: value_and_gradient(b, mean, sqrt_cov, measurement, reward="bayes")
-            )
-            for _ in range(repeats)
-        ]
+        vg = timed(
+            lambda b=batch: value_and_gradient(b, mean, sqrt_cov, measurement, reward="bayes"),
+            repeats,
+        )
         planner = Planner(horizon=horizon, reward="bayes", measurement=measurement)
-        plans = [
-            timed_once(lambda k=k, p=planner: p.plan(Gaussian(mean, cov), rng=k))
-            for k in range(repeats)
-        ]
+        plan = timed(lambda p=planner: p.plan(Gaussian(mean, cov), rng=1), repeats)
         n = grid_points(horizon)
         print(
             f"  N = {horizon}: grid {n}², value and gradient of 32 sequences "
-            f"{np.median(vg):.0f} ms, a plan {np.median(plans):.0f} ms"
+            f"{vg:.0f} ms, a plan {plan:.0f} ms"
         )
-
-
-def timed_once(fn) -> float:
-    t0 = time.perf_counter()
-    fn()
-    return 1e3 * (time.perf_counter() - t0)
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from binsim_loop.cues.itd_model import ItdModel
 from binsim_loop.estimation import GridBelief, ItdMeasurement
 from binsim_loop.geometry import pose_after_control, world_to_head
 from binsim_loop.simulation.build import planner_from_scenario
+from binsim_loop.simulation.figures import Z95
 
 
 def fixed_grid_bayes(prior, poses, zs, model, r, q):
@@ -82,7 +83,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     ours, exact = fig3_entropies(args.runs)
     d = ours - exact
-    half = 1.959963984540054 * d.std(ddof=1) / np.sqrt(len(d))
+    half = Z95 * d.std(ddof=1) / np.sqrt(len(d))
     print(
         f"{args.runs} runs of Fig. 3's N = 7 plan: grid belief {ours.mean():.4f} nats, fixed grid "
         f"{exact.mean():.4f} nats; paired difference {d.mean():+.4f} ± {half:.4f} (95 %), "

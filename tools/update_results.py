@@ -576,7 +576,8 @@ EXACT_BELIEFS = {"gmukf": "GMsrUKF", "grid": "grid", "particle": "4000 particles
 
 def exact_audio(work: Path) -> str:
     """Every belief in five audio scenes, 20 seeds each: error, front/back, entropy, coverage."""
-    z95 = 1.959963984540054
+    from binsim_loop.simulation.figures import Z95 as z95
+
     lines = [
         "| scene | belief | median final error | mean final error (− GMsrUKF's, paired) | "
         "front/back right | median final entropy | truth in its 95 % region |",

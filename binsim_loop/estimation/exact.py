@@ -165,11 +165,8 @@ def _front_back(points: np.ndarray, weights: np.ndarray, cell_var: np.ndarray) -
         total = w.sum()
         if total <= 1e-12:
             continue
-        x = points[side]
-        mean = w @ x / total
-        dev = x - mean
-        cov = (dev * w[:, None]).T @ dev / total + cell_var + HALF_COV_FLOOR_M2 * np.eye(2)
-        parts.append((total, mean, cov))
+        mean, cov = _weighted_moments(points[side], w / total)
+        parts.append((total, mean, cov + cell_var + HALF_COV_FLOOR_M2 * np.eye(2)))
     parts.sort(key=lambda p: -p[0])
     weights = np.array([p[0] for p in parts])
     return Mixture(
@@ -394,6 +391,12 @@ class GridBelief(_HalvesHandoff):
         return _front_back(self.frame.to_head(self.layout.flat_points), self.mass.ravel(), cell_var)
 
     @cached_property
+    def _log_mass(self) -> np.ndarray:
+        """``log mass``, shape (n, n), floored at `LOG_FLOOR` (empty cells)."""
+        with np.errstate(divide="ignore"):
+            return np.maximum(np.log(self.mass), LOG_FLOOR)
+
+    @cached_property
     def entropy(self) -> float:
         """Differential entropy of the piecewise-constant density, nats."""
         m = self.mass[self.mass > 0]
@@ -408,8 +411,7 @@ class GridBelief(_HalvesHandoff):
         slopes to its neighbours along both axes). 1 off the grid.
         """
         start = self.frame.to_start(np.asarray(point, dtype=float))
-        with np.errstate(divide="ignore"):
-            log_mass = np.maximum(np.log(self.mass), LOG_FLOOR)
+        log_mass = self._log_mass
         coords = self.layout.indices(start)[:, None]
         log_at = ndimage.map_coordinates(log_mass, coords, order=1, mode="constant", cval=-np.inf)
         if not log_at[0] > LOG_FLOOR:
@@ -494,8 +496,7 @@ class GridBelief(_HalvesHandoff):
         old grid the density is zero.
         """
         coords = self.layout.indices(layout.points())
-        with np.errstate(divide="ignore"):
-            log_mass = np.maximum(np.log(self.mass), LOG_FLOOR)
+        log_mass = self._log_mass
         log_at = ndimage.map_coordinates(log_mass, coords, order=1, mode="constant", cval=-np.inf)
         mass = np.where(log_at > LOG_FLOOR, np.exp(log_at - np.max(log_at)), 0.0)
         total = mass.sum()
