@@ -278,3 +278,14 @@ def test_an_exact_belief_run_in_a_batch_equals_it_alone(kind, tmp_path):
         for name in ("estimate_world", "cov_world", "belief_entropy", "truth_level", "control"):
             np.testing.assert_array_equal(getattr(record, name), getattr(alone, name))
     assert not np.array_equal(batch[0].belief_entropy, batch[1].belief_entropy)
+
+
+def test_the_readmes_grid_example_runs_as_written():
+    import re
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    code = re.search(r"## Exact Bayes.*?```python\n(.*?)```", readme, re.S).group(1)
+    scope = {}
+    exec(compile(code, "README.md", "exec"), scope)  # noqa: S102 - the project's own README
+    record = scope["record"]
+    assert record.belief == "grid" and record.belief_entropy[-1] < record.belief_entropy[0] - 0.5
